@@ -1,0 +1,1 @@
+//! fastslow-blr (work in progress).

@@ -1,0 +1,10 @@
+//! The robot model of fastslow: a unicycle with first-order actuator dynamics (paper eq. (31)),
+//! its analytic Jacobians, the actuator model type that learners hand to the controller, and the
+//! path geometry the controller and the simulator share.
+
+pub mod model;
+
+pub use model::{
+    ActuatorModel, ActuatorWeights, DT, INPUT_DIM, Input, RobotModel, STATE_DIM, State, WEIGHT_DIM,
+    first_order_weights, jacobian_input, jacobian_state, jacobian_weights, step,
+};

@@ -1,0 +1,1 @@
+//! fastslow-experiments (work in progress).

@@ -1,0 +1,1 @@
+//! fastslow-io (work in progress).

@@ -1,0 +1,1 @@
+//! fastslow-learn (work in progress).

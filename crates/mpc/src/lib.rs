@@ -1,0 +1,1 @@
+//! fastslow-mpc (work in progress).

@@ -1,0 +1,1 @@
+//! fastslow-propagate (work in progress).

@@ -1,0 +1,1 @@
+//! fastslow-sim (work in progress).
