@@ -138,11 +138,14 @@ impl CscMatrix {
     }
 
     /// $y = M x$.
+    ///
+    /// # Panics
+    /// If `x` is shorter than `ncols`.
     pub fn mul_vec(&self, x: &[f64]) -> Vec<f64> {
         let mut y = vec![0.0; self.nrows];
-        for c in 0..self.ncols {
+        for (c, &xc) in x[..self.ncols].iter().enumerate() {
             for k in self.colptr[c]..self.colptr[c + 1] {
-                y[self.rowval[k]] += self.nzval[k] * x[c];
+                y[self.rowval[k]] += self.nzval[k] * xc;
             }
         }
         y

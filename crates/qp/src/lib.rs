@@ -5,9 +5,42 @@
 //! behind one [`QpBackend`] trait, so that the controller can switch solvers at run time.
 //! A solver's outcome (solved, infeasible, out of iterations, …) is a [`QpStatus`], not an
 //! error; [`QpError`] is for malformed problems only.
+//!
+//! Two backends, one file each:
+//! - [`ClarabelBackend`]: interior point, accurate, **no warm start** (every solve starts from
+//!   its own central point); reuses its set-up in place when the pattern is unchanged.
+//! - [`OsqpBackend`]: ADMM (OSQP 0.6.3), warm-started from the previous solution, matrices
+//!   updated in place when the pattern is unchanged.
+//!
+//! Both validate the problem ([`QpProblem::validate`]) before touching the solver, report the
+//! duals in one sign convention (see [`QpSolution::y`]) and count set-ups versus in-place
+//! updates ([`QpBackend::stats`]).
 
+pub mod clarabel_backend;
 pub mod csc;
+pub mod osqp_backend;
 pub mod problem;
+pub mod synthetic;
 
+pub use clarabel_backend::ClarabelBackend;
 pub use csc::CscMatrix;
-pub use problem::{QpBackend, QpError, QpProblem, QpSettings, QpSolution, QpStatus};
+pub use osqp_backend::OsqpBackend;
+pub use problem::{
+    INFINITE_BOUND, QpBackend, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
+    is_infinite_bound, objective_value,
+};
+
+/// The names [`backend_by_name`] accepts.
+pub const BACKEND_NAMES: [&str; 2] = ["clarabel", "osqp"];
+
+/// Builds a backend from its name: `"clarabel"` or `"osqp"` (see [`BACKEND_NAMES`]).
+///
+/// # Errors
+/// [`QpError::UnknownBackend`] for any other name; [`QpError::Data`] for out-of-range settings.
+pub fn backend_by_name(name: &str, settings: QpSettings) -> Result<Box<dyn QpBackend>, QpError> {
+    match name {
+        "clarabel" => Ok(Box::new(ClarabelBackend::new(settings)?)),
+        "osqp" => Ok(Box::new(OsqpBackend::new(settings)?)),
+        other => Err(QpError::UnknownBackend(other.to_string())),
+    }
+}

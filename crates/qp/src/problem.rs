@@ -90,7 +90,9 @@ impl QpProblem {
         }
         for i in 0..m {
             let (l, u) = (self.l[i], self.u[i]);
-            if l.is_nan() || u.is_nan() || l > u || l == f64::INFINITY || u == f64::NEG_INFINITY {
+            // A lower bound at +infinity (or an upper one at -infinity) is no bound at all but
+            // an empty constraint: reject it rather than guess. See `INFINITE_BOUND`.
+            if l.is_nan() || u.is_nan() || l > u || l >= INFINITE_BOUND || u <= -INFINITE_BOUND {
                 return Err(QpError::Data(format!(
                     "constraint {i} has bounds [{l}, {u}]"
                 )));
@@ -141,15 +143,29 @@ impl QpStatus {
 }
 
 /// The result of one solve.
+///
+/// Both backends fill it the same way:
+/// - `Solved`, `AlmostSolved`: the solution.
+/// - `MaxIterations`, `TimeLimit`, `NumericalError`: the solver's last iterate (not a solution;
+///   may be inaccurate), or NaN where the solver gives no iterate (OSQP's non-convex detection,
+///   a failure inside OSQP).
+/// - `PrimalInfeasible`, `DualInfeasible`: no point exists, so `x` and `y` are filled with NaN
+///   (keeping their lengths) and `objective` is $+\infty$ (primal infeasible: the minimum over
+///   an empty set) or $-\infty$ (dual infeasible: unbounded below).
+///
+/// Check [`QpStatus::is_usable`] before using `x`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpSolution {
     /// How the solve ended.
     pub status: QpStatus,
     /// Primal solution $z$ (length n; meaningful when `status.is_usable()`).
     pub x: Vec<f64>,
-    /// Dual solution (length m).
+    /// Dual solution (length m), OSQP's sign convention for both backends: the multiplier of
+    /// $l \le A z \le u$ with $P z + q + A^T y = 0$ at the optimum, $y_i > 0$ when the upper
+    /// bound $u_i$ is active and $y_i < 0$ when the lower bound $l_i$ is.
     pub y: Vec<f64>,
-    /// Objective value $\tfrac12 z^T P z + q^T z$.
+    /// Objective value $\tfrac12 z^T P z + q^T z$, computed from `x` and the problem data (the
+    /// same formula for both backends).
     pub objective: f64,
     /// Iterations the solver took.
     pub iterations: u32,
@@ -182,6 +198,34 @@ impl Default for QpSettings {
     }
 }
 
+impl QpSettings {
+    /// Checks that the tolerances are positive and finite, the iteration limit is at least 1
+    /// and the time limit (if any) is positive.
+    ///
+    /// # Errors
+    /// [`QpError::Data`] naming the bad setting.
+    pub fn validate(&self) -> Result<(), QpError> {
+        for (name, v) in [("eps_abs", self.eps_abs), ("eps_rel", self.eps_rel)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(QpError::Data(format!(
+                    "setting {name} = {v} must be positive and finite"
+                )));
+            }
+        }
+        if self.max_iter == 0 {
+            return Err(QpError::Data("setting max_iter must be at least 1".into()));
+        }
+        if let Some(t) = self.time_limit
+            && (t.is_nan() || t <= 0.0)
+        {
+            return Err(QpError::Data(format!(
+                "setting time_limit = {t} must be positive (use None for no limit)"
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// A QP solver that can be set up once and re-solved with new values.
 pub trait QpBackend: Send {
     /// The backend's name (`"clarabel"`, `"osqp"`).
@@ -194,4 +238,53 @@ pub trait QpBackend: Send {
     /// [`QpError`] only for malformed problems or a backend that refuses set-up; a solve that
     /// runs returns `Ok` with its [`QpStatus`].
     fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError>;
+
+    /// How often this backend was set up from scratch versus updated in place. Backends that
+    /// do not count return all zeros.
+    fn stats(&self) -> QpStats {
+        QpStats::default()
+    }
+}
+
+/// Counters of a backend's set-up work: evidence for the controller's "allocate once" claim.
+///
+/// Every successful [`QpBackend::solve`] counts exactly once, as a rebuild or as an update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct QpStats {
+    /// Solves that set the solver up from scratch (first solve, or the sparsity pattern,
+    /// the shape or, for clarabel, the equality/inequality/free classification of a row changed).
+    pub rebuilds: u64,
+    /// Solves that reused the previous set-up and overwrote values in place.
+    pub updates: u64,
+}
+
+impl QpStats {
+    /// Total solves counted.
+    pub fn solves(&self) -> u64 {
+        self.rebuilds + self.updates
+    }
+}
+
+/// Bounds with $|b| \ge$ this value are treated as infinite (no bound) by every backend, so
+/// that both see the same problem: clarabel would otherwise keep a $10^{25}$ bound as a badly
+/// scaled finite row, and OSQP treats anything above about $10^{26}$ as infinite.
+pub const INFINITE_BOUND: f64 = 1e20;
+
+/// True when `b` counts as "no bound" (see [`INFINITE_BOUND`]).
+pub fn is_infinite_bound(b: f64) -> bool {
+    b.abs() >= INFINITE_BOUND
+}
+
+/// $\tfrac12 z^T P z + q^T z$ with `p` holding the upper triangle of $P$ (off-diagonal entries
+/// stand for both $P_{ij}$ and $P_{ji}$).
+pub fn objective_value(p: &CscMatrix, q: &[f64], z: &[f64]) -> f64 {
+    let mut quad = 0.0;
+    for c in 0..p.ncols {
+        for k in p.colptr[c]..p.colptr[c + 1] {
+            let r = p.rowval[k];
+            let w = if r == c { 0.5 } else { 1.0 };
+            quad += w * p.nzval[k] * z[r] * z[c];
+        }
+    }
+    quad + q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
 }

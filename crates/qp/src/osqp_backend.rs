@@ -1,0 +1,315 @@
+//! The OSQP (ADMM, operator splitting) backend, OSQP 0.6.3.
+//!
+//! OSQP takes $l \le A z \le u$ directly; bounds with $|b| \ge$ [`INFINITE_BOUND`] are passed as
+//! $\pm$`OSQP_INFTY` ($10^{30}$), which OSQP treats as "no bound".
+//!
+//! # Status mapping
+//! | OSQP `Status` | [`QpStatus`] |
+//! |---|---|
+//! | `Solved` | `Solved` |
+//! | `SolvedInaccurate` | `AlmostSolved` |
+//! | `PrimalInfeasible`, `PrimalInfeasibleInaccurate` | `PrimalInfeasible` |
+//! | `DualInfeasible`, `DualInfeasibleInaccurate` | `DualInfeasible` |
+//! | `MaxIterationsReached` | `MaxIterations` |
+//! | `TimeLimitReached` | `TimeLimit` |
+//! | `NonConvex`, any other, or a failure inside `osqp_solve` | `NumericalError` |
+//!
+//! # Re-solving
+//! - **In place** when the shape and the sparsity patterns of $P$ and $A$ match the previous
+//!   call: `update_lin_cost` and `update_bounds` always, `update_P_A` only when a value of $P$ or
+//!   $A$ changed (it refactorises the KKT matrix, the expensive part). Otherwise the solver is
+//!   rebuilt with `Problem::new`.
+//! - **Warm start** (when [`QpSettings::warm_start`] is on): every solve starts from the last
+//!   *usable* solution $(x, y)$ of the same shape, passed explicitly through `warm_start(x, y)`.
+//!   Explicitly, because `update_P_A` rescales the data, so OSQP's internally kept (scaled)
+//!   iterate no longer matches the scaled problem, and because a rebuilt solver keeps nothing.
+//!   After an infeasible or failed solve the next one starts from the last good solution, not
+//!   from the failed iterate; with none, from zero (a cold start).
+//!
+//! # Settings chosen here, and why
+//! - **Polishing off** by default ([`OsqpBackend::set_polish`] turns it on). Polishing solves one
+//!   extra reduced KKT system per solve, built and factorised from scratch each time: that costs
+//!   about one set-up per solve, defeating the point of updating in place, and on the degenerate
+//!   problems slack variables create it often fails and falls back to the ADMM answer anyway. At
+//!   the default $10^{-6}$ tolerances the ADMM answer is far more accurate than the MPC's model.
+//! - **Termination checked every 5 iterations** (OSQP's default is 25). A warm-started MPC
+//!   re-solve often converges in fewer than 25 iterations; checking every 25 would run up to 24
+//!   needless iterations (each a KKT solve) and hide the effect of the warm start. A check costs
+//!   a few sparse products, cheaper than an iteration.
+//! - **Adaptive $\rho$ every 25 iterations**, fixed. OSQP's default derives the interval from the
+//!   measured set-up time, which makes the iteration count (and the answer's last digits) depend
+//!   on machine load; a fixed interval keeps runs reproducible.
+//! - Verbose off; `eps_abs`, `eps_rel`, `max_iter`, `time_limit` from [`QpSettings`].
+
+use std::borrow::Cow;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::time::Duration;
+
+use osqp::{Problem, Settings, Status};
+
+use crate::csc::CscMatrix;
+use crate::problem::{
+    QpBackend, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus, is_infinite_bound,
+    objective_value,
+};
+
+/// OSQP's infinity (`OSQP_INFTY` in its `constants.h`).
+const OSQP_INFTY: f64 = 1e30;
+
+/// How many iterations between termination checks (see the module docs).
+const CHECK_TERMINATION: u32 = 5;
+
+/// How many iterations between adaptive-$\rho$ updates (see the module docs).
+const ADAPTIVE_RHO_INTERVAL: u32 = 25;
+
+/// The set-up solver and the data it currently holds.
+struct Built {
+    problem: Problem,
+    p: CscMatrix,
+    a: CscMatrix,
+}
+
+/// The OSQP backend. See the [module docs](self) for the status mapping, the warm start and the
+/// chosen settings.
+pub struct OsqpBackend {
+    settings: QpSettings,
+    polish: bool,
+    built: Option<Built>,
+    /// Last usable $(x, y)$: the warm start for the next solve.
+    last_good: Option<(Vec<f64>, Vec<f64>)>,
+    stats: QpStats,
+}
+
+impl std::fmt::Debug for OsqpBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OsqpBackend")
+            .field("settings", &self.settings)
+            .field("polish", &self.polish)
+            .field("built", &self.built.is_some())
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl OsqpBackend {
+    /// A backend with the given settings (polishing off); nothing is set up until the first
+    /// solve.
+    ///
+    /// # Errors
+    /// [`QpError::Data`] when the settings are out of range (see [`QpSettings::validate`]).
+    pub fn new(settings: QpSettings) -> Result<Self, QpError> {
+        settings.validate()?;
+        Ok(Self {
+            settings,
+            polish: false,
+            built: None,
+            last_good: None,
+            stats: QpStats::default(),
+        })
+    }
+
+    /// Turns OSQP's solution polishing on or off (off by default: see the module docs). Takes
+    /// effect at the next solve, which rebuilds the solver.
+    pub fn set_polish(&mut self, polish: bool) {
+        if polish != self.polish {
+            self.polish = polish;
+            self.built = None;
+        }
+    }
+
+    /// Forgets the warm start: the next solve starts from zero, as a fresh solver would.
+    pub fn reset_warm_start(&mut self) {
+        self.last_good = None;
+    }
+
+    /// Solves that rebuilt the solver from scratch.
+    pub fn rebuilds(&self) -> u64 {
+        self.stats.rebuilds
+    }
+
+    /// Solves that updated the previous set-up in place.
+    pub fn updates(&self) -> u64 {
+        self.stats.updates
+    }
+
+    fn osqp_settings(&self) -> Settings {
+        let s = &self.settings;
+        let time_limit = s
+            .time_limit
+            .and_then(|t| Duration::try_from_secs_f64(t).ok());
+        Settings::default()
+            .verbose(false)
+            .eps_abs(s.eps_abs)
+            .eps_rel(s.eps_rel)
+            .max_iter(s.max_iter)
+            .time_limit(time_limit)
+            .warm_start(s.warm_start)
+            .polish(self.polish)
+            .check_termination(Some(CHECK_TERMINATION))
+            .adaptive_rho_interval(Some(ADAPTIVE_RHO_INTERVAL))
+    }
+
+    fn build(&self, problem: &QpProblem, l: &[f64], u: &[f64]) -> Result<Built, QpError> {
+        let osqp_problem = Problem::new(
+            borrow(&problem.p),
+            &problem.q,
+            borrow(&problem.a),
+            l,
+            u,
+            &self.osqp_settings(),
+        )
+        .map_err(|e| QpError::Setup {
+            backend: "osqp",
+            reason: e.to_string(),
+        })?;
+        Ok(Built {
+            problem: osqp_problem,
+            p: problem.p.clone(),
+            a: problem.a.clone(),
+        })
+    }
+
+    /// Overwrites the values of an existing set-up; `false` if OSQP failed (then rebuild).
+    fn update_in_place(built: &mut Built, problem: &QpProblem, l: &[f64], u: &[f64]) -> bool {
+        let matrices_changed = built.p.nzval != problem.p.nzval || built.a.nzval != problem.a.nzval;
+        // The osqp crate panics when an update's C call reports an error (e.g. a zero pivot in
+        // the refactorisation); treat that as "cannot update" and rebuild, which reports errors
+        // as values.
+        let ok = catch_unwind(AssertUnwindSafe(|| {
+            if matrices_changed {
+                built
+                    .problem
+                    .update_P_A(borrow(&problem.p), borrow(&problem.a));
+            }
+            built.problem.update_lin_cost(&problem.q);
+            built.problem.update_bounds(l, u);
+        }))
+        .is_ok();
+        if ok && matrices_changed {
+            built.p.nzval.clone_from(&problem.p.nzval);
+            built.a.nzval.clone_from(&problem.a.nzval);
+        }
+        ok
+    }
+}
+
+impl QpBackend for OsqpBackend {
+    fn name(&self) -> &'static str {
+        "osqp"
+    }
+
+    fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError> {
+        problem.validate()?;
+        let (n, m) = (problem.n(), problem.m());
+        let l: Vec<f64> = problem
+            .l
+            .iter()
+            .map(|&b| if is_infinite_bound(b) { -OSQP_INFTY } else { b })
+            .collect();
+        let u: Vec<f64> = problem
+            .u
+            .iter()
+            .map(|&b| if is_infinite_bound(b) { OSQP_INFTY } else { b })
+            .collect();
+
+        let updated = match self.built.as_mut() {
+            Some(built) if built.p.same_pattern(&problem.p) && built.a.same_pattern(&problem.a) => {
+                Self::update_in_place(built, problem, &l, &u)
+            }
+            _ => false,
+        };
+        if updated {
+            self.stats.updates += 1;
+        } else {
+            // Drop the old workspace first: never two alive at once.
+            self.built = None;
+            self.built = Some(self.build(problem, &l, &u)?);
+            self.stats.rebuilds += 1;
+        }
+        let built = self.built.as_mut().expect("built just above");
+
+        if self.settings.warm_start {
+            let start = self
+                .last_good
+                .as_ref()
+                .filter(|(x, y)| x.len() == n && y.len() == m);
+            let zeros;
+            let (x0, y0) = match start {
+                Some((x, y)) => (x.as_slice(), y.as_slice()),
+                None => {
+                    zeros = (vec![0.0; n], vec![0.0; m]);
+                    (zeros.0.as_slice(), zeros.1.as_slice())
+                }
+            };
+            built.problem.warm_start(x0, y0);
+        }
+
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let status = built.problem.solve();
+            let iterations = status.iter();
+            let (qp_status, point) = match &status {
+                Status::Solved(s) => (QpStatus::Solved, Some(s.clone())),
+                Status::SolvedInaccurate(s) => (QpStatus::AlmostSolved, Some(s.clone())),
+                Status::MaxIterationsReached(s) => (QpStatus::MaxIterations, Some(s.clone())),
+                Status::TimeLimitReached(s) => (QpStatus::TimeLimit, Some(s.clone())),
+                Status::PrimalInfeasible(_) | Status::PrimalInfeasibleInaccurate(_) => {
+                    (QpStatus::PrimalInfeasible, None)
+                }
+                Status::DualInfeasible(_) | Status::DualInfeasibleInaccurate(_) => {
+                    (QpStatus::DualInfeasible, None)
+                }
+                _ => (QpStatus::NumericalError, None),
+            };
+            let point = point.map(|s| (s.x().to_vec(), s.y().to_vec()));
+            (qp_status, iterations, point)
+        }));
+        let (status, iterations, point) = match outcome {
+            Ok(o) => o,
+            Err(_) => {
+                // The workspace may be half-updated: do not reuse it.
+                self.built = None;
+                (QpStatus::NumericalError, 0, None)
+            }
+        };
+
+        let (x, y, objective) = match point {
+            Some((x, y)) => {
+                let obj = objective_value(&problem.p, &problem.q, &x);
+                (x, y, obj)
+            }
+            None => {
+                let obj = match status {
+                    QpStatus::PrimalInfeasible => f64::INFINITY,
+                    QpStatus::DualInfeasible => f64::NEG_INFINITY,
+                    _ => f64::NAN,
+                };
+                (vec![f64::NAN; n], vec![f64::NAN; m], obj)
+            }
+        };
+        if status.is_usable() {
+            self.last_good = Some((x.clone(), y.clone()));
+        }
+        Ok(QpSolution {
+            status,
+            x,
+            y,
+            objective,
+            iterations,
+        })
+    }
+
+    fn stats(&self) -> QpStats {
+        self.stats
+    }
+}
+
+/// A borrowed view of `m` in the osqp crate's CSC type (no copy).
+fn borrow(m: &CscMatrix) -> osqp::CscMatrix<'_> {
+    osqp::CscMatrix {
+        nrows: m.nrows,
+        ncols: m.ncols,
+        indptr: Cow::Borrowed(&m.colptr),
+        indices: Cow::Borrowed(&m.rowval),
+        data: Cow::Borrowed(&m.nzval),
+    }
+}

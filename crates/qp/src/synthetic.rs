@@ -1,0 +1,210 @@
+//! A synthetic QP with the structure of one SQP step of the path-following MPC, for tests and
+//! benches (the real one is built by `fastslow-mpc`).
+//!
+//! Condensation-free (states kept as variables, so the matrices are banded). For stages
+//! $k = 0..N$: states $x_k \in \mathbb R^6$ (position $p_x, p_y$, heading $\theta$, speed $v$,
+//! turn rate $\omega$, path progress $s$), inputs $u_k \in \mathbb R^3$ for $k < N$ (speed and
+//! turn-rate commands, progress rate), and one contouring slack $\sigma_k \ge 0$ for $k \ge 1$.
+//! Variables are ordered stage by stage: $x_0, u_0, x_1, \sigma_1, u_1, \dots, x_N, \sigma_N$.
+//!
+//! - Cost: $\sum_{k\ge1} (x_k - r_k)^T Q (x_k - r_k) + \sum_k u_k^T R u_k + \sum_k
+//!   (\rho \sigma_k + \epsilon \sigma_k^2)$, with $Q$ coupling $p_x, p_y$; the constant is
+//!   dropped.
+//! - Equalities: $x_0 = \hat x$ and the linearised dynamics $x_{k+1} = A_k x_k + B_k u_k + c_k$
+//!   (unicycle with first-order actuators, linearised about a turning reference).
+//! - Inequalities: box bounds on $u_k$, a speed range on $v_k$, the slackened contouring band
+//!   $|n_k^T (p_k - r_k)| \le e_{\max} + \sigma_k$ as two one-sided rows (infinite other side),
+//!   and $\sigma_k \ge 0$.
+//!
+//! The reference asks for more speed than the speed bound allows and starts the robot off the
+//! path, so bounds and slacks are active: a representative, not a trivial, QP.
+
+use crate::csc::CscMatrix;
+use crate::problem::QpProblem;
+
+/// States per stage.
+pub const NX: usize = 6;
+/// Inputs per stage.
+pub const NU: usize = 3;
+/// Time step of the synthetic dynamics, s.
+const DT: f64 = 0.1;
+
+/// Variable indices of one stage.
+#[derive(Debug, Clone, Copy)]
+struct Stage {
+    x: usize,
+    u: Option<usize>,
+    slack: Option<usize>,
+}
+
+/// The synthetic MPC-shaped QP of the [module docs](self) for a horizon of `horizon` steps.
+///
+/// Deterministic: the same horizon always gives the same QP. Its size is $n = 10N + 6$
+/// variables and $m = 13N + 6$ rows: $6(N+1)$ equalities, $3N$ input bounds, $N$ speed ranges,
+/// $2N$ contouring rows and $N$ slack bounds.
+pub fn mpc_like_qp(horizon: usize) -> QpProblem {
+    let n_stages = horizon + 1;
+    let mut stages = Vec::with_capacity(n_stages);
+    let mut next = 0;
+    for k in 0..n_stages {
+        let x = next;
+        next += NX;
+        let slack = (k >= 1).then(|| {
+            next += 1;
+            next - 1
+        });
+        let u = (k < horizon).then(|| {
+            next += NU;
+            next - NU
+        });
+        stages.push(Stage { x, u, slack });
+    }
+    let n = next;
+
+    // Reference: an arc of constant curvature at 2.5 m/s (above the 2 m/s speed bound).
+    let v_ref = 2.5;
+    let curvature = 0.2;
+    let reference = |k: usize| -> [f64; NX] {
+        let t = k as f64 * DT;
+        let th = curvature * v_ref * t;
+        let (px, py) = if curvature == 0.0 {
+            (v_ref * t, 0.0)
+        } else {
+            (th.sin() / curvature, (1.0 - th.cos()) / curvature)
+        };
+        [px, py, th, v_ref, curvature * v_ref, v_ref * t]
+    };
+
+    let q_diag = [10.0, 10.0, 2.0, 1.0, 0.5, 0.1];
+    let q_xy = 2.0; // off-diagonal coupling of p_x and p_y
+    let r_diag = [0.5, 0.5, 0.1];
+    let (rho, eps_slack) = (50.0, 0.1);
+
+    let mut p_trip = Vec::new();
+    let mut q = vec![0.0; n];
+    for (k, st) in stages.iter().enumerate() {
+        if k >= 1 {
+            let r = reference(k);
+            for (j, (&qj, &rj)) in q_diag.iter().zip(&r).enumerate() {
+                // (1/2) z^T P z with P = 2Q for (x - r)^T Q (x - r).
+                p_trip.push((st.x + j, st.x + j, 2.0 * qj));
+                q[st.x + j] -= 2.0 * qj * rj;
+            }
+            p_trip.push((st.x, st.x + 1, 2.0 * q_xy));
+            q[st.x] -= 2.0 * q_xy * r[1];
+            q[st.x + 1] -= 2.0 * q_xy * r[0];
+        }
+        if let Some(u) = st.u {
+            for (j, &rj) in r_diag.iter().enumerate() {
+                p_trip.push((u + j, u + j, 2.0 * rj));
+            }
+        }
+        if let Some(s) = st.slack {
+            p_trip.push((s, s, 2.0 * eps_slack));
+            q[s] += rho;
+        }
+    }
+
+    let mut a_trip = Vec::new();
+    let (mut l, mut u) = (Vec::new(), Vec::new());
+    let mut row = 0;
+    let mut push_row = |entries: &[(usize, f64)], lo: f64, hi: f64, row: &mut usize| {
+        for &(c, v) in entries {
+            a_trip.push((*row, c, v));
+        }
+        l.push(lo);
+        u.push(hi);
+        *row += 1;
+    };
+
+    // Initial state: off the path by 0.4 m, slower than the reference.
+    let x_hat = [0.0, -0.4, 0.05, 1.0, 0.0, 0.0];
+    for (j, &xj) in x_hat.iter().enumerate() {
+        push_row(&[(stages[0].x + j, 1.0)], xj, xj, &mut row);
+    }
+
+    // Dynamics, linearised about the reference: x+ = A x + B u + c.
+    let (tau_v, tau_w, gain) = (0.4, 0.3, 1.0);
+    for k in 0..horizon {
+        let (st, nx) = (stages[k], stages[k + 1]);
+        let uk = st.u.expect("stages before the last have inputs");
+        let r = reference(k);
+        let (th, v) = (r[2], r[3]);
+        let (c, s) = (th.cos(), th.sin());
+        // Rows: A x_k + B u_k - x_{k+1} = -c_k (equalities).
+        let rows: [Vec<(usize, f64)>; NX] = [
+            vec![
+                (st.x, 1.0),
+                (st.x + 2, -DT * s * v),
+                (st.x + 3, DT * c),
+                (nx.x, -1.0),
+            ],
+            vec![
+                (st.x + 1, 1.0),
+                (st.x + 2, DT * c * v),
+                (st.x + 3, DT * s),
+                (nx.x + 1, -1.0),
+            ],
+            vec![(st.x + 2, 1.0), (st.x + 4, DT), (nx.x + 2, -1.0)],
+            vec![
+                (st.x + 3, 1.0 - DT / tau_v),
+                (uk, DT * gain / tau_v),
+                (nx.x + 3, -1.0),
+            ],
+            vec![
+                (st.x + 4, 1.0 - DT / tau_w),
+                (uk + 1, DT * gain / tau_w),
+                (nx.x + 4, -1.0),
+            ],
+            vec![(st.x + 5, 1.0), (uk + 2, DT), (nx.x + 5, -1.0)],
+        ];
+        // Affine terms of the linearisation of v cos th and v sin th about (th, v):
+        // v cos th ≈ c v - v s th + v s th, v sin th ≈ s v + v c th - v c th.
+        let affine = [-DT * s * v * th, DT * c * v * th, 0.0, 0.0, 0.0, 0.0];
+        for (entries, &b) in rows.iter().zip(&affine) {
+            push_row(entries, b, b, &mut row);
+        }
+    }
+
+    // Input boxes.
+    let (u_lo, u_hi) = ([-2.0, -1.5, 0.0], [2.0, 1.5, 3.0]);
+    for st in &stages {
+        if let Some(uk) = st.u {
+            for (j, (&lo, &hi)) in u_lo.iter().zip(&u_hi).enumerate() {
+                push_row(&[(uk + j, 1.0)], lo, hi, &mut row);
+            }
+        }
+    }
+
+    // Speed range, contouring band with slack, slack sign.
+    let e_max = 0.25;
+    for (k, st) in stages.iter().enumerate().skip(1) {
+        let sk = st.slack.expect("stages after the first have slacks");
+        push_row(&[(st.x + 3, 1.0)], -1.0, 2.0, &mut row);
+        let r = reference(k);
+        let (nxv, nyv) = (-r[2].sin(), r[2].cos()); // path normal
+        let d = nxv * r[0] + nyv * r[1];
+        push_row(
+            &[(st.x, nxv), (st.x + 1, nyv), (sk, -1.0)],
+            f64::NEG_INFINITY,
+            d + e_max,
+            &mut row,
+        );
+        push_row(
+            &[(st.x, nxv), (st.x + 1, nyv), (sk, 1.0)],
+            d - e_max,
+            f64::INFINITY,
+            &mut row,
+        );
+        push_row(&[(sk, 1.0)], 0.0, f64::INFINITY, &mut row);
+    }
+
+    let m = row;
+    QpProblem {
+        p: CscMatrix::from_triplets(n, n, &p_trip).expect("indices are in range by construction"),
+        q,
+        a: CscMatrix::from_triplets(m, n, &a_trip).expect("indices are in range by construction"),
+        l,
+        u,
+    }
+}
