@@ -39,7 +39,8 @@ fn chol<const D: usize>(
     // Reject numerically singular matrices: a tiny pivot makes V meaningless.
     let l = c.l_dirty();
     let max_diag = (0..D).map(|i| l[(i, i)]).fold(0.0, f64::max);
-    if (0..D).any(|i| !(l[(i, i)] > 1e-12 * max_diag)) {
+    // `l[(i, i)]` is finite here (the input was checked), so `<=` also rejects a zero pivot.
+    if (0..D).any(|i| l[(i, i)] <= 1e-12 * max_diag) {
         return Err(BlrError::NotPositiveDefinite { what });
     }
     Ok(c)
