@@ -2,9 +2,16 @@
 //! its analytic Jacobians, the actuator model type that learners hand to the controller, and the
 //! path geometry the controller and the simulator share.
 
+pub mod error;
 pub mod model;
+pub mod path;
 
+pub use error::DynamicsError;
 pub use model::{
     ActuatorModel, ActuatorWeights, DT, INPUT_DIM, Input, RobotModel, STATE_DIM, State, WEIGHT_DIM,
     first_order_weights, jacobian_input, jacobian_state, jacobian_weights, step,
+};
+pub use path::{
+    DEFAULT_VERTEX_SPACING, LagContouring, Path, PathPoint, VertexTracker, lag_contouring_at,
+    wrap_angle,
 };
