@@ -16,12 +16,20 @@
 //!
 //! **Weights** (scaled unscented transform, Wan & van der Merwe):
 //! $\lambda = \alpha^2(n+\kappa) - n$, $W^m_0 = \lambda/(n+\lambda)$,
-//! $W^c_0 = W^m_0 + 1 - \alpha^2 + \beta$, $W^m_i = W^c_i = 1/(2(n+\lambda))$.
-//! The default $\alpha = 1$, $\kappa = 0$ gives $\lambda = 0$: the centre mean weight is zero,
-//! every other weight is $1/18 > 0$ and the spread is $\sqrt{9} = 3$ standard deviations, so
-//! no weight is negative and the covariance is a sum of PSD terms. $\beta = 2$ (optimal for a
-//! Gaussian prior) then puts weight $2$ on the centre point in the covariance; $\beta = 0$ gives
-//! the cubature rule. See [`SigmaPointParams`].
+//! $W^c_0 = W^m_0 + 1 - \alpha^2 + \beta$, $W^m_i = W^c_i = 1/(2(n+\lambda))$, spread
+//! $\sqrt{n+\lambda}$ standard deviations.
+//!
+//! The default ([`SigmaPointParams::FOURTH_MOMENT`]: $\alpha = 1/\sqrt3$, $\beta = 2$,
+//! $\kappa = 0$) gives $n + \lambda = 3$: the points sit at $\pm\sqrt3$ standard deviations, which
+//! matches the fourth moment of a Gaussian along every axis (Julier's $n + \kappa = 3$ rule).
+//! Then $W^m_0 = -2$, but every **covariance** weight is positive ($W^c_0 = 2/3$, $W_i = 1/6$),
+//! so the propagated covariance is a positive combination of outer products and stays PSD.
+//! The alternative with all weights non-negative ([`SigmaPointParams::POSITIVE`]: $\alpha = 1$,
+//! $\kappa = 0$, $W^m_0 = 0$, $W_i = 1/18$) spreads the points to $\pm3$ standard deviations; on
+//! the unicycle with a 0.5 rad heading standard deviation its position covariance is about
+//! 30 % off a Monte Carlo reference against 12 % for the default (test
+//! `unicycle_agreement`), because $\cos$ and $\sin$ sampled three standard deviations out
+//! misrepresent the heading spread. For small uncertainty both agree with the EKF.
 
 use fastslow_dynamics::{ActuatorWeights, STATE_DIM, State, WEIGHT_DIM};
 use nalgebra::{SMatrix, SVector};
@@ -40,12 +48,12 @@ pub const SIGMA_POINTS: usize = 2 * STACKED_DIM + 1;
 type Stacked = SVector<f64, STACKED_DIM>;
 type StackedCov = SMatrix<f64, STACKED_DIM, STACKED_DIM>;
 
-/// Parameters of the scaled unscented transform.
+/// Parameters of the scaled unscented transform (see the [module docs](self) for the weights).
 ///
 /// | name | default | purpose | range |
 /// |---|---|---|---|
-/// | `alpha` | 1 | spread of the points around the mean | $> 0$ |
-/// | `beta` | 2 | prior-distribution correction of the centre covariance weight (2 is optimal for Gaussians) | any finite, with $W^c_0 \ge 0$ recommended |
+/// | `alpha` | $1/\sqrt3$ | spread of the points, $\sqrt{\alpha^2(n+\kappa)}$ standard deviations | $> 0$ |
+/// | `beta` | 2 | prior-distribution correction of the centre covariance weight (2 is optimal for Gaussians) | finite; keep $W^c_0 \ge 0$ |
 /// | `kappa` | 0 | secondary scaling | $n + \kappa > 0$ |
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SigmaPointParams {
@@ -57,13 +65,27 @@ pub struct SigmaPointParams {
     pub kappa: f64,
 }
 
+impl SigmaPointParams {
+    /// Points at $\pm\sqrt3$ standard deviations ($\alpha = 1/\sqrt3$, $\beta = 2$, $\kappa = 0$):
+    /// the default. Covariance weights $2/3$ and $1/6$, centre mean weight $-2$.
+    pub const FOURTH_MOMENT: Self = Self {
+        alpha: 0.577_350_269_189_625_8,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    /// Every weight non-negative ($\alpha = 1$, $\beta = 2$, $\kappa = 0$): points at $\pm3$
+    /// standard deviations, mean weights $0$ and $1/18$, centre covariance weight $2$.
+    pub const POSITIVE: Self = Self {
+        alpha: 1.0,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+}
+
 impl Default for SigmaPointParams {
+    /// [`SigmaPointParams::FOURTH_MOMENT`].
     fn default() -> Self {
-        Self {
-            alpha: 1.0,
-            beta: 2.0,
-            kappa: 0.0,
-        }
+        Self::FOURTH_MOMENT
     }
 }
 
@@ -217,11 +239,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn default_weights_are_non_negative_and_sum_to_one() {
-        let sp = SigmaPoint::default();
-        let (wm0, wc0, wi) = sp.weights();
+    fn weights_sum_to_one_and_covariance_weights_are_positive() {
+        let n2 = 2.0 * STACKED_DIM as f64;
+        let (wm0, wc0, wi) = SigmaPoint::default().weights();
+        assert!((wm0 + 2.0).abs() < 1e-12 && (wc0 - 2.0 / 3.0).abs() < 1e-12);
+        assert!((wi - 1.0 / 6.0).abs() < 1e-12);
+        assert!((wm0 + n2 * wi - 1.0).abs() < 1e-12);
+        let (wm0, wc0, wi) = SigmaPoint::new(SigmaPointParams::POSITIVE)
+            .unwrap()
+            .weights();
         assert!(wm0 >= 0.0 && wc0 >= 0.0 && wi > 0.0);
-        assert!((wm0 + 2.0 * STACKED_DIM as f64 * wi - 1.0).abs() < 1e-15);
+        assert!((wm0 + n2 * wi - 1.0).abs() < 1e-12);
     }
 
     #[test]
