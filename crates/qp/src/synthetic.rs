@@ -16,8 +16,9 @@
 //!   $|n_k^T (p_k - r_k)| \le e_{\max} + \sigma_k$ as two one-sided rows (infinite other side),
 //!   and $\sigma_k \ge 0$.
 //!
-//! The reference asks for more speed than the speed bound allows and starts the robot off the
-//! path, so bounds and slacks are active: a representative, not a trivial, QP.
+//! The robot starts outside the contouring band, turned away from the path and slower than the
+//! reference, so during the transient slacks and input bounds are active: a representative, not
+//! a trivial, QP.
 
 use crate::csc::CscMatrix;
 use crate::problem::QpProblem;
@@ -61,8 +62,10 @@ pub fn mpc_like_qp(horizon: usize) -> QpProblem {
     }
     let n = next;
 
-    // Reference: an arc of constant curvature at 2.5 m/s (above the 2 m/s speed bound).
-    let v_ref = 2.5;
+    // Reference: an arc of constant curvature at 1.8 m/s (within the 2 m/s speed bound: a
+    // reference the robot cannot follow would keep the slacks active at every stage, which a
+    // tuned MPC avoids, and which makes OSQP need thousands of iterations).
+    let v_ref = 1.8;
     let curvature = 0.2;
     let reference = |k: usize| -> [f64; NX] {
         let t = k as f64 * DT;
@@ -117,8 +120,9 @@ pub fn mpc_like_qp(horizon: usize) -> QpProblem {
         *row += 1;
     };
 
-    // Initial state: off the path by 0.4 m, slower than the reference.
-    let x_hat = [0.0, -0.4, 0.05, 1.0, 0.0, 0.0];
+    // Initial state: 0.4 m off the path (outside the 0.25 m band), heading 0.3 rad away from
+    // it, slower than the reference.
+    let x_hat = [0.0, -0.4, -0.3, 1.0, 0.0, 0.0];
     for (j, &xj) in x_hat.iter().enumerate() {
         push_row(&[(stages[0].x + j, 1.0)], xj, xj, &mut row);
     }
