@@ -36,4 +36,17 @@ proptest! {
         let expected = n0 / 2.0 + (p.a() - n0 / 2.0) * (n0 / (n0 + 1.0)).powi(steps as i32);
         prop_assert!((m.a() - expected).abs() < 1e-8 * n0, "a = {}, expected {expected}", m.a());
     }
+
+    /// The fused `adapt` equals `update` (weight 1) followed by `reweight`.
+    #[test]
+    fn fused_adapt_equals_update_then_reweight(p in prior(), data in dataset(1..40), n0 in 1.0f64..500.0) {
+        let (mut fused, mut two_step) = (p, p);
+        for (x, y, _) in &data {
+            fused.adapt(x, *y, n0).unwrap();
+            two_step.update(x, *y, 1.0).unwrap();
+            two_step.reweight(n0).unwrap();
+        }
+        let d = nig_distance(&fused, &two_step);
+        prop_assert!(d < 1e-9, "relative distance {d}");
+    }
 }

@@ -287,7 +287,8 @@ impl<const D: usize> Nig<D> {
         }
         self.w = w;
         self.precision = precision;
-        self.cov = symmetrize(&cov);
+        // vx·vxᵀ is exactly symmetric in IEEE arithmetic (a·b = b·a), so V' stays symmetric.
+        self.cov = cov;
         self.a += 0.5 * l;
         self.b = b;
         Ok(())
@@ -311,14 +312,33 @@ impl<const D: usize> Nig<D> {
     }
 
     /// One step of fast adaptation (Sec. IV-B.1): [`Nig::update`] with the newest live point at
-    /// weight 1, then [`Nig::reweight`] with $N_0$.
+    /// weight 1, then [`Nig::reweight`] with $N_0$, fused into one pass because it runs at every
+    /// control step (the two-step form is what the proofs compare against).
     ///
     /// # Errors
-    /// As the two steps; the model is unchanged on error.
+    /// A non-finite point or $N_0 \le 0$; the model is unchanged on error.
     pub fn adapt(&mut self, x: &SVector<f64, D>, y: f64, n0: f64) -> Result<(), BlrError> {
-        positive("prior strength N0", n0)?;
-        self.update(x, y, 1.0)?;
-        self.reweight(n0)
+        SuffStats::<D>::check_point(x, y, 1.0)?;
+        let n0 = positive("prior strength N0", n0)?;
+        let c = n0 / (n0 + 1.0);
+        let vx = self.cov * x;
+        let denom = 1.0 + x.dot(&vx);
+        let r = y - self.w.dot(x);
+        let gain = vx / denom;
+        let w = self.w + gain * r;
+        let b = (self.b + 0.5 * r * r / denom) * c;
+        if !(w.iter().all(|v| v.is_finite()) && b.is_finite()) {
+            return Err(BlrError::NonFinite {
+                what: "adapted posterior",
+            });
+        }
+        self.w = w;
+        self.b = b;
+        self.a = (self.a + 0.5) * c;
+        self.precision = (self.precision + x * x.transpose()) * c;
+        // vx·vxᵀ is exactly symmetric in IEEE arithmetic, so V stays symmetric.
+        self.cov = (self.cov - vx * vx.transpose() / denom) / c;
+        Ok(())
     }
 
     /// $\ln p(\mathcal D)$, the log marginal likelihood (evidence) of a weighted dataset under
