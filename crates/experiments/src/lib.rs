@@ -1,1 +1,17 @@
-//! fastslow-experiments (work in progress).
+//! Experiments of fastslow: scenario configs, the work-unit harness (sharding, resume, parallel
+//! execution, manifests) and the paper's figures.
+//!
+//! - [`scenario`]: the TOML [`Scenario`](scenario::Scenario) schema, validation and seed derivation.
+//! - [`harness`]: work units, `--shard K/N`, resumable parallel execution with [`run_units`].
+//! - [`manifest`]: the `manifest.json` written next to every experiment's results.
+//! - [`plot`]: Figs. 4-7 as PNG and SVG.
+//! - [`atomic`]: atomic file writes (temporary file + rename).
+
+pub mod atomic;
+mod error;
+pub mod plot;
+
+pub use error::{ExperimentError, Result};
+
+#[cfg(test)]
+mod testutil;
