@@ -41,9 +41,9 @@ pub fn csc_from_dense(
     CscMatrix::from_triplets(rows, cols, &t).expect("in range")
 }
 
-/// A random strictly convex QP with a known feasible point: $P = M^T M + \delta I$, a random
-/// sparse A, and bounds around $A z_0$ for a random $z_0$, with equalities, two-sided,
-/// one-sided and free rows.
+/// A random strictly convex QP with a known strictly feasible point: $P = M^T M + \delta I$, a
+/// random sparse A, and bounds around $A z_0$ for a random $z_0$, with equalities (fewer than
+/// n), two-sided, one-sided and free rows.
 pub fn random_feasible_qp(seed: u64, n: usize, m: usize, delta: f64) -> QpProblem {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut unif = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
@@ -61,14 +61,17 @@ pub fn random_feasible_qp(seed: u64, n: usize, m: usize, delta: f64) -> QpProble
     let p = csc_from_dense(n, n, |r, c| p_dense[r * n + c], |r, c| r <= c);
     let q: Vec<f64> = (0..n).map(|_| unif(-3.0, 3.0)).collect();
 
-    // Sparse A with at least one entry per row.
+    // Sparse A with at least one entry per row, entries of magnitude in [0.2, 2]: a row whose
+    // only entry is tiny (say 1e-4) is a badly scaled constraint, on which OSQP wrongly reported
+    // primal infeasibility (found by the agreement proptest).
     let mut a_dense = vec![0.0; m * n];
     let mut mask = vec![false; m * n];
     for r in 0..m {
         for c in 0..n {
             if unif(0.0, 1.0) < 0.6 {
                 mask[r * n + c] = true;
-                a_dense[r * n + c] = unif(-2.0, 2.0);
+                let sign = if unif(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
+                a_dense[r * n + c] = sign * unif(0.2, 2.0);
             }
         }
         let c = (unif(0.0, 1.0) * n as f64) as usize % n;
@@ -82,10 +85,16 @@ pub fn random_feasible_qp(seed: u64, n: usize, m: usize, delta: f64) -> QpProble
     let z0: Vec<f64> = (0..n).map(|_| unif(-1.0, 1.0)).collect();
     let w = a.mul_vec(&z0);
     let (mut l, mut u) = (vec![0.0; m], vec![0.0; m]);
+    let mut n_eq = 0;
     for i in 0..m {
         let kind = unif(0.0, 1.0);
-        let (below, above) = (unif(0.0, 1.0), unif(0.0, 1.0));
-        (l[i], u[i]) = if kind < 0.2 {
+        // z0 is strictly inside every inequality (Slater), by at least 0.05.
+        let (below, above) = (unif(0.05, 1.0), unif(0.05, 1.0));
+        // Fewer equalities than variables: with n independent equalities the feasible set is
+        // the single point z0, on which OSQP (first order) stalls or wrongly reports
+        // infeasibility (found by the agreement proptest: see its regressions file).
+        (l[i], u[i]) = if kind < 0.2 && n_eq + 1 < n {
+            n_eq += 1;
             (w[i], w[i])
         } else if kind < 0.5 {
             (w[i] - below, w[i] + above)
