@@ -1,0 +1,453 @@
+//! The QP of one SQP iteration: variable layout, row layout, and in-place assembly.
+//!
+//! # Variables
+//! Stage $k = 0 \dots N-1$ owns 10 consecutive variables
+//! $[v^{cmd}_k, \omega^{cmd}_k, {}^d u_k,\; x_{k+1}, y_{k+1}, \theta_{k+1}, v_{k+1}, \omega_{k+1},
+//! d_{k+1},\; \varsigma_k]$: the inputs of step $k$, the state they lead to (with the path
+//! parameter $d$), and the contouring slack $\varsigma_k \ge 0$ of that state. $s_0$, $d_0$ are
+//! fixed (measured). This is the decision vector $\xi_H$ of (27) plus $d$ and the slacks.
+//!
+//! # Rows (14 per stage)
+//! | offset | row | bounds |
+//! |---|---|---|
+//! | 0-4 | linearised (31): $s_{k+1} - A_k s_k - B_k u_k$ | $= f(\bar s_k,\bar u_k) - A_k\bar s_k - B_k\bar u_k$ |
+//! | 5 | (18): $d_{k+1} - d_k - dt\,{}^d u_k$ | $= 0$ ($= d_0$ for $k = 0$) |
+//! | 6-8 | inputs $v^{cmd}_k, \omega^{cmd}_k, {}^d u_k$ | tightened box (26), $[0, u^d_{max}]$ |
+//! | 9-10 | input rates $u_k - u_{k-1}$ ($u_{-1}$ = last command) | $\pm dt\cdot$ rate limit |
+//! | 11 | $e^c_{lin} - \varsigma_k$ | $\le e^{c,max} - r^c\sigma^c_{k+1}$ (24) |
+//! | 12 | $e^c_{lin} + \varsigma_k$ | $\ge -e^{c,max} + r^c\sigma^c_{k+1}$ |
+//! | 13 | $\varsigma_k$ | $\ge 0$ |
+//!
+//! # Assembly
+//! One function walks every cost and constraint term and hands each matrix entry to a sink. At
+//! construction a pattern sink records the positions (values may be zero); afterwards a value
+//! sink scatters the values into the fixed CSC arrays through a precomputed index map, so the
+//! sparsity pattern never changes and a backend can update its matrices in place.
+
+use fastslow_dynamics::State;
+use fastslow_qp::{CscMatrix, QpError, QpProblem};
+use nalgebra::{SMatrix, Vector5};
+
+/// Inputs per stage: $[v^{cmd}, \omega^{cmd}, {}^d u]$.
+pub const NU: usize = 3;
+/// Augmented state per stage: $[x, y, \theta, v, \omega, d]$.
+pub const NX: usize = 6;
+/// Variables per stage (inputs, state, slack).
+pub const NZ: usize = NU + NX + 1;
+/// Rows per stage.
+pub const NR: usize = 14;
+
+/// Nonzero pattern of $A_s$ of eq. (31) (row, column).
+const A_PATTERN: [(usize, usize); 10] = [
+    (0, 0),
+    (0, 2),
+    (0, 3),
+    (1, 1),
+    (1, 2),
+    (1, 3),
+    (2, 2),
+    (2, 4),
+    (3, 3),
+    (4, 4),
+];
+/// Nonzero pattern of $B$ of eq. (31).
+const B_PATTERN: [(usize, usize); 2] = [(3, 0), (4, 1)];
+
+/// Index of input `i` of stage `k`.
+pub fn iu(k: usize, i: usize) -> usize {
+    NZ * k + i
+}
+/// Index of component `j` of the augmented state $s_{k+1}$ produced by stage `k`.
+pub fn is(k: usize, j: usize) -> usize {
+    NZ * k + NU + j
+}
+/// Index of the slack of stage `k`.
+pub fn islack(k: usize) -> usize {
+    NZ * k + NU + NX
+}
+/// First row of stage `k`.
+pub fn row(k: usize) -> usize {
+    NR * k
+}
+
+/// Everything stage $k$ contributes, computed by the controller at the linearisation point.
+/// Quantities "of the state" refer to $s_{k+1}$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageData {
+    /// $A_k = \partial f/\partial s$ at $(\bar s_k, \bar u_k)$.
+    pub a: SMatrix<f64, 5, 5>,
+    /// $B_k = \partial f/\partial u$.
+    pub b: SMatrix<f64, 5, 2>,
+    /// $f(\bar s_k, \bar u_k)$.
+    pub f: Vector5<f64>,
+    /// Lag error at $\bar s_{k+1}$ and its gradient in $(x, y, d)$.
+    pub lag: f64,
+    /// Gradient of the lag error.
+    pub d_lag: [f64; 3],
+    /// Contouring error at $\bar s_{k+1}$.
+    pub contouring: f64,
+    /// Gradient of the contouring error.
+    pub d_contouring: [f64; 3],
+    /// Path heading at $\bar d_{k+1}$, on the branch nearest $\bar\theta_{k+1}$.
+    pub heading_ref: f64,
+    /// Curvature at $\bar d_{k+1}$.
+    pub curvature: f64,
+    /// Speed reference $v^{ref}$ (also the progress-speed reference).
+    pub v_ref: f64,
+    /// Turn-rate reference $v^{ref}\kappa$.
+    pub omega_ref: f64,
+    /// Reference of the speed command.
+    pub v_cmd_ref: f64,
+    /// Reference of the turn-rate command.
+    pub omega_cmd_ref: f64,
+    /// Contouring tightening $r^c\sigma^c_{k+1}$ (m).
+    pub contour_tightening: f64,
+    /// Tightened bound on $\lvert v^{cmd}_k\rvert$.
+    pub v_bound: f64,
+    /// Tightened bound on $\lvert\omega^{cmd}_k\rvert$.
+    pub omega_bound: f64,
+}
+
+impl StageData {
+    /// A placeholder with every field zero (used to build the pattern).
+    pub fn zero() -> Self {
+        Self {
+            a: SMatrix::zeros(),
+            b: SMatrix::zeros(),
+            f: Vector5::zeros(),
+            lag: 0.0,
+            d_lag: [0.0; 3],
+            contouring: 0.0,
+            d_contouring: [0.0; 3],
+            heading_ref: 0.0,
+            curvature: 0.0,
+            v_ref: 0.0,
+            omega_ref: 0.0,
+            v_cmd_ref: 0.0,
+            omega_cmd_ref: 0.0,
+            contour_tightening: 0.0,
+            v_bound: 0.0,
+            omega_bound: 0.0,
+        }
+    }
+}
+
+/// The linearisation point and everything derived from it: the data of one QP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linearisation {
+    /// Measured state $s_0$.
+    pub s0: State,
+    /// Progress $d_0$.
+    pub d0: f64,
+    /// Last applied input $[v^{cmd}, \omega^{cmd}, {}^d u]$ (for the first rate term and row).
+    pub u_prev: [f64; NU],
+    /// Nominal states $\bar s_1 \dots \bar s_N$ with progress, `[x, y, θ, v, ω, d]`.
+    pub z_state: Vec<[f64; NX]>,
+    /// Nominal inputs $\bar u_0 \dots \bar u_{N-1}$.
+    pub z_input: Vec<[f64; NU]>,
+    /// Per-stage data.
+    pub stages: Vec<StageData>,
+}
+
+/// Scalar settings the assembly needs (copied from the configuration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AssemblySettings {
+    /// Step length.
+    pub dt: f64,
+    /// Cost weights.
+    pub weights: crate::config::MpcWeights,
+    /// Contouring limit.
+    pub e_c_max: f64,
+    /// Rate limit per step of $v^{cmd}$.
+    pub dv_max: f64,
+    /// Rate limit per step of $\omega^{cmd}$.
+    pub domega_max: f64,
+    /// Largest progress speed.
+    pub progress_max: f64,
+    /// Linear slack penalty.
+    pub slack_linear: f64,
+    /// Quadratic slack penalty.
+    pub slack_quadratic: f64,
+}
+
+trait Sink {
+    fn p(&mut self, i: usize, j: usize, v: f64);
+    fn a(&mut self, r: usize, c: usize, v: f64);
+}
+
+struct PatternSink {
+    p: Vec<(usize, usize, f64)>,
+    a: Vec<(usize, usize, f64)>,
+}
+
+impl Sink for PatternSink {
+    fn p(&mut self, i: usize, j: usize, _v: f64) {
+        self.p.push((i.min(j), i.max(j), 0.0));
+    }
+    fn a(&mut self, r: usize, c: usize, _v: f64) {
+        self.a.push((r, c, 0.0));
+    }
+}
+
+struct ValueSink<'a> {
+    p_nz: &'a mut [f64],
+    p_map: &'a [usize],
+    p_at: usize,
+    a_nz: &'a mut [f64],
+    a_map: &'a [usize],
+    a_at: usize,
+}
+
+impl Sink for ValueSink<'_> {
+    #[inline]
+    fn p(&mut self, _i: usize, _j: usize, v: f64) {
+        self.p_nz[self.p_map[self.p_at]] += v;
+        self.p_at += 1;
+    }
+    #[inline]
+    fn a(&mut self, _r: usize, _c: usize, v: f64) {
+        self.a_nz[self.a_map[self.a_at]] += v;
+        self.a_at += 1;
+    }
+}
+
+/// The QP of the controller with its fixed sparsity pattern.
+#[derive(Debug, Clone)]
+pub struct QpAssembly {
+    horizon: usize,
+    problem: QpProblem,
+    p_map: Vec<usize>,
+    a_map: Vec<usize>,
+}
+
+impl QpAssembly {
+    /// Allocates the QP for `horizon` stages and records its sparsity pattern.
+    ///
+    /// # Errors
+    /// [`QpError`] if the pattern cannot be built (cannot happen for a positive horizon).
+    pub fn new(horizon: usize, settings: &AssemblySettings) -> Result<Self, QpError> {
+        let n = NZ * horizon;
+        let m = NR * horizon;
+        let lin = Linearisation {
+            s0: State::zeros(),
+            d0: 0.0,
+            u_prev: [0.0; NU],
+            z_state: vec![[0.0; NX]; horizon],
+            z_input: vec![[0.0; NU]; horizon],
+            stages: vec![StageData::zero(); horizon],
+        };
+        let mut sink = PatternSink {
+            p: Vec::new(),
+            a: Vec::new(),
+        };
+        let (mut q, mut l, mut u) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+        walk(horizon, settings, &lin, &mut sink, &mut q, &mut l, &mut u);
+        let p = CscMatrix::from_triplets(n, n, &sink.p)?;
+        let a = CscMatrix::from_triplets(m, n, &sink.a)?;
+        let locate = |mat: &CscMatrix, r: usize, c: usize| -> usize {
+            let (s, e) = (mat.colptr[c], mat.colptr[c + 1]);
+            s + mat.rowval[s..e]
+                .binary_search(&r)
+                .expect("every recorded entry is in the pattern")
+        };
+        let p_map = sink.p.iter().map(|&(r, c, _)| locate(&p, r, c)).collect();
+        let a_map = sink.a.iter().map(|&(r, c, _)| locate(&a, r, c)).collect();
+        Ok(Self {
+            horizon,
+            problem: QpProblem { p, q, a, l, u },
+            p_map,
+            a_map,
+        })
+    }
+
+    /// The current QP.
+    pub fn problem(&self) -> &QpProblem {
+        &self.problem
+    }
+
+    /// Number of stages.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Overwrites every value of the QP from `lin`, keeping the pattern.
+    pub fn update(&mut self, settings: &AssemblySettings, lin: &Linearisation) {
+        let pr = &mut self.problem;
+        pr.p.nzval.iter_mut().for_each(|v| *v = 0.0);
+        pr.a.nzval.iter_mut().for_each(|v| *v = 0.0);
+        pr.q.iter_mut().for_each(|v| *v = 0.0);
+        let mut sink = ValueSink {
+            p_nz: &mut pr.p.nzval,
+            p_map: &self.p_map,
+            p_at: 0,
+            a_nz: &mut pr.a.nzval,
+            a_map: &self.a_map,
+            a_at: 0,
+        };
+        walk(
+            self.horizon,
+            settings,
+            lin,
+            &mut sink,
+            &mut pr.q,
+            &mut pr.l,
+            &mut pr.u,
+        );
+        debug_assert_eq!(sink.p_at, self.p_map.len());
+        debug_assert_eq!(sink.a_at, self.a_map.len());
+    }
+}
+
+/// Adds $\tfrac12 w (\mathbf c^T z_{idx} + c_0)^2$ to the cost.
+#[inline]
+fn quad<S: Sink>(sink: &mut S, q: &mut [f64], w: f64, idx: &[usize], coef: &[f64], c0: f64) {
+    for a in 0..idx.len() {
+        for b in a..idx.len() {
+            sink.p(idx[a], idx[b], w * coef[a] * coef[b]);
+        }
+        q[idx[a]] += w * c0 * coef[a];
+    }
+}
+
+/// Walks every cost term and constraint row in a fixed order (see the module docs).
+fn walk<S: Sink>(
+    horizon: usize,
+    st: &AssemblySettings,
+    lin: &Linearisation,
+    sink: &mut S,
+    q: &mut [f64],
+    l: &mut [f64],
+    u: &mut [f64],
+) {
+    let w = &st.weights;
+    let inf = f64::INFINITY;
+    for k in 0..horizon {
+        let sd = &lin.stages[k];
+        let zs = &lin.z_state[k];
+        let r0 = row(k);
+        let (ix, iy, ith, iv, iom, id) =
+            (is(k, 0), is(k, 1), is(k, 2), is(k, 3), is(k, 4), is(k, 5));
+        let xyd = [ix, iy, id];
+        let pbar = [zs[0], zs[1], zs[5]];
+
+        // ---- cost on s_{k+1} (19) ----
+        let c_lag = sd.lag - dot3(&sd.d_lag, &pbar);
+        quad(sink, q, w.lag, &xyd, &sd.d_lag, c_lag);
+        let c_con = sd.contouring - dot3(&sd.d_contouring, &pbar);
+        quad(sink, q, w.contouring, &xyd, &sd.d_contouring, c_con);
+        // e^θ ≈ θ − (φ̄ + κ (d − d̄)).
+        let c_head = -(sd.heading_ref - sd.curvature * zs[5]);
+        quad(
+            sink,
+            q,
+            w.heading,
+            &[ith, id],
+            &[1.0, -sd.curvature],
+            c_head,
+        );
+        quad(sink, q, w.speed, &[iv], &[1.0], -sd.v_ref);
+        quad(sink, q, w.turn_rate, &[iom], &[1.0], -sd.omega_ref);
+
+        // ---- cost on u_k: from references, rates ----
+        let refs = [sd.v_cmd_ref, sd.omega_cmd_ref, sd.v_ref];
+        let wref = [w.v_cmd, w.omega_cmd, w.progress];
+        let wrate = [w.v_cmd_rate, w.omega_cmd_rate, w.progress_rate];
+        for i in 0..NU {
+            quad(sink, q, wref[i], &[iu(k, i)], &[1.0], -refs[i]);
+            if k == 0 {
+                quad(sink, q, wrate[i], &[iu(0, i)], &[1.0], -lin.u_prev[i]);
+            } else {
+                quad(
+                    sink,
+                    q,
+                    wrate[i],
+                    &[iu(k - 1, i), iu(k, i)],
+                    &[-1.0, 1.0],
+                    0.0,
+                );
+            }
+        }
+        // ---- slack: exact L1 penalty plus a small quadratic ----
+        sink.p(islack(k), islack(k), st.slack_quadratic);
+        q[islack(k)] += st.slack_linear;
+
+        // ---- rows 0-4: linearised dynamics (31) ----
+        let ubar = &lin.z_input[k];
+        let mut rhs = sd.f;
+        rhs[3] -= sd.b[(3, 0)] * ubar[0];
+        rhs[4] -= sd.b[(4, 1)] * ubar[1];
+        for j in 0..5 {
+            sink.a(r0 + j, is(k, j), 1.0);
+        }
+        if k > 0 {
+            let prev = &lin.z_state[k - 1];
+            for &(j, i) in &A_PATTERN {
+                sink.a(r0 + j, is(k - 1, i), -sd.a[(j, i)]);
+                rhs[j] -= sd.a[(j, i)] * prev[i];
+            }
+        }
+        // With s_0 fixed, A_0 (s_0 − s̄_0) vanishes: s̄_0 = s_0.
+        for &(j, i) in &B_PATTERN {
+            sink.a(r0 + j, iu(k, i), -sd.b[(j, i)]);
+        }
+        for j in 0..5 {
+            l[r0 + j] = rhs[j];
+            u[r0 + j] = rhs[j];
+        }
+        // ---- row 5: progress (18) ----
+        sink.a(r0 + 5, id, 1.0);
+        sink.a(r0 + 5, iu(k, 2), -st.dt);
+        if k > 0 {
+            sink.a(r0 + 5, is(k - 1, 5), -1.0);
+            l[r0 + 5] = 0.0;
+            u[r0 + 5] = 0.0;
+        } else {
+            l[r0 + 5] = lin.d0;
+            u[r0 + 5] = lin.d0;
+        }
+        // ---- rows 6-8: (tightened) input box ----
+        for i in 0..NU {
+            sink.a(r0 + 6 + i, iu(k, i), 1.0);
+        }
+        l[r0 + 6] = -sd.v_bound;
+        u[r0 + 6] = sd.v_bound;
+        l[r0 + 7] = -sd.omega_bound;
+        u[r0 + 7] = sd.omega_bound;
+        l[r0 + 8] = 0.0;
+        u[r0 + 8] = st.progress_max;
+        // ---- rows 9-10: input rates ----
+        let dmax = [st.dv_max, st.domega_max];
+        for i in 0..2 {
+            sink.a(r0 + 9 + i, iu(k, i), 1.0);
+            if k > 0 {
+                sink.a(r0 + 9 + i, iu(k - 1, i), -1.0);
+                l[r0 + 9 + i] = -dmax[i];
+                u[r0 + 9 + i] = dmax[i];
+            } else {
+                l[r0 + 9 + i] = lin.u_prev[i] - dmax[i];
+                u[r0 + 9 + i] = lin.u_prev[i] + dmax[i];
+            }
+        }
+        // ---- rows 11-13: contouring chance constraint (24) with slack ----
+        for (t, &c) in xyd.iter().enumerate() {
+            sink.a(r0 + 11, c, sd.d_contouring[t]);
+        }
+        sink.a(r0 + 11, islack(k), -1.0);
+        for (t, &c) in xyd.iter().enumerate() {
+            sink.a(r0 + 12, c, sd.d_contouring[t]);
+        }
+        sink.a(r0 + 12, islack(k), 1.0);
+        sink.a(r0 + 13, islack(k), 1.0);
+        l[r0 + 11] = -inf;
+        u[r0 + 11] = st.e_c_max - sd.contour_tightening - c_con;
+        l[r0 + 12] = -st.e_c_max + sd.contour_tightening - c_con;
+        u[r0 + 12] = inf;
+        l[r0 + 13] = 0.0;
+        u[r0 + 13] = inf;
+    }
+}
+
+#[inline]
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}

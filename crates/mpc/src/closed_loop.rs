@@ -1,0 +1,153 @@
+//! Driving a plant with the controller for one run.
+//!
+//! The plant is anything that implements [`ClosedLoopPlant`] (the simulator's plant through a
+//! thin wrapper, a real robot's interface); the model comes from a callback so that a learner
+//! can update it from the data of each step.
+
+use fastslow_dynamics::{Input, RobotModel, State};
+use fastslow_qp::QpStatus;
+
+use crate::controller::{ControlOutput, MpcController};
+use crate::error::MpcError;
+use crate::path_ref::PathReference;
+
+/// A plant the closed loop can drive at the controller's period.
+pub trait ClosedLoopPlant {
+    /// The state as the controller sees it (after localisation noise, if any).
+    fn measure(&mut self) -> State;
+
+    /// Applies `command` for one control period.
+    fn apply(&mut self, command: &Input);
+}
+
+/// One step of a closed-loop run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRecord {
+    /// Step index.
+    pub k: usize,
+    /// The measured state the controller used.
+    pub state: State,
+    /// The command applied.
+    pub command: Input,
+    /// Progress $d_0$ (m).
+    pub progress: f64,
+    /// Contouring (lateral) error of the measured position (m).
+    pub e_c: f64,
+    /// Lag error (m).
+    pub e_lag: f64,
+    /// Predicted σ of the contouring error one step ahead (m).
+    pub sigma_ec: f64,
+    /// Contouring slack used by the plan (m).
+    pub slack_used: f64,
+    /// Status of the last QP of the step.
+    pub status: QpStatus,
+    /// Whether the step used the fallback.
+    pub fallback: bool,
+    /// Wall-clock time of the control step (s).
+    pub step_time: f64,
+}
+
+impl StepRecord {
+    fn from_output(k: usize, state: State, out: &ControlOutput) -> Self {
+        Self {
+            k,
+            state,
+            command: out.command,
+            progress: out.progress,
+            e_c: out.e_c,
+            e_lag: out.e_lag,
+            sigma_ec: out.sigma_ec,
+            slack_used: out.slack_used,
+            status: out.status,
+            fallback: out.fallback,
+            step_time: out.timing.total.as_secs_f64(),
+        }
+    }
+}
+
+/// The record of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoopRun {
+    /// One record per control step.
+    pub records: Vec<StepRecord>,
+    /// True when the controller reported the end of the path before the step limit.
+    pub finished: bool,
+}
+
+impl ClosedLoopRun {
+    /// RMS contouring error over the run (m).
+    pub fn rms_contouring(&self) -> f64 {
+        let n = self.records.len().max(1) as f64;
+        (self.records.iter().map(|r| r.e_c * r.e_c).sum::<f64>() / n).sqrt()
+    }
+
+    /// Largest absolute contouring error (m).
+    pub fn max_contouring(&self) -> f64 {
+        self.records.iter().map(|r| r.e_c.abs()).fold(0.0, f64::max)
+    }
+
+    /// Mean measured speed (m/s).
+    pub fn mean_speed(&self) -> f64 {
+        let n = self.records.len().max(1) as f64;
+        self.records.iter().map(|r| r.state[3]).sum::<f64>() / n
+    }
+
+    /// Largest measured speed (m/s).
+    pub fn top_speed(&self) -> f64 {
+        self.records.iter().map(|r| r.state[3]).fold(0.0, f64::max)
+    }
+
+    /// Steps that used the fallback.
+    pub fn fallbacks(&self) -> usize {
+        self.records.iter().filter(|r| r.fallback).count()
+    }
+
+    /// Steps whose plan used more than 1 mm of contouring slack.
+    pub fn slack_steps(&self) -> usize {
+        self.records.iter().filter(|r| r.slack_used > 1e-3).count()
+    }
+
+    /// Median and largest control step time (s).
+    pub fn step_time_median_max(&self) -> (f64, f64) {
+        let mut t: Vec<f64> = self.records.iter().map(|r| r.step_time).collect();
+        if t.is_empty() {
+            return (0.0, 0.0);
+        }
+        t.sort_by(f64::total_cmp);
+        (t[t.len() / 2], t[t.len() - 1])
+    }
+}
+
+/// Runs the controller on `plant` until the end of the path or `max_steps` steps.
+///
+/// At each step: measure, ask `model_for` for the model (it sees the step index and the measured
+/// state, so a learner can update from the last transition), compute the command, apply it.
+///
+/// # Errors
+/// Any [`MpcError`] from [`MpcController::step`] (bad state or model).
+pub fn run_closed_loop<P, Pl, F>(
+    controller: &mut MpcController<P>,
+    plant: &mut Pl,
+    mut model_for: F,
+    max_steps: usize,
+) -> Result<ClosedLoopRun, MpcError>
+where
+    P: PathReference,
+    Pl: ClosedLoopPlant,
+    F: FnMut(usize, &State) -> RobotModel,
+{
+    let mut records = Vec::with_capacity(max_steps.min(100_000));
+    let mut finished = false;
+    for k in 0..max_steps {
+        let s = plant.measure();
+        let model = model_for(k, &s);
+        let out = controller.step(&s, &model)?;
+        records.push(StepRecord::from_output(k, s, &out));
+        if out.finished {
+            finished = true;
+            break;
+        }
+        plant.apply(&out.command);
+    }
+    Ok(ClosedLoopRun { records, finished })
+}

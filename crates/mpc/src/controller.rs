@@ -1,0 +1,841 @@
+//! The MPCC controller: progress tracking, SQP over the allocated QP, tightening from the
+//! propagated covariance, fallback.
+//!
+//! # One control step ([`MpcController::step`])
+//! 1. Progress $d_0$ from the forward-only [`ProgressTracker`]; the measured heading is moved
+//!    onto the branch of the path heading at $d_0$.
+//! 2. Initial guess: the previous plan's inputs shifted by one step (last one repeated), rolled
+//!    out through (31) and (18) from the measured state with the learner's mean weights. Without a
+//!    previous plan: hold the measured speed and turn rate.
+//! 3. `sqp_iterations` times: linearise (31), the lag/contouring errors and the heading error
+//!    about the current iterate; propagate the covariance along it under the feedback (32) with the
+//!    configured [`Propagator`]; tighten (24), (26); write the values into the QP (pattern fixed);
+//!    solve; the solution becomes the next iterate.
+//! 4. The command is the first input of the last usable solution, clamped to the actuator and
+//!    rate limits. If no solve of this step was usable, the shifted previous plan is used
+//!    (`fallback = true`); without any plan, a stop: both commands move towards zero at their rate
+//!    limits.
+
+use std::time::{Duration, Instant};
+
+use fastslow_dynamics::{
+    Input, RobotModel, State, jacobian_input, jacobian_state, path::Path, step as model_step,
+};
+use fastslow_propagate::{Feedback, Matrix5, PropagationInput, Propagator, Trajectory};
+use fastslow_qp::{QpBackend, QpSettings, QpStatus};
+
+use crate::assembly::{
+    AssemblySettings, Linearisation, NU, NX, QpAssembly, StageData, is, islack, iu,
+};
+use crate::config::MpcConfig;
+use crate::error::MpcError;
+use crate::path_ref::{PathReference, ProgressTracker, check_path, path_errors, unwrap_near};
+use crate::uncertainty::sigma_along;
+
+/// Wall-clock time of the parts of one control step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTiming {
+    /// The whole step.
+    pub total: Duration,
+    /// Linearisation (Jacobians, path errors, references), all SQP iterations.
+    pub linearise: Duration,
+    /// Covariance propagation, all SQP iterations.
+    pub propagate: Duration,
+    /// Writing values into the QP, all SQP iterations.
+    pub assemble: Duration,
+    /// QP solves, all SQP iterations.
+    pub solve: Duration,
+}
+
+/// What one control step returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlOutput {
+    /// The command to apply $[v^{cmd}, \omega^{cmd}]$: always finite and within the actuator and
+    /// rate limits.
+    pub command: Input,
+    /// Status of the last QP solved in this step ([`QpStatus::NumericalError`] if the backend
+    /// returned an error).
+    pub status: QpStatus,
+    /// Status of each SQP iteration that ran (a failed iteration ends the SQP loop).
+    pub statuses: Vec<QpStatus>,
+    /// Solver iterations of each SQP iteration.
+    pub iterations: Vec<u32>,
+    /// Largest contouring slack of the accepted solution (m); 0 when the tightened contouring
+    /// constraint held over the whole horizon.
+    pub slack_used: f64,
+    /// Predicted standard deviation of the contouring error one step ahead (m), from the
+    /// covariance used by the last QP.
+    pub sigma_ec: f64,
+    /// Largest predicted standard deviation of the contouring error over the horizon (m).
+    pub sigma_ec_max: f64,
+    /// Contouring error of the measured position at $d_0$ (m, positive left of the path).
+    pub e_c: f64,
+    /// Lag error of the measured position at $d_0$ (m).
+    pub e_lag: f64,
+    /// Heading error $\theta - \varphi(d_0)$ (rad).
+    pub e_heading: f64,
+    /// Progress $d_0$ (m).
+    pub progress: f64,
+    /// True when $d_0$ is within 5 cm of the end of the path.
+    pub finished: bool,
+    /// True when no QP of this step was usable and the command came from the shifted previous
+    /// plan (or the stop command).
+    pub fallback: bool,
+    /// Predicted mean states $\bar s_1 \dots \bar s_N$ of the plan.
+    pub plan: Vec<State>,
+    /// Planned commands $u_0 \dots u_{N-1}$.
+    pub plan_inputs: Vec<Input>,
+    /// Planned progress $d_1 \dots d_N$.
+    pub plan_progress: Vec<f64>,
+    /// Time spent in this step.
+    pub timing: StepTiming,
+}
+
+/// Counters over the controller's life (since construction or [`MpcController::reset`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MpcStats {
+    /// Control steps.
+    pub steps: u64,
+    /// Steps that used the fallback.
+    pub fallbacks: u64,
+    /// QP solves with a status that is not usable (or a non-finite solution).
+    pub failed_solves: u64,
+    /// QP solves where the backend returned an error.
+    pub qp_errors: u64,
+    /// Steps whose accepted plan used contouring slack (> 1 mm).
+    pub slack_steps: u64,
+    /// Propagations that failed (the tightening then uses the largest allowed values).
+    pub propagation_failures: u64,
+}
+
+/// The tube MPCC path-following controller. See the [module docs](self).
+pub struct MpcController<P: PathReference = Path> {
+    config: MpcConfig,
+    path: P,
+    settings: AssemblySettings,
+    qp: QpAssembly,
+    backend: Box<dyn QpBackend>,
+    propagator: Box<dyn Propagator + Send>,
+    traj: Trajectory,
+    tracker: ProgressTracker,
+    lin: Linearisation,
+    /// Nominal states $\bar s_0..\bar s_N$ of the iterate (without $d$).
+    s_nom: Vec<State>,
+    /// Nominal commands of the iterate, for the propagator.
+    cmds: Vec<Input>,
+    cov0: Matrix5,
+    has_plan: bool,
+    last_input: [f64; NU],
+    stats: MpcStats,
+}
+
+impl<P: PathReference> std::fmt::Debug for MpcController<P> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MpcController")
+            .field("config", &self.config)
+            .field("backend", &self.backend.name())
+            .field("propagator", &self.propagator.name())
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<P: PathReference> MpcController<P> {
+    /// Builds the controller: checks the configuration and the path, creates the backend and the
+    /// propagator by name, and allocates the QP once.
+    ///
+    /// # Errors
+    /// [`MpcError::Config`] for a bad field or an unknown propagator, [`MpcError::Path`] for a
+    /// path that cannot be followed, [`MpcError::Qp`] for an unknown backend.
+    pub fn new(config: MpcConfig, path: P) -> Result<Self, MpcError> {
+        config.check()?;
+        check_path(&path)?;
+        let qp_settings = QpSettings {
+            time_limit: config.qp_time_limit,
+            ..QpSettings::default()
+        };
+        let backend = fastslow_qp::backend_by_name(&config.backend, qp_settings)?;
+        let propagator =
+            fastslow_propagate::propagator_by_name(&config.propagator, config.propagator_seed)
+                .map_err(|e| MpcError::Config(format!("propagator: {e}")))?;
+        let settings = AssemblySettings {
+            dt: config.dt,
+            weights: config.weights,
+            e_c_max: config.e_c_max,
+            dv_max: config.limits.v_rate_max * config.dt,
+            domega_max: config.limits.omega_rate_max * config.dt,
+            progress_max: config.limits.progress_max,
+            slack_linear: config.slack_linear,
+            slack_quadratic: config.slack_quadratic,
+        };
+        let n = config.horizon;
+        let qp = QpAssembly::new(n, &settings)?;
+        let cov0 = Matrix5::from_diagonal(&nalgebra::Vector5::from_column_slice(
+            &config.initial_cov_diag,
+        ));
+        Ok(Self {
+            tracker: ProgressTracker::new(config.progress_search),
+            settings,
+            qp,
+            backend,
+            propagator,
+            traj: Trajectory::new(n),
+            lin: Linearisation {
+                s0: State::zeros(),
+                d0: 0.0,
+                u_prev: [0.0; NU],
+                z_state: vec![[0.0; NX]; n],
+                z_input: vec![[0.0; NU]; n],
+                stages: vec![StageData::zero(); n],
+            },
+            s_nom: vec![State::zeros(); n + 1],
+            cmds: vec![Input::zeros(); n],
+            cov0,
+            has_plan: false,
+            last_input: [0.0; NU],
+            stats: MpcStats::default(),
+            config,
+            path,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MpcConfig {
+        &self.config
+    }
+
+    /// The path being followed.
+    pub fn path(&self) -> &P {
+        &self.path
+    }
+
+    /// Counters since construction or the last reset.
+    pub fn stats(&self) -> MpcStats {
+        self.stats
+    }
+
+    /// The QP of the last SQP iteration (for inspection and tests).
+    pub fn qp(&self) -> &fastslow_qp::QpProblem {
+        self.qp.problem()
+    }
+
+    /// The name of the QP backend.
+    pub fn backend_name(&self) -> &'static str {
+        self.backend.name()
+    }
+
+    /// Set-up counters of the QP backend (rebuilds versus in-place updates).
+    pub fn backend_stats(&self) -> fastslow_qp::QpStats {
+        self.backend.stats()
+    }
+
+    /// Starts a new run on the same path: forgets progress, plan, last command and counters.
+    /// The QP stays allocated.
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+        self.has_plan = false;
+        self.last_input = [0.0; NU];
+        self.stats = MpcStats::default();
+    }
+
+    /// Tells the controller which command is currently applied (e.g. the robot starts moving):
+    /// the first rate constraint is taken against it. Clamped to the actuator limits.
+    pub fn set_last_command(&mut self, u: &Input) {
+        let lim = &self.config.limits;
+        self.last_input[0] = finite_or(u[0], 0.0).clamp(-lim.v_max, lim.v_max);
+        self.last_input[1] = finite_or(u[1], 0.0).clamp(-lim.omega_max, lim.omega_max);
+    }
+
+    /// One control step from the measured state and the learner's current model.
+    ///
+    /// # Errors
+    /// [`MpcError::Input`] when the state has a non-finite entry or a model is not valid
+    /// ([`fastslow_dynamics::ActuatorModel::is_valid`]). Solver failures are not errors: see
+    /// [`ControlOutput::fallback`].
+    pub fn step(
+        &mut self,
+        measured: &State,
+        model: &RobotModel,
+    ) -> Result<ControlOutput, MpcError> {
+        let t_start = Instant::now();
+        if let Some(i) = measured.iter().position(|v| !v.is_finite()) {
+            return Err(MpcError::Input(format!(
+                "measured state component {i} is {}",
+                measured[i]
+            )));
+        }
+        if !model.v.is_valid() {
+            return Err(MpcError::Input(
+                "speed actuator model is not valid (non-finite, or covariance not PSD)".into(),
+            ));
+        }
+        if !model.omega.is_valid() {
+            return Err(MpcError::Input(
+                "turn-rate actuator model is not valid (non-finite, or covariance not PSD)".into(),
+            ));
+        }
+        let n = self.config.horizon;
+        let mut timing = StepTiming::default();
+
+        // 1. Progress and heading branch.
+        let d0 = self.tracker.update(&self.path, measured[0], measured[1]);
+        let r0 = path_errors(&self.path, measured[0], measured[1], d0);
+        let mut s0 = *measured;
+        s0[2] = unwrap_near(measured[2], r0.reference.heading);
+        self.lin.s0 = s0;
+        self.lin.d0 = d0;
+        self.lin.u_prev = self.last_input;
+
+        // 2. Initial guess: shifted previous plan (or hold the current rates), rolled out.
+        let had_plan = self.has_plan;
+        if had_plan {
+            self.lin.z_input.rotate_left(1);
+            self.lin.z_input[n - 1] = self.lin.z_input[n.saturating_sub(2)];
+        } else {
+            let lim = &self.config.limits;
+            let guess = [
+                s0[3].clamp(-lim.v_max, lim.v_max),
+                s0[4].clamp(-lim.omega_max, lim.omega_max),
+                s0[3].clamp(0.0, lim.progress_max),
+            ];
+            self.lin.z_input.iter_mut().for_each(|u| *u = guess);
+        }
+        self.rollout(model);
+
+        // 3. SQP.
+        let mut statuses = Vec::with_capacity(self.config.sqp_iterations);
+        let mut iterations = Vec::with_capacity(self.config.sqp_iterations);
+        let mut accepted = false;
+        let mut slack_used = 0.0;
+        let (mut sigma_ec, mut sigma_ec_max) = (0.0, 0.0);
+        for _ in 0..self.config.sqp_iterations {
+            let t = Instant::now();
+            self.linearise(model);
+            timing.linearise += t.elapsed();
+
+            let t = Instant::now();
+            let (s1, smax) = self.tighten(model);
+            sigma_ec = s1;
+            sigma_ec_max = smax;
+            timing.propagate += t.elapsed();
+
+            let t = Instant::now();
+            self.qp.update(&self.settings, &self.lin);
+            timing.assemble += t.elapsed();
+
+            let t = Instant::now();
+            let result = self.backend.solve(self.qp.problem());
+            timing.solve += t.elapsed();
+            match result {
+                Ok(sol) => {
+                    statuses.push(sol.status);
+                    iterations.push(sol.iterations);
+                    let finite =
+                        sol.x.len() == self.qp.problem().n() && sol.x.iter().all(|v| v.is_finite());
+                    if sol.status.is_usable() && finite {
+                        accepted = true;
+                        slack_used = 0.0;
+                        for k in 0..n {
+                            for i in 0..NU {
+                                self.lin.z_input[k][i] = sol.x[iu(k, i)];
+                            }
+                            for j in 0..NX {
+                                self.lin.z_state[k][j] = sol.x[is(k, j)];
+                            }
+                            let sl: f64 = sol.x[islack(k)];
+                            slack_used = f64::max(slack_used, sl.max(0.0));
+                        }
+                    } else {
+                        self.stats.failed_solves += 1;
+                        break;
+                    }
+                }
+                Err(_) => {
+                    statuses.push(QpStatus::NumericalError);
+                    iterations.push(0);
+                    self.stats.qp_errors += 1;
+                    break;
+                }
+            }
+        }
+
+        // 4. Command.
+        let fallback = !accepted;
+        let raw = if accepted || had_plan {
+            // Accepted: the solution's first input. Fallback with a plan: the iterate still
+            // holds the shifted previous plan (a failed solve does not overwrite it).
+            self.has_plan = true;
+            self.lin.z_input[0]
+        } else {
+            // No plan at all: decelerate both commands towards zero at their rate limits.
+            let (dv, dw) = (self.settings.dv_max, self.settings.domega_max);
+            [
+                toward_zero(self.last_input[0], dv),
+                toward_zero(self.last_input[1], dw),
+                0.0,
+            ]
+        };
+        if fallback {
+            // With a plan, the reported plan is the shifted previous plan as rolled out in 2.
+            self.stats.fallbacks += 1;
+        }
+        let command = self.clamp_command(&raw);
+        self.last_input = [command[0], command[1], finite_or(raw[2], 0.0).max(0.0)];
+        if accepted && slack_used > 1e-3 {
+            self.stats.slack_steps += 1;
+        }
+        self.stats.steps += 1;
+
+        let plan = self
+            .lin
+            .z_state
+            .iter()
+            .map(|z| State::new(z[0], z[1], z[2], z[3], z[4]))
+            .collect();
+        let plan_inputs = self
+            .lin
+            .z_input
+            .iter()
+            .map(|u| Input::new(u[0], u[1]))
+            .collect();
+        let plan_progress = self.lin.z_state.iter().map(|z| z[5]).collect();
+        timing.total = t_start.elapsed();
+        Ok(ControlOutput {
+            command,
+            status: statuses.last().copied().unwrap_or(QpStatus::NumericalError),
+            statuses,
+            iterations,
+            slack_used,
+            sigma_ec,
+            sigma_ec_max,
+            e_c: r0.contouring,
+            e_lag: r0.lag,
+            e_heading: s0[2] - r0.reference.heading,
+            progress: d0,
+            finished: d0 >= self.path.length() - 0.05,
+            fallback,
+            plan,
+            plan_inputs,
+            plan_progress,
+            timing,
+        })
+    }
+
+    /// Rolls the iterate's inputs out from $s_0$, $d_0$ through (31) and (18).
+    fn rollout(&mut self, model: &RobotModel) {
+        let w = model.weights();
+        let dt = self.config.dt;
+        let mut s = self.lin.s0;
+        let mut d = self.lin.d0;
+        for k in 0..self.config.horizon {
+            let u = self.lin.z_input[k];
+            s = model_step(&s, &Input::new(u[0], u[1]), &w, dt);
+            d += dt * u[2];
+            let z = &mut self.lin.z_state[k];
+            z[..5].copy_from_slice(s.as_slice());
+            z[5] = d;
+        }
+    }
+
+    /// Jacobians, path errors and references of every stage at the current iterate.
+    fn linearise(&mut self, model: &RobotModel) {
+        let w = model.weights();
+        let dt = self.config.dt;
+        let cfg = &self.config;
+        let k_v = steady_state_gain(model.v.w[0], model.v.w[1]);
+        let k_w = steady_state_gain(model.omega.w[0], model.omega.w[1]);
+        self.s_nom[0] = self.lin.s0;
+        for k in 0..cfg.horizon {
+            let z = self.lin.z_state[k];
+            self.s_nom[k + 1] = State::new(z[0], z[1], z[2], z[3], z[4]);
+        }
+        for k in 0..cfg.horizon {
+            let sk = self.s_nom[k];
+            let ub = self.lin.z_input[k];
+            let uk = Input::new(ub[0], ub[1]);
+            self.cmds[k] = uk;
+            let z = self.lin.z_state[k];
+            let e = path_errors(&self.path, z[0], z[1], z[5]);
+            let kappa = e.reference.curvature;
+            let v_ref = speed_reference(cfg, kappa);
+            let omega_ref = v_ref * kappa;
+            let sd = &mut self.lin.stages[k];
+            sd.a = jacobian_state(&sk, &uk, &w, dt);
+            sd.b = jacobian_input(&sk, &uk, &w, dt);
+            sd.f = model_step(&sk, &uk, &w, dt);
+            sd.lag = e.lag;
+            sd.d_lag = e.d_lag;
+            sd.contouring = e.contouring;
+            sd.d_contouring = e.d_contouring;
+            sd.heading_ref = unwrap_near(e.reference.heading, z[2]);
+            // The heading error is linearised in d with dφ/dd = σ κ.
+            sd.curvature = kappa * e.reference.speed;
+            sd.v_ref = v_ref;
+            sd.omega_ref = omega_ref;
+            sd.v_cmd_ref = v_ref / k_v;
+            sd.omega_cmd_ref = omega_ref / k_w;
+        }
+    }
+
+    /// Propagates the covariance along the iterate and writes the tightened bounds into the
+    /// stages. Returns $(\sigma^c_1, \max_k \sigma^c_k)$.
+    fn tighten(&mut self, model: &RobotModel) -> (f64, f64) {
+        let cfg = &self.config;
+        let feedback = Feedback {
+            k_v: cfg.tube.k_v,
+            k_theta: cfg.tube.k_theta,
+        };
+        let input = PropagationInput {
+            mean: self.lin.s0,
+            cov: self.cov0,
+            model: *model,
+            commands: &self.cmds,
+            feedback,
+            dt: cfg.dt,
+        };
+        let ok = self.propagator.propagate(&input, &mut self.traj).is_ok();
+        if !ok {
+            self.stats.propagation_failures += 1;
+        }
+        let lim = &cfg.limits;
+        let (dv, dw) = (self.settings.dv_max, self.settings.domega_max);
+        // Feasibility of the rate-limited chain: |u_k| ≤ b_k with |u_k − u_{k−1}| ≤ δ has a
+        // solution when b_0 ≥ |u_prev| − δ and b_k ≥ b_{k−1} − δ. The tightening is relaxed
+        // just enough to keep that (by 5 % of δ inside it, for solver tolerance).
+        let mut chain_v = self.lin.u_prev[0].abs().min(lim.v_max);
+        let mut chain_w = self.lin.u_prev[1].abs().min(lim.omega_max);
+        let (mut s1, mut smax) = (0.0_f64, 0.0_f64);
+        for k in 0..cfg.horizon {
+            let (sig_v, sig_th, sig_c) = if ok {
+                let fs = self.traj.feedback_std()[k];
+                let phi = self.lin.stages[k].heading_ref;
+                let nrm = [-phi.sin(), phi.cos()];
+                (fs[0], fs[1], sigma_along(&self.traj.covs()[k + 1], nrm))
+            } else {
+                (f64::INFINITY, f64::INFINITY, f64::INFINITY)
+            };
+            let bv = nonneg(lim.v_max - cfg.r_v * cfg.tube.k_v.abs() * sig_v);
+            let bw = nonneg(lim.omega_max - cfg.r_omega * cfg.tube.k_theta.abs() * sig_th);
+            let bv = bv.max(chain_v - 0.95 * dv).clamp(0.0, lim.v_max);
+            let bw = bw.max(chain_w - 0.95 * dw).clamp(0.0, lim.omega_max);
+            chain_v = bv;
+            chain_w = bw;
+            let sd = &mut self.lin.stages[k];
+            sd.v_bound = bv;
+            sd.omega_bound = bw;
+            // An infinite σ makes the tightened contouring band empty: the slack takes it.
+            let tc = cfg.r_c * sig_c;
+            sd.contour_tightening = if tc.is_finite() {
+                tc
+            } else {
+                2.0 * cfg.e_c_max
+            };
+            if k == 0 {
+                s1 = sig_c;
+            }
+            smax = smax.max(sig_c);
+        }
+        (s1, smax)
+    }
+
+    /// Clamps to the actuator limits and to the rate limits around the last command; non-finite
+    /// entries become the last command.
+    fn clamp_command(&self, raw: &[f64; NU]) -> Input {
+        let lim = &self.config.limits;
+        let (dv, dw) = (self.settings.dv_max, self.settings.domega_max);
+        let lv = self.last_input[0];
+        let lw = self.last_input[1];
+        let v = finite_or(raw[0], lv)
+            .clamp(lv - dv, lv + dv)
+            .clamp(-lim.v_max, lim.v_max);
+        let w = finite_or(raw[1], lw)
+            .clamp(lw - dw, lw + dw)
+            .clamp(-lim.omega_max, lim.omega_max);
+        Input::new(v, w)
+    }
+}
+
+/// Speed reference at curvature `kappa`: the desired speed, capped (when configured) so that
+/// $v^{ref}\lvert\kappa\rvert \le 0.9\,\omega_{max}$ and $v^{ref\,2}\lvert\kappa\rvert \le a_{lat}$.
+pub fn speed_reference(cfg: &MpcConfig, kappa: f64) -> f64 {
+    let mut v = cfg.desired_speed;
+    let k = kappa.abs();
+    if k > 1e-9 {
+        if cfg.curvature_speed_cap {
+            v = v.min(0.9 * cfg.limits.omega_max / k);
+        }
+        if let Some(a) = cfg.max_lateral_accel {
+            v = v.min((a / k).sqrt());
+        }
+    }
+    v
+}
+
+/// Steady-state gain $K = -w_0 / w_1$ of a first-order actuator $\dot y = w_0 u + w_1 y$, used
+/// to turn an output reference into a command reference. For a model that is not a stable lag
+/// ($w_1 \ge -10^{-3}$) or gives an implausible gain, the gain is clamped to $[0.2, 5]$ (1 if
+/// undefined): the command reference then stays sane while the learner's model is poor.
+pub fn steady_state_gain(w0: f64, w1: f64) -> f64 {
+    if w1 < -1e-3 {
+        let k = -w0 / w1;
+        if k.is_finite() {
+            return k.clamp(0.2, 5.0);
+        }
+    }
+    1.0
+}
+
+fn toward_zero(x: f64, step: f64) -> f64 {
+    let x = finite_or(x, 0.0);
+    x.signum() * (x.abs() - step).max(0.0)
+}
+
+fn finite_or(x: f64, fallback: f64) -> f64 {
+    if x.is_finite() { x } else { fallback }
+}
+
+fn nonneg(x: f64) -> f64 {
+    if x.is_finite() { x.max(0.0) } else { 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path_ref::PathSample;
+    use fastslow_dynamics::{ActuatorModel, first_order_weights};
+    use fastslow_qp::objective_value;
+
+    /// Counter-clockwise circle of radius `r` through $(r, 0)$, two laps.
+    struct Circle(f64);
+
+    impl PathReference for Circle {
+        fn length(&self) -> f64 {
+            2.0 * std::f64::consts::TAU * self.0
+        }
+        fn sample(&self, d: f64) -> PathSample {
+            let a = d / self.0;
+            PathSample {
+                x: self.0 * a.cos(),
+                y: self.0 * a.sin(),
+                heading: a + std::f64::consts::FRAC_PI_2,
+                curvature: 1.0 / self.0,
+                speed: 1.0,
+            }
+        }
+    }
+
+    fn model() -> RobotModel {
+        RobotModel {
+            v: ActuatorModel {
+                w: first_order_weights(0.95, 0.5),
+                w_cov: nalgebra::Matrix2::from_diagonal(&nalgebra::Vector2::new(1e-3, 1e-3)),
+                noise_var: 0.01,
+            },
+            omega: ActuatorModel {
+                w: first_order_weights(0.9, 0.3),
+                w_cov: nalgebra::Matrix2::from_diagonal(&nalgebra::Vector2::new(1e-3, 1e-3)),
+                noise_var: 0.01,
+            },
+        }
+    }
+
+    /// A controller linearised about a rollout of arbitrary (non-optimal) inputs from a state off
+    /// the path.
+    fn linearised() -> (MpcController<Circle>, RobotModel) {
+        let mut mpc = MpcController::new(MpcConfig::default(), Circle(8.0)).unwrap();
+        let m = model();
+        mpc.lin.s0 = State::new(8.3, 0.4, 1.4, 1.2, 0.1);
+        mpc.lin.d0 = 0.3;
+        mpc.lin.u_prev = [1.1, 0.2, 1.0];
+        for k in 0..mpc.config.horizon {
+            let t = k as f64 * 0.1;
+            mpc.lin.z_input[k] = [1.5 + 0.3 * t.sin(), 0.25 - 0.05 * t, 1.8 + 0.1 * t];
+        }
+        mpc.rollout(&m);
+        mpc.linearise(&m);
+        mpc.tighten(&m);
+        mpc.qp.update(&mpc.settings, &mpc.lin);
+        (mpc, m)
+    }
+
+    fn z_bar(mpc: &MpcController<Circle>) -> Vec<f64> {
+        let mut z = vec![0.0; mpc.qp.problem().n()];
+        for k in 0..mpc.config.horizon {
+            for i in 0..NU {
+                z[iu(k, i)] = mpc.lin.z_input[k][i];
+            }
+            for j in 0..NX {
+                z[is(k, j)] = mpc.lin.z_state[k][j];
+            }
+        }
+        z
+    }
+
+    /// The nonlinear cost (19) plus the input terms, evaluated directly from the path.
+    fn true_cost(mpc: &MpcController<Circle>, z: &[f64]) -> f64 {
+        let w = &mpc.config.weights;
+        let mut j = 0.0;
+        let mut prev = mpc.lin.u_prev;
+        for k in 0..mpc.config.horizon {
+            let (x, y, th, v, om, d) = (
+                z[is(k, 0)],
+                z[is(k, 1)],
+                z[is(k, 2)],
+                z[is(k, 3)],
+                z[is(k, 4)],
+                z[is(k, 5)],
+            );
+            let e = path_errors(&mpc.path, x, y, d);
+            let phi = unwrap_near(e.reference.heading, th);
+            let kappa = e.reference.curvature;
+            let vr = speed_reference(&mpc.config, kappa);
+            let gv = steady_state_gain(mpc_model().v.w[0], mpc_model().v.w[1]);
+            let gw = steady_state_gain(mpc_model().omega.w[0], mpc_model().omega.w[1]);
+            let u = [z[iu(k, 0)], z[iu(k, 1)], z[iu(k, 2)]];
+            j += 0.5
+                * (w.lag * e.lag.powi(2)
+                    + w.contouring * e.contouring.powi(2)
+                    + w.heading * (th - phi).powi(2)
+                    + w.speed * (v - vr).powi(2)
+                    + w.turn_rate * (om - vr * kappa).powi(2)
+                    + w.v_cmd * (u[0] - vr / gv).powi(2)
+                    + w.omega_cmd * (u[1] - vr * kappa / gw).powi(2)
+                    + w.progress * (u[2] - vr).powi(2)
+                    + w.v_cmd_rate * (u[0] - prev[0]).powi(2)
+                    + w.omega_cmd_rate * (u[1] - prev[1]).powi(2)
+                    + w.progress_rate * (u[2] - prev[2]).powi(2));
+            let sl = z[islack(k)];
+            j += 0.5 * mpc.config.slack_quadratic * sl * sl + mpc.config.slack_linear * sl;
+            prev = u;
+        }
+        j
+    }
+
+    fn mpc_model() -> RobotModel {
+        model()
+    }
+
+    /// The QP's gradient $Pz + q$ at the linearisation point equals the gradient of the true
+    /// nonlinear cost there (Gauss–Newton keeps value and gradient of each squared error).
+    #[test]
+    fn qp_gradient_matches_true_cost_gradient() {
+        let (mpc, _) = linearised();
+        let z = z_bar(&mpc);
+        let qp = mpc.qp.problem();
+        // Pz with P symmetric from its upper triangle.
+        let mut g = qp.q.clone();
+        for c in 0..qp.p.ncols {
+            for t in qp.p.colptr[c]..qp.p.colptr[c + 1] {
+                let r = qp.p.rowval[t];
+                g[r] += qp.p.nzval[t] * z[c];
+                if r != c {
+                    g[c] += qp.p.nzval[t] * z[r];
+                }
+            }
+        }
+        let h = 1e-6;
+        for i in 0..z.len() {
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[i] += h;
+            zm[i] -= h;
+            let fd = (true_cost(&mpc, &zp) - true_cost(&mpc, &zm)) / (2.0 * h);
+            assert!(
+                (fd - g[i]).abs() < 1e-4 * (1.0 + fd.abs()),
+                "variable {i}: finite difference {fd}, QP gradient {}",
+                g[i]
+            );
+        }
+        // And the QP objective differs from the true cost by a constant only: compare the
+        // change along a small step.
+        let dz: Vec<f64> = (0..z.len())
+            .map(|i| 1e-4 * ((i % 7) as f64 - 3.0))
+            .collect();
+        let z2: Vec<f64> = z.iter().zip(&dz).map(|(a, b)| a + b).collect();
+        let dq = objective_value(&qp.p, &qp.q, &z2) - objective_value(&qp.p, &qp.q, &z);
+        let dt = true_cost(&mpc, &z2) - true_cost(&mpc, &z);
+        assert!((dq - dt).abs() < 1e-3 * dt.abs().max(1e-3), "{dq} vs {dt}");
+    }
+
+    /// Every row has its intended meaning at the linearisation point: the dynamics rows hold
+    /// with equality (the point is a rollout of (31) and (18)), the contouring rows read the
+    /// contouring error, the input rows read the inputs and their differences.
+    #[test]
+    fn constraint_rows_have_their_meaning() {
+        let (mpc, _) = linearised();
+        let z = z_bar(&mpc);
+        let qp = mpc.qp.problem();
+        let az = qp.a.mul_vec(&z);
+        let emax = mpc.config.e_c_max;
+        for k in 0..mpc.config.horizon {
+            let r = crate::assembly::row(k);
+            for j in 0..6 {
+                assert!(
+                    (az[r + j] - qp.l[r + j]).abs() < 1e-9 && qp.l[r + j] == qp.u[r + j],
+                    "dynamics row {j} of stage {k}"
+                );
+            }
+            let zi = mpc.lin.z_input[k];
+            assert!((az[r + 6] - zi[0]).abs() < 1e-12);
+            assert!((az[r + 7] - zi[1]).abs() < 1e-12);
+            assert!((az[r + 8] - zi[2]).abs() < 1e-12);
+            let prev = if k == 0 {
+                [0.0, 0.0]
+            } else {
+                [mpc.lin.z_input[k - 1][0], mpc.lin.z_input[k - 1][1]]
+            };
+            assert!((az[r + 9] - (zi[0] - prev[0])).abs() < 1e-12);
+            assert!((az[r + 10] - (zi[1] - prev[1])).abs() < 1e-12);
+            let sd = &mpc.lin.stages[k];
+            let zs = mpc.lin.z_state[k];
+            let ec = path_errors(&mpc.path, zs[0], zs[1], zs[5]).contouring;
+            // Row 11: e_c ≤ e_max − r σ  ⇔  az − u = e_c − (e_max − r σ).
+            let lhs = az[r + 11] - qp.u[r + 11];
+            assert!((lhs - (ec - (emax - sd.contour_tightening))).abs() < 1e-9);
+            let lhs = az[r + 12] - qp.l[r + 12];
+            assert!((lhs - (ec + (emax - sd.contour_tightening))).abs() < 1e-9);
+            // Σ_0 = 0 and the weights act on v, ω first: position uncertainty appears at s_2,
+            // speed and heading uncertainty (which tighten u_k) at s_1 and s_2.
+            if k >= 1 {
+                assert!(
+                    sd.contour_tightening > 0.0,
+                    "the covariance grew, stage {k}"
+                );
+                assert!(sd.v_bound < mpc.config.limits.v_max, "stage {k}");
+            } else {
+                assert_eq!(sd.contour_tightening, 0.0);
+                assert_eq!(sd.v_bound, mpc.config.limits.v_max);
+            }
+            if k >= 2 {
+                assert!(sd.omega_bound < mpc.config.limits.omega_max, "stage {k}");
+            }
+            assert!(sd.v_bound >= 0.0 && sd.omega_bound >= 0.0);
+        }
+        // The first rate row is bounded around the last applied command.
+        let dv = mpc.config.limits.v_rate_max * mpc.config.dt;
+        assert!((qp.l[9] - (1.1 - dv)).abs() < 1e-12 && (qp.u[9] - (1.1 + dv)).abs() < 1e-12);
+        qp.validate().unwrap();
+    }
+
+    /// Updating the values keeps the sparsity pattern (so backends update in place).
+    #[test]
+    fn update_keeps_pattern() {
+        let (mut mpc, m) = linearised();
+        let before = mpc.qp.problem().clone();
+        mpc.lin.z_input[3][1] = -0.7;
+        mpc.rollout(&m);
+        mpc.linearise(&m);
+        mpc.tighten(&m);
+        mpc.qp.update(&mpc.settings, &mpc.lin);
+        let after = mpc.qp.problem();
+        assert!(before.p.same_pattern(&after.p) && before.a.same_pattern(&after.a));
+        assert_ne!(before.a.nzval, after.a.nzval);
+    }
+
+    #[test]
+    fn steady_state_gain_is_sane() {
+        let w = first_order_weights(0.8, 0.4);
+        assert!((steady_state_gain(w[0], w[1]) - 0.8).abs() < 1e-12);
+        assert_eq!(steady_state_gain(1.0, 0.5), 1.0);
+        assert_eq!(steady_state_gain(100.0, -1.0), 5.0);
+    }
+}

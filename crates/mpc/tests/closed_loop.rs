@@ -1,0 +1,61 @@
+//! Closed loop on the simulated Grizzly with the static nominal model.
+
+mod common;
+
+use common::{SimPlant, max_abs, rms, static_model};
+use fastslow_mpc::{MpcConfig, MpcController, run_closed_loop};
+use fastslow_sim::{Course, Plant, PlantConfig};
+
+fn circle_run(backend: &str) {
+    let course = Course::circle();
+    let plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let mut sim = SimPlant::new(plant);
+    let config = MpcConfig {
+        backend: backend.into(),
+        desired_speed: 2.0,
+        ..MpcConfig::default()
+    };
+    let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+    let model = static_model();
+    // Two laps of 40 m at 2 m/s take 40 s: 600 steps is ample.
+    let run = run_closed_loop(&mut mpc, &mut sim, |_, _| model, 600).unwrap();
+    let lat = &sim.true_lateral;
+    let (t_med, t_max) = run.step_time_median_max();
+    eprintln!(
+        "{backend}: steps {}, finished {}, true lateral RMS {:.3} max {:.3}, measured e_c RMS {:.3}, \
+         mean speed {:.2}, top {:.2}, fallbacks {}, slack steps {}, step time median {:.2} ms max {:.2} ms",
+        run.records.len(),
+        run.finished,
+        rms(lat),
+        max_abs(lat),
+        run.rms_contouring(),
+        run.mean_speed(),
+        run.top_speed(),
+        run.fallbacks(),
+        run.slack_steps(),
+        1e3 * t_med,
+        1e3 * t_max
+    );
+    assert!(run.finished, "the controller finished both laps");
+    assert!(sim.plant.finished() || sim.plant.progress() > course.path().length() - 0.5);
+    assert!(
+        max_abs(lat) < 2.0,
+        "max true lateral error {}",
+        max_abs(lat)
+    );
+    assert_eq!(run.fallbacks(), 0);
+    // Past the start transient the robot holds close to the desired speed.
+    let cruise: Vec<f64> = run.records[50..].iter().map(|r| r.state[3]).collect();
+    let mean = cruise.iter().sum::<f64>() / cruise.len() as f64;
+    assert!(mean > 1.7 && mean < 2.2, "cruise speed {mean}");
+}
+
+#[test]
+fn circle_at_2_m_s_with_osqp() {
+    circle_run("osqp");
+}
+
+#[test]
+fn circle_at_2_m_s_with_clarabel() {
+    circle_run("clarabel");
+}

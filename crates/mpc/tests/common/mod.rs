@@ -1,0 +1,65 @@
+//! Shared by the integration tests: the simulated plant behind [`ClosedLoopPlant`] and the
+//! static nominal model.
+
+#![allow(dead_code)]
+
+use fastslow_dynamics::{ActuatorModel, Input, RobotModel, State, first_order_weights};
+use fastslow_mpc::ClosedLoopPlant;
+use fastslow_sim::{DriveParams, Plant};
+use nalgebra::{Matrix2, Vector2};
+
+/// The simulated Grizzly, recording the true lateral error after each step.
+pub struct SimPlant {
+    pub plant: Plant,
+    pub true_lateral: Vec<f64>,
+}
+
+impl SimPlant {
+    pub fn new(plant: Plant) -> Self {
+        Self {
+            plant,
+            true_lateral: Vec::new(),
+        }
+    }
+}
+
+impl ClosedLoopPlant for SimPlant {
+    fn measure(&mut self) -> State {
+        self.plant.measure()
+    }
+
+    fn apply(&mut self, command: &Input) {
+        self.plant
+            .step(*command)
+            .expect("the controller's commands are finite");
+        self.true_lateral.push(self.plant.lateral_error());
+    }
+}
+
+/// The "static" model: the sim's Nominal configuration on concrete as first-order lags
+/// ($K$, $\tau$ from [`DriveParams::NOMINAL`]), with a small weight covariance and the sim's
+/// process-noise variance at 2 m/s.
+pub fn static_model() -> RobotModel {
+    let p = DriveParams::NOMINAL;
+    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
+    RobotModel {
+        v: ActuatorModel {
+            w: first_order_weights(p.v_gain, p.v_tau),
+            w_cov: small,
+            noise_var: p.sigma_v * p.sigma_v,
+        },
+        omega: ActuatorModel {
+            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
+            w_cov: small,
+            noise_var: p.sigma_omega * p.sigma_omega,
+        },
+    }
+}
+
+pub fn rms(x: &[f64]) -> f64 {
+    (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt()
+}
+
+pub fn max_abs(x: &[f64]) -> f64 {
+    x.iter().map(|v| v.abs()).fold(0.0, f64::max)
+}
