@@ -1,1 +1,37 @@
-//! fastslow-learn (work in progress).
+//! Actuator learners of fastslow (paper Sec. IV-B): fast adaptation, long-term learning from
+//! past runs with run selection, their combination, and the GP baseline of Fig. 4 — all behind
+//! [`ActuatorLearner`] and selectable by name ([`learner_by_name`]) — plus the multi-step
+//! predictive evaluation of Fig. 4 ([`eval`]).
+//!
+//! | name | learner |
+//! |---|---|
+//! | `static` | the fixed nominal prior, no learning |
+//! | `fast` | recursive update with the newest live point, then (14)-(15) |
+//! | `longterm` | run selection + weighted fit on the upcoming section, on the static prior |
+//! | `fastslow` | the same on the fast-adaptation model as prior (the paper's method) |
+//! | `gp` | exact GP on the previous run's data over the upcoming section |
+//!
+//! Modules: [`config`] (parameters and their table), [`learner`] (trait, samples, BLR
+//! learners), [`store`] (per-(run, vertex) statistics with prefix sums), [`selection`]
+//! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`].
+
+pub mod config;
+mod error;
+pub mod eval;
+pub mod gp;
+pub mod learner;
+pub mod selection;
+mod special;
+pub mod store;
+
+pub use config::{GpHyper, LearnerConfig, PriorConfig};
+pub use error::LearnError;
+pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
+pub use gp::{Gp, GpLearner};
+pub use learner::{
+    ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, LEARNER_NAMES, ModelQuery,
+    Predictor, learner_by_name,
+};
+pub use selection::{AxisSelection, RunVerdict, Selection, Verdict};
+pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
+pub use store::{ExperienceStore, LivePoint, Section};

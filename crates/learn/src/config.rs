@@ -1,0 +1,337 @@
+//! Learner configuration: the static prior, the long-term learning constants and the GP
+//! hyperparameters, validated once by [`LearnerConfig::check`].
+//!
+//! | Name | Default | Purpose | Range |
+//! |---|---|---|---|
+//! | `prior_v.w0` | $[2.5, -2.5]$ (gain 1, $\tau$ = 0.4 s) | nominal $\mathbf w^v$ of the static prior | finite |
+//! | `prior_v.noise_var` | 0.04 (m/s²)² | prior noise variance $\sigma_0^2$ of the $v$ rate | > 0 |
+//! | `prior_v.second_moment` | $[[1, 0.95], [0.95, 1]]$ (m/s)² | $E[x^v x^{vT}]$, sets $V_0^{-1} = N_0 E[xx^T]$ | SPD |
+//! | `prior_omega.w0` | $[3.33, -3.33]$ (gain 1, $\tau$ = 0.3 s) | nominal $\mathbf w^\omega$ | finite |
+//! | `prior_omega.noise_var` | 0.04 (rad/s²)² | prior noise variance of the $\omega$ rate | > 0 |
+//! | `prior_omega.second_moment` | $[[0.1, 0.09], [0.09, 0.1]]$ (rad/s)² | $E[x^\omega x^{\omega T}]$ | SPD |
+//! | `n0` | 100 | prior strength $N_0$ (points), fast adaptation (14)-(15) and static prior | > 0 |
+//! | `n_recent` | 30 | $N_n$: live points (3 s at 10 Hz) of the similarity test $\mathcal D_n^-$ | 1..=1000 |
+//! | `min_live_points` | 10 | fewer live points than this: no run selection (prior only) | 1..=`n_recent` |
+//! | `alpha` | 0.05 | significance level of the binomial test | (0, 0.5) |
+//! | `sigma_bound` | 2 | the test counts live points beyond ±`sigma_bound`·σ of a run's prediction | > 0 |
+//! | `local_prior_strength` | 2 | strength (points) of the weak prior of each run's local model $\hat m_i$ | > 0 |
+//! | `min_local_points` | 10 | a past run with fewer points in $\mathcal D_i^-$ is no candidate | ≥ 1 |
+//! | `gp_v`, `gp_omega` | see [`GpHyper`] | fixed GP hyperparameters per actuator | > 0 |
+//! | `gp_max_points` | 300 | cap on the GP training set (evenly thinned beyond) | 1..=5000 |
+//!
+//! The defaults of the static prior are a generic nominal Grizzly (first-order lags with unit
+//! gain); a user with a different robot sets them from a nominal identification.
+
+use fastslow_dynamics::first_order_weights;
+use nalgebra::{Matrix2, Vector2};
+
+use crate::LearnError;
+
+/// The static prior of one actuator, turned into a NIG by
+/// [`fastslow_blr::Nig::from_strength`] with strength [`LearnerConfig::n0`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PriorConfig {
+    /// Nominal weights $\mathbf w_0$.
+    pub w0: Vector2<f64>,
+    /// Prior noise variance $\sigma_0^2 = b_0/a_0$ of the rate $y$.
+    pub noise_var: f64,
+    /// Second moment $E[\mathbf x\mathbf x^T]$ of typical regressors: the prior's precision is
+    /// that of $N_0$ such points, $V_0^{-1} = N_0 E[\mathbf x\mathbf x^T]$.
+    pub second_moment: Matrix2<f64>,
+}
+
+/// Fixed hyperparameters of the GP baseline for one actuator (squared-exponential ARD kernel
+/// $k(\mathbf x, \mathbf x') = \sigma_f^2 \exp(-\tfrac12\sum_d (x_d - x'_d)^2/\ell_d^2)$ on
+/// $\mathbf x = [u^{cmd}, \text{state}]$, plus i.i.d. noise $\sigma_n^2$ on $y$).
+///
+/// The GP models the residual of the static prior's nominal linear model (its mean function is
+/// $\mathbf w_0^T\mathbf x$), as GP dynamics models of the authors' earlier work do: without
+/// data it falls back to the nominal model.
+///
+/// Defaults and why (units of the Grizzly, rates at 10 Hz):
+/// - `length_scales` $[0.5, 0.5]$ rad/s for $\omega$ (turn rates span about ±1 rad/s on a
+///   path with turns, so half of that lets the GP bend between straight and turning) and
+///   $[1, 1]$ m/s for $v$ (speeds span 0–3 m/s);
+/// - `signal_var` 1 (rad/s²)² and 0.25 (m/s²)²: the residual of the nominal model under the
+///   configuration changes of Fig. 4 (turn commands × 0.7 or × 1.2 with $w_0 \approx 3$) is up
+///   to about 1 rad/s² at 1 rad/s;
+/// - `noise_var` equal to the static prior's noise variance (0.04), so GP and BLR start from the
+///   same noise level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpHyper {
+    /// ARD length scales $\ell$ of the two inputs $[u^{cmd}, \text{state}]$.
+    pub length_scales: [f64; 2],
+    /// Signal variance $\sigma_f^2$.
+    pub signal_var: f64,
+    /// Noise variance $\sigma_n^2$.
+    pub noise_var: f64,
+}
+
+/// Everything the learners of this crate need; see the module docs for the table of defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnerConfig {
+    /// Static prior of the translational actuator.
+    pub prior_v: PriorConfig,
+    /// Static prior of the rotational actuator.
+    pub prior_omega: PriorConfig,
+    /// Prior strength $N_0$ (effective points).
+    pub n0: f64,
+    /// $N_n$: number of recent live points used by run selection.
+    pub n_recent: usize,
+    /// Minimum number of live points before run selection is attempted.
+    pub min_live_points: usize,
+    /// Significance level $\alpha$ of the binomial test.
+    pub alpha: f64,
+    /// Half-width, in predictive standard deviations, of the band the binomial test counts
+    /// excursions from.
+    pub sigma_bound: f64,
+    /// Strength (effective points) of the weak prior of each past run's local model.
+    pub local_prior_strength: f64,
+    /// Minimum number of a past run's points in the recent section for it to be a candidate.
+    pub min_local_points: f64,
+    /// GP hyperparameters of the translational actuator.
+    pub gp_v: GpHyper,
+    /// GP hyperparameters of the rotational actuator.
+    pub gp_omega: GpHyper,
+    /// Cap on the GP training set size.
+    pub gp_max_points: usize,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        Self {
+            prior_v: PriorConfig {
+                w0: first_order_weights(1.0, 0.4),
+                noise_var: 0.04,
+                second_moment: Matrix2::new(1.0, 0.95, 0.95, 1.0),
+            },
+            prior_omega: PriorConfig {
+                w0: first_order_weights(1.0, 0.3),
+                noise_var: 0.04,
+                second_moment: Matrix2::new(0.1, 0.09, 0.09, 0.1),
+            },
+            n0: 100.0,
+            n_recent: 30,
+            min_live_points: 10,
+            alpha: 0.05,
+            sigma_bound: 2.0,
+            local_prior_strength: 2.0,
+            min_local_points: 10.0,
+            gp_v: GpHyper {
+                length_scales: [1.0, 1.0],
+                signal_var: 0.25,
+                noise_var: 0.04,
+            },
+            gp_omega: GpHyper {
+                length_scales: [0.5, 0.5],
+                signal_var: 1.0,
+                noise_var: 0.04,
+            },
+            gp_max_points: 300,
+        }
+    }
+}
+
+fn bad(field: &'static str, reason: impl Into<String>) -> LearnError {
+    LearnError::InvalidConfig {
+        field,
+        reason: reason.into(),
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), LearnError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, format!("must be positive and finite, got {v}")))
+    }
+}
+
+fn check_prior(
+    p: &PriorConfig,
+    w0: &'static str,
+    nv: &'static str,
+    m: &'static str,
+) -> Result<(), LearnError> {
+    if !p.w0.iter().all(|v| v.is_finite()) {
+        return Err(bad(w0, "must be finite"));
+    }
+    positive(nv, p.noise_var)?;
+    let s = &p.second_moment;
+    let spd = s.iter().all(|v| v.is_finite())
+        && (s[(0, 1)] - s[(1, 0)]).abs() <= 1e-12 * s.amax().max(1.0)
+        && s[(0, 0)] > 0.0
+        && s.determinant() > 1e-12 * s[(0, 0)] * s[(1, 1)];
+    if !spd {
+        return Err(bad(m, "must be symmetric positive definite"));
+    }
+    Ok(())
+}
+
+fn check_gp(
+    g: &GpHyper,
+    ls: &'static str,
+    sv: &'static str,
+    nv: &'static str,
+) -> Result<(), LearnError> {
+    for l in g.length_scales {
+        positive(ls, l)?;
+    }
+    positive(sv, g.signal_var)?;
+    positive(nv, g.noise_var)
+}
+
+impl LearnerConfig {
+    /// Validates every field against the range in the module table.
+    ///
+    /// # Errors
+    /// [`LearnError::InvalidConfig`] naming the first bad field.
+    pub fn check(&self) -> Result<(), LearnError> {
+        check_prior(
+            &self.prior_v,
+            "prior_v.w0",
+            "prior_v.noise_var",
+            "prior_v.second_moment",
+        )?;
+        check_prior(
+            &self.prior_omega,
+            "prior_omega.w0",
+            "prior_omega.noise_var",
+            "prior_omega.second_moment",
+        )?;
+        positive("n0", self.n0)?;
+        if !(1..=1000).contains(&self.n_recent) {
+            return Err(bad(
+                "n_recent",
+                format!("must be in 1..=1000, got {}", self.n_recent),
+            ));
+        }
+        if !(1..=self.n_recent).contains(&self.min_live_points) {
+            return Err(bad(
+                "min_live_points",
+                format!("must be in 1..=n_recent, got {}", self.min_live_points),
+            ));
+        }
+        if !(self.alpha > 0.0 && self.alpha < 0.5) {
+            return Err(bad(
+                "alpha",
+                format!("must be in (0, 0.5), got {}", self.alpha),
+            ));
+        }
+        positive("sigma_bound", self.sigma_bound)?;
+        positive("local_prior_strength", self.local_prior_strength)?;
+        if !(self.min_local_points.is_finite() && self.min_local_points >= 1.0) {
+            return Err(bad(
+                "min_local_points",
+                format!("must be at least 1, got {}", self.min_local_points),
+            ));
+        }
+        check_gp(
+            &self.gp_v,
+            "gp_v.length_scales",
+            "gp_v.signal_var",
+            "gp_v.noise_var",
+        )?;
+        check_gp(
+            &self.gp_omega,
+            "gp_omega.length_scales",
+            "gp_omega.signal_var",
+            "gp_omega.noise_var",
+        )?;
+        if !(1..=5000).contains(&self.gp_max_points) {
+            return Err(bad(
+                "gp_max_points",
+                format!("must be in 1..=5000, got {}", self.gp_max_points),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The static prior of one actuator as a NIG.
+    ///
+    /// # Errors
+    /// As [`fastslow_blr::Nig::from_strength`] (cannot fail after [`LearnerConfig::check`]).
+    pub fn prior(&self, axis: crate::Axis) -> Result<fastslow_blr::Nig<2>, LearnError> {
+        let p = match axis {
+            crate::Axis::V => &self.prior_v,
+            crate::Axis::Omega => &self.prior_omega,
+        };
+        Ok(fastslow_blr::Nig::from_strength(
+            p.w0,
+            p.noise_var,
+            self.n0,
+            p.second_moment,
+        )?)
+    }
+
+    /// The GP hyperparameters of one actuator.
+    pub fn gp(&self, axis: crate::Axis) -> &GpHyper {
+        match axis {
+            crate::Axis::V => &self.gp_v,
+            crate::Axis::Omega => &self.gp_omega,
+        }
+    }
+
+    /// The static prior's configuration of one actuator.
+    pub fn prior_config(&self, axis: crate::Axis) -> &PriorConfig {
+        match axis {
+            crate::Axis::V => &self.prior_v,
+            crate::Axis::Omega => &self.prior_omega,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_bad_fields_are_named() {
+        LearnerConfig::default().check().unwrap();
+        let c = LearnerConfig {
+            alpha: 0.7,
+            ..Default::default()
+        };
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig { field: "alpha", .. })
+        ));
+        let mut c = LearnerConfig::default();
+        c.prior_omega.second_moment = Matrix2::new(1.0, 2.0, 2.0, 1.0);
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig {
+                field: "prior_omega.second_moment",
+                ..
+            })
+        ));
+        let mut c = LearnerConfig::default();
+        c.gp_v.length_scales[1] = f64::NAN;
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig {
+                field: "gp_v.length_scales",
+                ..
+            })
+        ));
+        let c = LearnerConfig {
+            min_live_points: 31,
+            ..Default::default()
+        };
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig {
+                field: "min_live_points",
+                ..
+            })
+        ));
+        let c = LearnerConfig {
+            n0: 0.0,
+            ..Default::default()
+        };
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig { field: "n0", .. })
+        ));
+    }
+}

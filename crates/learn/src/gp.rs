@@ -1,0 +1,409 @@
+//! The GP baseline of Fig. 4: exact GP regression of the actuator rate on
+//! $\mathbf x = [u^{cmd}, \text{state}]$ with a squared-exponential ARD kernel and fixed
+//! hyperparameters ([`GpHyper`]), trained on the previous run's data over the upcoming section.
+//!
+//! Model: $y = \mathbf w_0^T\mathbf x + f(\mathbf x) + \varepsilon$, $f \sim \mathcal{GP}(0, k)$,
+//! $k(\mathbf x, \mathbf x') = \sigma_f^2\exp(-\tfrac12\sum_d (x_d - x_d')^2/\ell_d^2)$,
+//! $\varepsilon \sim \mathcal N(0, \sigma_n^2)$; the nominal linear mean $\mathbf w_0^T\mathbf x$
+//! (the static prior's) makes the GP fall back to the nominal model away from data. With
+//! $K_y = K + \sigma_n^2 I = LL^T$ (Cholesky) and $\boldsymbol\alpha = K_y^{-1}(\mathbf y -
+//! X\mathbf w_0)$, the predictive of a new *noisy* output is
+//! $\mu(\mathbf x) = \mathbf w_0^T\mathbf x + \mathbf k_*^T\boldsymbol\alpha$,
+//! $\sigma^2(\mathbf x) = \sigma_f^2 + \sigma_n^2 - \|L^{-1}\mathbf k_*\|^2$.
+//! Fit O(n³), predictive variance O(n²) per point: hence the training-set cap.
+
+use fastslow_dynamics::{ActuatorModel, RobotModel};
+use nalgebra::{DMatrix, DVector, Vector2};
+
+use crate::config::GpHyper;
+use crate::learner::{ActuatorLearner, ActuatorSample, Axis, ModelQuery, Predictor};
+use crate::store::Section;
+use crate::{LearnError, LearnerConfig};
+
+/// A fitted exact GP on 2-D inputs.
+#[derive(Debug, Clone)]
+pub struct Gp {
+    hyper: GpHyper,
+    mean_w: Vector2<f64>,
+    inv_ls2: [f64; 2],
+    x: Vec<Vector2<f64>>,
+    alpha: DVector<f64>,
+    /// Lower Cholesky factor of $K + \sigma_n^2 I$.
+    l: DMatrix<f64>,
+}
+
+impl Gp {
+    /// Fits the GP to `(x, y)` points with nominal mean weights `mean_w` (an empty set gives
+    /// the prior GP).
+    ///
+    /// # Errors
+    /// [`LearnError::NonFinite`] for a bad point, [`LearnError::GpNotPositiveDefinite`] if the
+    /// Cholesky fails (cannot happen for $\sigma_n^2 > 0$ short of overflow).
+    pub fn fit(
+        hyper: &GpHyper,
+        mean_w: Vector2<f64>,
+        points: &[(Vector2<f64>, f64)],
+    ) -> Result<Self, LearnError> {
+        let n = points.len();
+        if points
+            .iter()
+            .any(|(x, y)| !(x.iter().all(|v| v.is_finite()) && y.is_finite()))
+        {
+            return Err(LearnError::NonFinite {
+                what: "GP training point",
+            });
+        }
+        let inv_ls2 = [
+            1.0 / (hyper.length_scales[0] * hyper.length_scales[0]),
+            1.0 / (hyper.length_scales[1] * hyper.length_scales[1]),
+        ];
+        let mut k = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in 0..=i {
+                let kij = kernel(hyper.signal_var, &inv_ls2, &points[i].0, &points[j].0);
+                k[(i, j)] = kij;
+                k[(j, i)] = kij;
+            }
+            k[(i, i)] += hyper.noise_var;
+        }
+        let chol = nalgebra::Cholesky::new(k).ok_or(LearnError::GpNotPositiveDefinite { n })?;
+        let r = DVector::from_iterator(n, points.iter().map(|(x, y)| y - mean_w.dot(x)));
+        let alpha = chol.solve(&r);
+        Ok(Self {
+            hyper: *hyper,
+            mean_w,
+            inv_ls2,
+            x: points.iter().map(|p| p.0).collect(),
+            alpha,
+            l: chol.unpack(),
+        })
+    }
+
+    /// Number of training points.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True without training points.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Predictive mean and variance of a new noisy output at `x`.
+    pub fn predict(&self, x: &Vector2<f64>) -> (f64, f64) {
+        let n = self.x.len();
+        let mut kstar = Vec::with_capacity(n);
+        let mut mean = self.mean_w.dot(x);
+        for (i, xi) in self.x.iter().enumerate() {
+            let k = kernel(self.hyper.signal_var, &self.inv_ls2, x, xi);
+            mean += k * self.alpha[i];
+            kstar.push(k);
+        }
+        // v = L⁻¹k* by forward substitution, in place; ‖v‖² is the variance reduction.
+        let mut reduction = 0.0;
+        for i in 0..n {
+            let mut s = kstar[i];
+            for (j, vj) in kstar[..i].iter().enumerate() {
+                s -= self.l[(i, j)] * vj;
+            }
+            let vi = s / self.l[(i, i)];
+            kstar[i] = vi;
+            reduction += vi * vi;
+        }
+        // Round-off can push the latent variance a hair below zero far inside the data.
+        let latent = (self.hyper.signal_var - reduction).max(0.0);
+        (mean, latent + self.hyper.noise_var)
+    }
+
+    /// Gradient of the predictive mean, $\nabla\mu(\mathbf x) = \mathbf w_0 + \sum_i \alpha_i
+    /// k(\mathbf x, \mathbf x_i)\,\Lambda^{-1}(\mathbf x_i - \mathbf x)$, $\Lambda =
+    /// \mathrm{diag}(\ell^2)$.
+    pub fn mean_grad(&self, x: &Vector2<f64>) -> Vector2<f64> {
+        let mut g = self.mean_w;
+        for (i, xi) in self.x.iter().enumerate() {
+            let k = kernel(self.hyper.signal_var, &self.inv_ls2, x, xi) * self.alpha[i];
+            g[0] += k * (xi[0] - x[0]) * self.inv_ls2[0];
+            g[1] += k * (xi[1] - x[1]) * self.inv_ls2[1];
+        }
+        g
+    }
+}
+
+#[inline]
+fn kernel(sf2: f64, inv_ls2: &[f64; 2], a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    let d0 = a[0] - b[0];
+    let d1 = a[1] - b[1];
+    sf2 * (-0.5 * (d0 * d0 * inv_ls2[0] + d1 * d1 * inv_ls2[1])).exp()
+}
+
+#[derive(Debug, Clone, Copy)]
+struct GpPoint {
+    x: Vector2<f64>,
+    y: f64,
+    vertex: Option<u32>,
+}
+
+/// The `gp` learner: per actuator an exact GP ([`Gp`]) trained on the *previous* run's points
+/// over the upcoming section (the paper's Fig. 4 baseline), at most `gp_max_points` of them
+/// (evenly thinned in time order when there are more), refitted only when the section changes.
+///
+/// For the controller ([`ActuatorLearner::model`]) it returns a local linearisation at the
+/// newest live regressor $\mathbf x_*$: weights $\nabla\mu(\mathbf x_*)$ (exact for the
+/// nominal-mean part, first order for the GP part; the offset $\mu(\mathbf x_*) -
+/// \nabla\mu^T\mathbf x_*$ is dropped because [`ActuatorModel`] has no offset), no weight
+/// covariance, and noise variance $\sigma^2(\mathbf x_*)$. The multi-step evaluation instead
+/// uses the GP itself ([`ActuatorLearner::predictor`]).
+#[derive(Debug, Clone)]
+pub struct GpLearner {
+    hyper: [GpHyper; 2],
+    mean_w: [Vector2<f64>; 2],
+    max_points: usize,
+    prev: [Vec<GpPoint>; 2],
+    live: [Vec<GpPoint>; 2],
+    cache: [Option<(Section, Gp)>; 2],
+}
+
+impl GpLearner {
+    /// A GP learner with the hyperparameters and nominal means of `cfg`.
+    ///
+    /// # Errors
+    /// The config's [`LearnerConfig::check`] error.
+    pub fn new(cfg: &LearnerConfig) -> Result<Self, LearnError> {
+        cfg.check()?;
+        Ok(Self {
+            hyper: [cfg.gp_v, cfg.gp_omega],
+            mean_w: [cfg.prior_v.w0, cfg.prior_omega.w0],
+            max_points: cfg.gp_max_points,
+            prev: [Vec::new(), Vec::new()],
+            live: [Vec::new(), Vec::new()],
+            cache: [None, None],
+        })
+    }
+
+    /// The GP of one actuator for the section of `query` (fitted or from the cache).
+    ///
+    /// # Errors
+    /// As [`Gp::fit`].
+    pub fn gp(&mut self, query: &ModelQuery, axis: Axis) -> Result<&Gp, LearnError> {
+        let i = axis.index();
+        let section = query.section();
+        let hit = matches!(&self.cache[i], Some((s, _)) if *s == section);
+        if !hit {
+            let prev = &self.prev[i];
+            let has_vertices = prev.iter().any(|p| p.vertex.is_some());
+            let selected: Vec<(Vector2<f64>, f64)> = match section {
+                Section::Vertices(v0, v1) if has_vertices => prev
+                    .iter()
+                    .filter(|p| p.vertex.is_some_and(|v| v0 <= v && v < v1))
+                    .map(|p| (p.x, p.y))
+                    .collect(),
+                _ => prev.iter().map(|p| (p.x, p.y)).collect(),
+            };
+            let train = thin(selected, self.max_points);
+            let gp = Gp::fit(&self.hyper[i], self.mean_w[i], &train)?;
+            self.cache[i] = Some((section, gp));
+        }
+        match &self.cache[i] {
+            Some((_, gp)) => Ok(gp),
+            None => unreachable!("cache filled above"),
+        }
+    }
+}
+
+/// At most `max` points, evenly spaced in the original order.
+fn thin(points: Vec<(Vector2<f64>, f64)>, max: usize) -> Vec<(Vector2<f64>, f64)> {
+    let n = points.len();
+    if n <= max {
+        return points;
+    }
+    (0..max).map(|j| points[j * n / max]).collect()
+}
+
+impl ActuatorLearner for GpLearner {
+    fn name(&self) -> &'static str {
+        "gp"
+    }
+
+    fn start_run(&mut self) {
+        for l in &mut self.live {
+            l.clear();
+        }
+    }
+
+    fn observe(&mut self, sample: &ActuatorSample) -> Result<(), LearnError> {
+        for (x, y) in [sample.v, sample.omega].into_iter().flatten() {
+            if !(x.iter().all(|v| v.is_finite()) && y.is_finite()) {
+                return Err(LearnError::NonFinite {
+                    what: "live sample",
+                });
+            }
+        }
+        for axis in Axis::BOTH {
+            if let Some((x, y)) = sample.axis(axis) {
+                self.live[axis.index()].push(GpPoint {
+                    x,
+                    y,
+                    vertex: sample.vertex,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn model(&mut self, query: &ModelQuery) -> Result<RobotModel, LearnError> {
+        let mut out = [ActuatorModel::certain(Vector2::zeros(), 0.0); 2];
+        for axis in Axis::BOTH {
+            let i = axis.index();
+            let xstar = self.live[i].last().map_or_else(Vector2::zeros, |p| p.x);
+            let gp = self.gp(query, axis)?;
+            let (_, var) = gp.predict(&xstar);
+            out[i] = ActuatorModel::certain(gp.mean_grad(&xstar), var);
+        }
+        Ok(RobotModel {
+            v: out[0],
+            omega: out[1],
+        })
+    }
+
+    fn finish_run(&mut self) {
+        for i in 0..2 {
+            self.prev[i] = std::mem::take(&mut self.live[i]);
+            self.cache[i] = None;
+        }
+    }
+
+    fn predictor(&mut self, query: &ModelQuery, axis: Axis) -> Result<Predictor<'_>, LearnError> {
+        Ok(Predictor::Gp(self.gp(query, axis)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hyper(l0: f64, l1: f64) -> GpHyper {
+        GpHyper {
+            length_scales: [l0, l1],
+            signal_var: 1.0,
+            noise_var: 0.1,
+        }
+    }
+
+    /// Two training points, everything by hand: $K_y = [[1.1, c], [c, 1.1]]$ with
+    /// $c = e^{-1/2}$; at $x_* = [0.5, 0]$, $k_* = e^{-1/8}[1, 1]$, so
+    /// $\mu = e^{-1/8}(3.3 - 3c)/(1.21 - c^2)$ for $y = [1, 2]$ and
+    /// $\sigma^2 = 1.1 - 2e^{-1/4}/(1.1 + c)$.
+    #[test]
+    fn two_point_known_answer() {
+        let pts = [(Vector2::new(0.0, 0.0), 1.0), (Vector2::new(1.0, 0.0), 2.0)];
+        let gp = Gp::fit(&hyper(1.0, 1.0), Vector2::zeros(), &pts).unwrap();
+        let c = (-0.5f64).exp();
+        let (m, v) = gp.predict(&Vector2::new(0.5, 0.0));
+        let m_hand = (-0.125f64).exp() * (3.3 - 3.0 * c) / (1.21 - c * c);
+        let v_hand = 1.1 - 2.0 * (-0.25f64).exp() / (1.1 + c);
+        assert!((m - m_hand).abs() < 1e-14, "{m} vs {m_hand}");
+        assert!((v - v_hand).abs() < 1e-14, "{v} vs {v_hand}");
+        // Far from data: the prior (mean function 0, variance σf² + σn²).
+        let (m, v) = gp.predict(&Vector2::new(50.0, 0.0));
+        assert!(m.abs() < 1e-12 && (v - 1.1).abs() < 1e-12);
+    }
+
+    /// Three points with ARD length scales [1, 2] and a nominal mean: solved by Cramer's rule
+    /// written out here.
+    #[test]
+    fn three_point_ard_with_mean_known_answer() {
+        let w0 = Vector2::new(2.0, -1.0);
+        let xs = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 0.0),
+            Vector2::new(0.0, 2.0),
+        ];
+        let ys = [0.5, 2.5, -1.0];
+        let pts: Vec<_> = xs.iter().zip(ys).map(|(x, y)| (*x, y)).collect();
+        let gp = Gp::fit(&hyper(1.0, 2.0), w0, &pts).unwrap();
+        // k between points: d² = Δx0²/1 + Δx1²/4.
+        let k = |a: &Vector2<f64>, b: &Vector2<f64>| {
+            (-0.5 * ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) / 4.0)).exp()
+        };
+        let mut ky = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                ky[i][j] = k(&xs[i], &xs[j]) + if i == j { 0.1 } else { 0.0 };
+            }
+        }
+        let det3 = |m: &[[f64; 3]; 3]| {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        };
+        let solve = |b: [f64; 3]| {
+            let d = det3(&ky);
+            let mut out = [0.0; 3];
+            for (c, o) in out.iter_mut().enumerate() {
+                let mut m = ky;
+                for r in 0..3 {
+                    m[r][c] = b[r];
+                }
+                *o = det3(&m) / d;
+            }
+            out
+        };
+        let resid = [
+            ys[0] - w0.dot(&xs[0]),
+            ys[1] - w0.dot(&xs[1]),
+            ys[2] - w0.dot(&xs[2]),
+        ];
+        let alpha = solve(resid);
+        let xstar = Vector2::new(0.4, 0.7);
+        let ks = [k(&xstar, &xs[0]), k(&xstar, &xs[1]), k(&xstar, &xs[2])];
+        let m_hand = w0.dot(&xstar) + (0..3).map(|i| ks[i] * alpha[i]).sum::<f64>();
+        let kinv_ks = solve(ks);
+        let v_hand = 1.0 + 0.1 - (0..3).map(|i| ks[i] * kinv_ks[i]).sum::<f64>();
+        let (m, v) = gp.predict(&xstar);
+        assert!((m - m_hand).abs() < 1e-12, "{m} vs {m_hand}");
+        assert!((v - v_hand).abs() < 1e-12, "{v} vs {v_hand}");
+        // The mean gradient against central differences.
+        let g = gp.mean_grad(&xstar);
+        let h = 1e-6;
+        for d in 0..2 {
+            let mut e = Vector2::zeros();
+            e[d] = h;
+            let fd = (gp.predict(&(xstar + e)).0 - gp.predict(&(xstar - e)).0) / (2.0 * h);
+            assert!((g[d] - fd).abs() < 1e-8, "d={d}: {} vs {fd}", g[d]);
+        }
+    }
+
+    #[test]
+    fn learner_trains_on_previous_run_section_only() {
+        let cfg = LearnerConfig::default();
+        let mut l = GpLearner::new(&cfg).unwrap();
+        l.start_run();
+        for k in 0..20u32 {
+            let s = ActuatorSample {
+                vertex: Some(k),
+                v: None,
+                omega: Some((Vector2::new(0.1 * k as f64, 0.0), 1.0)),
+            };
+            l.observe(&s).unwrap();
+        }
+        // Live data are not used in the same run.
+        let q = ModelQuery {
+            vertex: Some(5),
+            upcoming: 4,
+        };
+        assert_eq!(l.gp(&q, Axis::Omega).unwrap().len(), 0);
+        l.finish_run();
+        l.start_run();
+        assert_eq!(l.gp(&q, Axis::Omega).unwrap().len(), 5);
+        assert_eq!(l.gp(&q, Axis::V).unwrap().len(), 0);
+        let m = l.model(&q).unwrap();
+        assert!(m.omega.is_valid() && m.omega.noise_var >= cfg.gp_omega.noise_var);
+        assert_eq!(
+            thin((0..10).map(|i| (Vector2::zeros(), i as f64)).collect(), 4)
+                .iter()
+                .map(|p| p.1)
+                .collect::<Vec<_>>(),
+            vec![0.0, 2.0, 5.0, 7.0]
+        );
+    }
+}

@@ -1,0 +1,332 @@
+//! The experience store of one actuator: every past run's data as per-(run, vertex) sufficient
+//! statistics with prefix sums, plus the live run's raw recent points.
+//!
+//! Layout. A finished run $i$ that visited path vertices $v_{min}..=v_{max}$ is kept as
+//! `prefix[j]` $= \sum_{v < v_{min} + j} S_i^v$ for $j = 0..=v_{max} - v_{min} + 1$, where
+//! $S_i^v$ are the [`SuffStats`] of its points at vertex $v$ ($\mathcal D_i^v$ of the paper).
+//! A window of vertices $[v_0, v_1)$ is then `prefix[b] - prefix[a]` with $a, b$ the window
+//! clamped to the run's span: O(1) whatever its length. Points without a vertex only count in
+//! the run's total, which is also the candidate experience when the live data or the run has no
+//! vertices at all ([`Section::Whole`]).
+//!
+//! Memory. A past run costs 64 bytes (one `SuffStats<2>`: 8 doubles) per visited vertex plus
+//! about 100 bytes of bookkeeping, independent of how many samples it had (a 65 m path at
+//! 0.25 m per vertex: about 17 kB per run and actuator). Raw points are kept only for the live
+//! run (32 bytes per sample: $\mathbf x$, $y$ as `f64`, the vertex as `u32`, padded) and
+//! dropped by [`ExperienceStore::finish_run`]; the similarity test needs raw points only of the
+//! live run, past runs enter it through their statistics.
+
+use fastslow_blr::SuffStats;
+use nalgebra::Vector2;
+
+/// One live data point of one actuator: regressor, rate target, path vertex.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LivePoint {
+    /// Regressor $\mathbf x = [u^{cmd}, \text{state}]$.
+    pub x: Vector2<f64>,
+    /// Target $y$ (the rate).
+    pub y: f64,
+    /// Path vertex of the sample, if known.
+    pub vertex: Option<u32>,
+}
+
+/// Which part of a past run is candidate experience.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Section {
+    /// The half-open vertex window $[v_0, v_1)$ (empty when $v_0 \ge v_1$).
+    Vertices(u32, u32),
+    /// The whole run (no path windowing: data without vertices).
+    Whole,
+}
+
+/// A finished run's statistics.
+#[derive(Debug, Clone, PartialEq)]
+struct StoredRun {
+    /// First vertex of the span (`prefix[0]` is the empty sum before it).
+    offset: u32,
+    /// Prefix sums over the vertex span; empty when the run had no vertex at all.
+    prefix: Vec<SuffStats<2>>,
+    /// All of the run's points, with or without vertex.
+    total: SuffStats<2>,
+}
+
+/// The live run being recorded.
+#[derive(Debug, Clone, Default)]
+struct LiveRun {
+    /// Per-vertex statistics, index = vertex − `offset`.
+    per_vertex: Vec<SuffStats<2>>,
+    offset: u32,
+    total: SuffStats<2>,
+    /// Ring buffer of the newest `capacity` points.
+    recent: Vec<LivePoint>,
+    /// Index in `recent` of the oldest point once the buffer is full.
+    head: usize,
+}
+
+/// Experience of one actuator: the past runs (statistics) and the live run (statistics and its
+/// newest raw points).
+#[derive(Debug, Clone)]
+pub struct ExperienceStore {
+    runs: Vec<StoredRun>,
+    live: LiveRun,
+    capacity: usize,
+}
+
+impl ExperienceStore {
+    /// An empty store that keeps the newest `n_recent` live points (at least 1).
+    pub fn new(n_recent: usize) -> Self {
+        Self {
+            runs: Vec::new(),
+            live: LiveRun::default(),
+            capacity: n_recent.max(1),
+        }
+    }
+
+    /// Number of finished (stored) runs.
+    pub fn n_runs(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// Discards the live run's data (a new run starts).
+    pub fn start_run(&mut self) {
+        self.live = LiveRun::default();
+        self.live.recent.reserve(self.capacity);
+    }
+
+    /// Records one live point.
+    ///
+    /// # Errors
+    /// A non-finite regressor or target ([`crate::LearnError::NonFinite`]); nothing is recorded.
+    pub fn push(&mut self, p: LivePoint) -> Result<(), crate::LearnError> {
+        SuffStats::<2>::check_point(&p.x, p.y, 1.0).map_err(|_| crate::LearnError::NonFinite {
+            what: "live sample",
+        })?;
+        let live = &mut self.live;
+        live.total.add_point_unchecked(&p.x, p.y, 1.0);
+        if let Some(v) = p.vertex {
+            if live.per_vertex.is_empty() {
+                live.offset = v;
+            } else if v < live.offset {
+                // Grow to the left (rare: the first samples of a run are usually the lowest).
+                let extra = (live.offset - v) as usize;
+                live.per_vertex
+                    .splice(0..0, std::iter::repeat_n(SuffStats::zero(), extra));
+                live.offset = v;
+            }
+            let idx = (v - live.offset) as usize;
+            if idx >= live.per_vertex.len() {
+                live.per_vertex.resize(idx + 1, SuffStats::zero());
+            }
+            live.per_vertex[idx].add_point_unchecked(&p.x, p.y, 1.0);
+        }
+        if live.recent.len() < self.capacity {
+            live.recent.push(p);
+        } else {
+            live.recent[live.head] = p;
+            live.head = (live.head + 1) % self.capacity;
+        }
+        Ok(())
+    }
+
+    /// Moves the live run into the store (as run number [`ExperienceStore::n_runs`] before the
+    /// call) and starts an empty live run. A run without any point is stored too, so run
+    /// numbers stay aligned between actuators.
+    pub fn finish_run(&mut self) -> usize {
+        let live = std::mem::take(&mut self.live);
+        let mut prefix = Vec::new();
+        if !live.per_vertex.is_empty() {
+            prefix.reserve_exact(live.per_vertex.len() + 1);
+            let mut acc = SuffStats::zero();
+            prefix.push(acc);
+            for s in &live.per_vertex {
+                acc += *s;
+                prefix.push(acc);
+            }
+        }
+        self.runs.push(StoredRun {
+            offset: live.offset,
+            prefix,
+            total: live.total,
+        });
+        self.start_run();
+        self.runs.len() - 1
+    }
+
+    /// Statistics of past run `run` at vertices $[v_0, v_1)$; zero for an empty window, a window
+    /// outside the run's span, a run without vertices, or an unknown run. O(1).
+    pub fn window(&self, run: usize, v0: u32, v1: u32) -> SuffStats<2> {
+        let Some(r) = self.runs.get(run) else {
+            return SuffStats::zero();
+        };
+        if v0 >= v1 || r.prefix.is_empty() {
+            return SuffStats::zero();
+        }
+        let last = r.prefix.len() - 1; // number of vertices in the span
+        let clamp = |v: u32| (v.saturating_sub(r.offset) as usize).min(last);
+        let (a, b) = (clamp(v0), clamp(v1));
+        if a >= b {
+            SuffStats::zero()
+        } else {
+            r.prefix[b] - r.prefix[a]
+        }
+    }
+
+    /// All of past run `run`'s points (zero for an unknown run).
+    pub fn total(&self, run: usize) -> SuffStats<2> {
+        self.runs.get(run).map_or_else(SuffStats::zero, |r| r.total)
+    }
+
+    /// True when past run `run` has per-vertex data.
+    pub fn has_vertices(&self, run: usize) -> bool {
+        self.runs.get(run).is_some_and(|r| !r.prefix.is_empty())
+    }
+
+    /// The candidate experience of past run `run` in `section`: the vertex window if both the
+    /// section and the run have vertices, otherwise the whole run.
+    pub fn section(&self, run: usize, section: Section) -> SuffStats<2> {
+        match section {
+            Section::Vertices(v0, v1) if self.has_vertices(run) => self.window(run, v0, v1),
+            _ => self.total(run),
+        }
+    }
+
+    /// Number of live points kept for the similarity test (at most `n_recent`).
+    pub fn n_recent(&self) -> usize {
+        self.live.recent.len()
+    }
+
+    /// The newest live points, oldest first.
+    pub fn recent(&self) -> impl Iterator<Item = &LivePoint> + '_ {
+        let (a, b) = self.live.recent.split_at(self.live.head);
+        b.iter().chain(a.iter())
+    }
+
+    /// Statistics of every live point so far.
+    pub fn live_total(&self) -> SuffStats<2> {
+        self.live.total
+    }
+
+    /// The section spanned by the recent live points: $[\min v, \max v + 1)$ over those with a
+    /// vertex, or [`Section::Whole`] when none has one.
+    pub fn recent_section(&self) -> Section {
+        let mut lo = u32::MAX;
+        let mut hi = 0u32;
+        for p in &self.live.recent {
+            if let Some(v) = p.vertex {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        if lo == u32::MAX {
+            Section::Whole
+        } else {
+            Section::Vertices(lo, hi.saturating_add(1))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn close(a: &SuffStats<2>, b: &SuffStats<2>) -> bool {
+        let d = *a - *b;
+        let scale = 1.0 + a.ytly.abs() + b.ytly.abs() + a.xtlx.amax() + b.xtlx.amax();
+        d.xtlx.amax() <= 1e-12 * scale
+            && d.xtly.amax() <= 1e-12 * scale
+            && d.ytly.abs() <= 1e-12 * scale
+            && d.sum_w.abs() <= 1e-12 * scale
+    }
+
+    proptest! {
+        /// Every window (including empty ones, windows past either end, and windows of runs
+        /// whose first vertex is not the lowest) equals the direct sum over its points.
+        #[test]
+        fn windows_equal_direct_sums(
+            runs in prop::collection::vec(
+                prop::collection::vec((-3.0f64..3.0, -3.0f64..3.0, -5.0f64..5.0, prop::option::weighted(0.9, 3u32..12)), 0..40),
+                1..4)
+        ) {
+            let mut store = ExperienceStore::new(30);
+            for pts in &runs {
+                store.start_run();
+                for &(a, b, y, v) in pts {
+                    store.push(LivePoint { x: Vector2::new(a, b), y, vertex: v }).unwrap();
+                }
+                store.finish_run();
+            }
+            prop_assert_eq!(store.n_runs(), runs.len());
+            for (i, pts) in runs.iter().enumerate() {
+                for v0 in 0..15u32 {
+                    for v1 in 0..15u32 {
+                        let mut direct = SuffStats::zero();
+                        for &(a, b, y, v) in pts {
+                            if v.is_some_and(|v| v0 <= v && v < v1) {
+                                direct.add_point_unchecked(&Vector2::new(a, b), y, 1.0);
+                            }
+                        }
+                        let w = store.window(i, v0, v1);
+                        prop_assert!(close(&w, &direct), "run {} [{}, {}): {:?} vs {:?}", i, v0, v1, w, direct);
+                    }
+                }
+                let mut total = SuffStats::zero();
+                for &(a, b, y, _) in pts {
+                    total.add_point_unchecked(&Vector2::new(a, b), y, 1.0);
+                }
+                prop_assert!(close(&store.total(i), &total));
+                prop_assert!(close(&store.section(i, Section::Whole), &total));
+            }
+        }
+    }
+
+    #[test]
+    fn exhaustive_small_run_and_edges() {
+        let mut store = ExperienceStore::new(3);
+        store.start_run();
+        // Vertices 5, 5, 7, 4 (growing to the left), and one point without vertex.
+        let pts = [(5, 1.0), (5, 2.0), (7, 3.0), (4, 4.0)];
+        for &(v, y) in &pts {
+            store
+                .push(LivePoint {
+                    x: Vector2::new(y, 1.0),
+                    y,
+                    vertex: Some(v),
+                })
+                .unwrap();
+        }
+        store
+            .push(LivePoint {
+                x: Vector2::new(1.0, 0.0),
+                y: 9.0,
+                vertex: None,
+            })
+            .unwrap();
+        // The ring buffer keeps the newest three, oldest first.
+        let ys: Vec<f64> = store.recent().map(|p| p.y).collect();
+        assert_eq!(ys, vec![3.0, 4.0, 9.0]);
+        assert_eq!(store.recent_section(), Section::Vertices(4, 8));
+        assert_eq!(store.finish_run(), 0);
+        assert_eq!(store.n_recent(), 0);
+        let sum_y = |v0, v1| store.window(0, v0, v1).xtly[1];
+        assert_eq!(sum_y(0, 100), 10.0);
+        assert_eq!(sum_y(5, 6), 3.0);
+        assert_eq!(sum_y(6, 7), 0.0);
+        assert_eq!(sum_y(7, 8), 3.0);
+        assert_eq!(sum_y(0, 5), 4.0);
+        assert_eq!(sum_y(8, 100), 0.0);
+        assert_eq!(sum_y(6, 5), 0.0);
+        assert_eq!(store.window(0, 0, 100).sum_w, 4.0);
+        assert_eq!(store.total(0).sum_w, 5.0);
+        assert_eq!(store.window(1, 0, 100).sum_w, 0.0);
+        assert!(
+            store
+                .push(LivePoint {
+                    x: Vector2::new(f64::NAN, 0.0),
+                    y: 0.0,
+                    vertex: None
+                })
+                .is_err()
+        );
+    }
+}
