@@ -3,12 +3,12 @@
 //!
 //! | Name | Default | Purpose | Range |
 //! |---|---|---|---|
-//! | `prior_v.w0` | $[2.5, -2.5]$ (gain 1, $\tau$ = 0.4 s) | nominal $\mathbf w^v$ of the static prior | finite |
-//! | `prior_v.noise_var` | 0.04 (m/s²)² | prior noise variance $\sigma_0^2$ of the $v$ rate | > 0 |
-//! | `prior_v.second_moment` | $[[1, 0.95], [0.95, 1]]$ (m/s)² | $E[x^v x^{vT}]$, sets $V_0^{-1} = N_0 E[xx^T]$ | SPD |
-//! | `prior_omega.w0` | $[3.33, -3.33]$ (gain 1, $\tau$ = 0.3 s) | nominal $\mathbf w^\omega$ | finite |
+//! | `prior_v.w0` | $[1.776, -1.813]$ ($K_v$ = 0.98, $\tau_v$ = 0.5 s) | nominal $\mathbf w^v$ of the static prior | finite |
+//! | `prior_v.noise_var` | 0.1 (m/s²)² | prior noise variance $\sigma_0^2$ of the $v$ rate | > 0 |
+//! | `prior_v.second_moment` | $[[2, 1.9], [1.9, 2]]$ (m/s)² | $E[x^v x^{vT}]$, sets $V_0^{-1} = N_0 E[xx^T]$ | SPD |
+//! | `prior_omega.w0` | $[2.268, -2.835]$ ($K_\omega$ = 0.8, $\tau_\omega$ = 0.3 s) | nominal $\mathbf w^\omega$ | finite |
 //! | `prior_omega.noise_var` | 0.04 (rad/s²)² | prior noise variance of the $\omega$ rate | > 0 |
-//! | `prior_omega.second_moment` | $[[0.1, 0.09], [0.09, 0.1]]$ (rad/s)² | $E[x^\omega x^{\omega T}]$ | SPD |
+//! | `prior_omega.second_moment` | $[[0.04, 0.036], [0.036, 0.04]]$ (rad/s)² | $E[x^\omega x^{\omega T}]$ | SPD |
 //! | `n0` | 100 | prior strength $N_0$ (points), fast adaptation (14)-(15) and static prior | > 0 |
 //! | `n_recent` | 30 | $N_n$: live points (3 s at 10 Hz) of the similarity test $\mathcal D_n^-$ | 1..=1000 |
 //! | `min_live_points` | 10 | fewer live points than this: no run selection (prior only) | 1..=`n_recent` |
@@ -19,10 +19,16 @@
 //! | `gp_v`, `gp_omega` | see [`GpHyper`] | fixed GP hyperparameters per actuator | > 0 |
 //! | `gp_max_points` | 300 | cap on the GP training set (evenly thinned beyond) | 1..=5000 |
 //!
-//! The defaults of the static prior are a generic nominal Grizzly (first-order lags with unit
-//! gain); a user with a different robot sets them from a nominal identification.
+//! The defaults of the static prior are a nominal identification of the Grizzly on concrete
+//! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
+//! $dt$ = 0.1 s: $\mathbf w = [(1-a)K/dt, -(1-a)/dt]$, $a = e^{-dt/\tau}$; the yaw gain 0.8 is
+//! the 0.85 of the standing robot less the yaw slip at about 1.5 m/s). The noise variances
+//! cover process noise plus the rate noise that differencing 10 Hz odometry adds
+//! ($2\sigma_m^2/dt^2$: 0.02 (rad/s²)² for a 0.01 rad/s gyro, 0.08 (m/s²)² for 0.02 m/s
+//! wheel odometry). The second moments are those of driving at 1–2 m/s with turn rates of
+//! about 0.2 rad/s, strongly correlated between command and state. A user with another robot
+//! sets all of them from a nominal identification.
 
-use fastslow_dynamics::first_order_weights;
 use nalgebra::{Matrix2, Vector2};
 
 use crate::LearnError;
@@ -48,15 +54,17 @@ pub struct PriorConfig {
 /// $\mathbf w_0^T\mathbf x$), as GP dynamics models of the authors' earlier work do: without
 /// data it falls back to the nominal model.
 ///
-/// Defaults and why (units of the Grizzly, rates at 10 Hz):
-/// - `length_scales` $[0.5, 0.5]$ rad/s for $\omega$ (turn rates span about ±1 rad/s on a
-///   path with turns, so half of that lets the GP bend between straight and turning) and
-///   $[1, 1]$ m/s for $v$ (speeds span 0–3 m/s);
-/// - `signal_var` 1 (rad/s²)² and 0.25 (m/s²)²: the residual of the nominal model under the
-///   configuration changes of Fig. 4 (turn commands × 0.7 or × 1.2 with $w_0 \approx 3$) is up
-///   to about 1 rad/s² at 1 rad/s;
-/// - `noise_var` equal to the static prior's noise variance (0.04), so GP and BLR start from the
-///   same noise level.
+/// Defaults and why (units of the Grizzly, rates at 10 Hz; the paper reused the
+/// hyperparameters of the authors' earlier work, which are not published with it):
+/// - `length_scales` $[0.3, 0.3]$ rad/s for $\omega$: at 1–2 m/s on paths with 7–10 m radii
+///   the turn rate and its command stay within about ±0.3 rad/s, so one length scale spans the
+///   operating range and the GP can bend between straights and turns while smoothing over gyro
+///   noise; $[0.5, 0.5]$ m/s for $v$ (speeds of 0–3 m/s change slowly along a path);
+/// - `signal_var` 0.1 (rad/s²)² and 0.1 (m/s²)² (a residual std of about 0.3): what the nominal
+///   model misses under load (slower yaw: $\tau_\omega$ × 1.6), under- and oversteer (command
+///   × 0.7, × 1.2) and on sand or gravel at these rates and through transients;
+/// - `noise_var` equal to the static prior's noise variance (0.04 and 0.1), so GP and BLR
+///   start from the same noise level.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GpHyper {
     /// ARD length scales $\ell$ of the two inputs $[u^{cmd}, \text{state}]$.
@@ -101,14 +109,14 @@ impl Default for LearnerConfig {
     fn default() -> Self {
         Self {
             prior_v: PriorConfig {
-                w0: first_order_weights(1.0, 0.4),
-                noise_var: 0.04,
-                second_moment: Matrix2::new(1.0, 0.95, 0.95, 1.0),
+                w0: zoh_weights(0.98, 0.5),
+                noise_var: 0.1,
+                second_moment: Matrix2::new(2.0, 1.9, 1.9, 2.0),
             },
             prior_omega: PriorConfig {
-                w0: first_order_weights(1.0, 0.3),
+                w0: zoh_weights(0.8, 0.3),
                 noise_var: 0.04,
-                second_moment: Matrix2::new(0.1, 0.09, 0.09, 0.1),
+                second_moment: Matrix2::new(0.04, 0.036, 0.036, 0.04),
             },
             n0: 100.0,
             n_recent: 30,
@@ -118,18 +126,25 @@ impl Default for LearnerConfig {
             local_prior_strength: 2.0,
             min_local_points: 10.0,
             gp_v: GpHyper {
-                length_scales: [1.0, 1.0],
-                signal_var: 0.25,
-                noise_var: 0.04,
+                length_scales: [0.5, 0.5],
+                signal_var: 0.1,
+                noise_var: 0.1,
             },
             gp_omega: GpHyper {
-                length_scales: [0.5, 0.5],
-                signal_var: 1.0,
+                length_scales: [0.3, 0.3],
+                signal_var: 0.1,
                 noise_var: 0.04,
             },
             gp_max_points: 300,
         }
     }
+}
+
+/// Weights of eq. (31) that reproduce a first-order lag with gain `gain` and time constant `tau`
+/// exactly at the period [`fastslow_dynamics::DT`] (zero-order hold).
+pub fn zoh_weights(gain: f64, tau: f64) -> Vector2<f64> {
+    let one_minus_a = 1.0 - (-fastslow_dynamics::DT / tau).exp();
+    Vector2::new(one_minus_a * gain, -one_minus_a) / fastslow_dynamics::DT
 }
 
 fn bad(field: &'static str, reason: impl Into<String>) -> LearnError {

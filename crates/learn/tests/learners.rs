@@ -73,7 +73,9 @@ fn names_build_and_unknown_is_an_error() {
 /// model must then be close to A's weights.
 #[test]
 fn selection_picks_the_matching_condition() {
-    let cfg = LearnerConfig::default();
+    // A nominal prior of gain 1 between the two conditions (gain 1.3 and 0.7).
+    let mut cfg = LearnerConfig::default();
+    cfg.prior_omega.w0 = first_order_weights(1.0, 0.3);
     let wa = first_order_weights(1.3, 0.3);
     let wb = first_order_weights(0.7, 0.3);
     let mut l = BlrLearner::new(BlrKind::LongTerm, &cfg).unwrap();
@@ -154,9 +156,11 @@ fn fast_adapts_and_static_stays() {
 /// section uses the past runs' data there, not the recent section's.
 #[test]
 fn longterm_uses_the_upcoming_section() {
-    let cfg = LearnerConfig::default();
     let w1 = first_order_weights(1.0, 0.3);
     let w2 = first_order_weights(0.5, 0.3);
+    // The static prior is right on terrain 1.
+    let mut cfg = LearnerConfig::default();
+    cfg.prior_omega.w0 = w1;
     let terrain = |v: u32| if v < 60 { w1 } else { w2 };
     let mut l = BlrLearner::new(BlrKind::LongTerm, &cfg).unwrap();
     for run in 0..3 {
