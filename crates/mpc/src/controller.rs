@@ -149,12 +149,26 @@ impl<P: PathReference> MpcController<P> {
     /// path that cannot be followed, [`MpcError::Qp`] for an unknown backend.
     pub fn new(config: MpcConfig, path: P) -> Result<Self, MpcError> {
         config.check()?;
-        check_path(&path)?;
         let qp_settings = QpSettings {
             time_limit: config.qp_time_limit,
             ..QpSettings::default()
         };
         let backend = fastslow_qp::backend_by_name(&config.backend, qp_settings)?;
+        Self::with_backend(config, path, backend)
+    }
+
+    /// As [`MpcController::new`] with a backend supplied by the caller (`config.backend` and
+    /// `config.qp_time_limit` are then not used).
+    ///
+    /// # Errors
+    /// As [`MpcController::new`].
+    pub fn with_backend(
+        config: MpcConfig,
+        path: P,
+        backend: Box<dyn QpBackend>,
+    ) -> Result<Self, MpcError> {
+        config.check()?;
+        check_path(&path)?;
         let propagator =
             fastslow_propagate::propagator_by_name(&config.propagator, config.propagator_seed)
                 .map_err(|e| MpcError::Config(format!("propagator: {e}")))?;
@@ -658,7 +672,7 @@ mod tests {
         (mpc, m)
     }
 
-    fn z_bar(mpc: &MpcController<Circle>) -> Vec<f64> {
+    fn z_bar<P: PathReference>(mpc: &MpcController<P>) -> Vec<f64> {
         let mut z = vec![0.0; mpc.qp.problem().n()];
         for k in 0..mpc.config.horizon {
             for i in 0..NU {
@@ -829,6 +843,71 @@ mod tests {
         let after = mpc.qp.problem();
         assert!(before.p.same_pattern(&after.p) && before.a.same_pattern(&after.a));
         assert_ne!(before.a.nzval, after.a.nzval);
+    }
+
+    /// Straight path along +x.
+    struct Line;
+
+    impl PathReference for Line {
+        fn length(&self) -> f64 {
+            100.0
+        }
+        fn sample(&self, d: f64) -> PathSample {
+            PathSample {
+                x: d,
+                y: 0.0,
+                heading: 0.0,
+                curvature: 0.0,
+                speed: 1.0,
+            }
+        }
+    }
+
+    /// When the linearisation point has zero cost and satisfies every constraint (on the path,
+    /// at the reference speed, inputs at their references, no uncertainty), the QP's solution
+    /// is that point, with both backends.
+    #[test]
+    fn zero_cost_point_is_reproduced_by_both_backends() {
+        for backend in ["osqp", "clarabel"] {
+            let cfg = MpcConfig {
+                backend: backend.into(),
+                ..MpcConfig::default()
+            };
+            let v = cfg.desired_speed;
+            let mut mpc = MpcController::new(cfg, Line).unwrap();
+            let mut m = model();
+            m.v.w_cov = nalgebra::Matrix2::zeros();
+            m.omega.w_cov = nalgebra::Matrix2::zeros();
+            m.v.noise_var = 0.0;
+            m.omega.noise_var = 0.0;
+            let gain = steady_state_gain(m.v.w[0], m.v.w[1]);
+            let u = [v / gain, 0.0, v];
+            mpc.lin.s0 = State::new(3.0, 0.0, 0.0, v, 0.0);
+            mpc.lin.d0 = 3.0;
+            mpc.lin.u_prev = u;
+            mpc.lin.z_input.iter_mut().for_each(|z| *z = u);
+            mpc.rollout(&m);
+            mpc.linearise(&m);
+            mpc.tighten(&m);
+            mpc.qp.update(&mpc.settings, &mpc.lin);
+            let z = z_bar(&mpc);
+            let sol = mpc.backend.solve(mpc.qp.problem()).unwrap();
+            assert!(sol.status.is_usable(), "{backend}: {:?}", sol.status);
+            let err = sol
+                .x
+                .iter()
+                .zip(&z)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-3, "{backend}: largest deviation {err}");
+            let qp = mpc.qp.problem();
+            let at_bar = objective_value(&qp.p, &qp.q, &z);
+            assert!(
+                (sol.objective - at_bar).abs() < 1e-4 * (1.0 + at_bar.abs()),
+                "{backend}: objective {} vs {at_bar} at the linearisation point",
+                sol.objective
+            );
+        }
     }
 
     #[test]

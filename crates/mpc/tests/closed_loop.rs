@@ -4,6 +4,7 @@ mod common;
 
 use common::{SimPlant, max_abs, rms, static_model};
 use fastslow_mpc::{MpcConfig, MpcController, run_closed_loop};
+use fastslow_qp::{OsqpBackend, QpBackend, QpSettings};
 use fastslow_sim::{Course, Plant, PlantConfig};
 
 fn circle_run(backend: &str) {
@@ -58,4 +59,40 @@ fn circle_at_2_m_s_with_osqp() {
 #[test]
 fn circle_at_2_m_s_with_clarabel() {
     circle_run("clarabel");
+}
+
+/// OSQP's warm start helps: SQP iterations 2 and 3 (warm-started from the previous iterate's
+/// solution) take fewer ADMM iterations than a cold solve of the same QP.
+#[test]
+fn osqp_warm_start_cuts_iterations() {
+    let course = Course::circle();
+    let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let mut mpc = MpcController::new(MpcConfig::default(), course.path().clone()).unwrap();
+    let model = static_model();
+    let (mut warm, mut cold) = (0u64, 0u64);
+    for k in 0..120 {
+        let out = mpc.step(&plant.measure(), &model).unwrap();
+        plant.step(out.command).unwrap();
+        if k >= 20 && k % 10 == 0 {
+            assert_eq!(out.iterations.len(), 3);
+            // The controller's QP now is the one of SQP iteration 3.
+            let mut fresh = OsqpBackend::new(QpSettings {
+                warm_start: false,
+                ..QpSettings::default()
+            })
+            .unwrap();
+            let sol = fresh.solve(mpc.qp()).unwrap();
+            assert!(sol.status.is_usable());
+            warm += u64::from(out.iterations[2]);
+            cold += u64::from(sol.iterations);
+            eprintln!(
+                "step {k}: SQP iterations {:?}, cold solve of the last QP {}",
+                out.iterations, sol.iterations
+            );
+        }
+    }
+    assert!(
+        warm * 2 <= cold,
+        "warm {warm} vs cold {cold}: warm start should at least halve the work"
+    );
 }

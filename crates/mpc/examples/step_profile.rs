@@ -1,0 +1,76 @@
+//! Where the time of a control step goes: runs the circle course at 2 m/s on the simulated
+//! Grizzly with each backend and prints the median time of each part of the step.
+//!
+//! `cargo run --release -p fastslow-mpc --example step_profile`
+
+use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
+use fastslow_mpc::{MpcConfig, MpcController, StepTiming};
+use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
+use nalgebra::{Matrix2, Vector2};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let p = DriveParams::NOMINAL;
+    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
+    let model = RobotModel {
+        v: ActuatorModel {
+            w: first_order_weights(p.v_gain, p.v_tau),
+            w_cov: small,
+            noise_var: p.sigma_v * p.sigma_v,
+        },
+        omega: ActuatorModel {
+            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
+            w_cov: small,
+            noise_var: p.sigma_omega * p.sigma_omega,
+        },
+    };
+    let course = Course::circle();
+    for backend in ["osqp", "clarabel"] {
+        let mut plant = Plant::new(&course, PlantConfig::default())?;
+        let config = MpcConfig {
+            backend: backend.into(),
+            ..MpcConfig::default()
+        };
+        let mut mpc = MpcController::new(config, course.path().clone())?;
+        let mut timings: Vec<StepTiming> = Vec::new();
+        let mut iters: Vec<Vec<u32>> = Vec::new();
+        for _ in 0..600 {
+            let out = mpc.step(&plant.measure(), &model)?;
+            timings.push(out.timing);
+            iters.push(out.iterations.clone());
+            if out.finished {
+                break;
+            }
+            plant.step(out.command)?;
+        }
+        let ms = |f: fn(&StepTiming) -> std::time::Duration| {
+            1e3 * median(timings.iter().map(|t| f(t).as_secs_f64()).collect())
+        };
+        let it = |i: usize| {
+            median(
+                iters
+                    .iter()
+                    .filter_map(|v| v.get(i))
+                    .map(|&x| x as f64)
+                    .collect(),
+            )
+        };
+        println!(
+            "{backend:9} total {:.3} ms | linearise {:.3} | propagate {:.3} | assemble {:.3} | solve {:.3} | solver iterations (median) per SQP iteration: {} {} {}",
+            ms(|t| t.total),
+            ms(|t| t.linearise),
+            ms(|t| t.propagate),
+            ms(|t| t.assemble),
+            ms(|t| t.solve),
+            it(0),
+            it(1),
+            it(2)
+        );
+        println!("  backend stats: {:?}", mpc.backend_stats());
+    }
+    Ok(())
+}
