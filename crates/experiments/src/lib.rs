@@ -9,9 +9,15 @@
 
 pub mod atomic;
 mod error;
+pub mod harness;
+pub mod manifest;
 pub mod plot;
+pub mod scenario;
 
 pub use error::{ExperimentError, Result};
+pub use harness::{Shard, UnitOutcome, WorkUnit, run_units};
+pub use manifest::Manifest;
+pub use scenario::{Scenario, UnitSpec};
 
 #[cfg(test)]
 mod testutil;

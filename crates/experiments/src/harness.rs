@@ -1,0 +1,290 @@
+//! The work-unit harness: sharding, resumable parallel execution, progress.
+//!
+//! A *unit* is the smallest independent piece of an experiment (for the paper's experiments: one
+//! learner's whole run sequence for one replicate, since later runs of a sequence learn from
+//! earlier ones; see [`Scenario::units`](crate::scenario::Scenario::units)). Parallelism is across
+//! units only, so results never depend on `--jobs`.
+//!
+//! [`run_units`] runs a list of units on a local thread pool and writes each result to
+//! `OUT_DIR/units/<unit-id>.json` atomically; a restarted sweep skips every unit whose file exists
+//! and parses, so killing a job loses at most the units in flight. [`Shard`] splits a unit list
+//! deterministically for batch schedulers (`--shard K/N`).
+
+use std::collections::HashSet;
+use std::fmt::Display;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::atomic::write_atomic;
+use crate::error::{ExperimentError, Result};
+
+/// Something the harness can run: it only needs a stable, unique, file-name-safe id.
+pub trait WorkUnit: Sync {
+    /// Unique id within a sweep; names the unit's result file, so it must be stable across
+    /// restarts and machines and contain no path separator.
+    fn id(&self) -> &str;
+}
+
+/// `--shard K/N`: this process runs the units whose 0-based index `i` has `i mod N == K - 1`.
+///
+/// Round-robin rather than contiguous blocks so that each shard gets a mix of cheap and expensive
+/// units (units are ordered by replicate, learner, propagator, backend).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// K, 1-based.
+    pub index: usize,
+    /// N ≥ 1.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole sweep (`1/1`).
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    /// Parses `"K/N"` with `1 <= K <= N`.
+    ///
+    /// # Errors
+    /// [`ExperimentError::Shard`] saying what is wrong: no `/`, a part that is not a whole number,
+    /// `N = 0`, `K = 0` or `K > N`.
+    pub fn parse(text: &str) -> Result<Shard> {
+        let err = |message: &str| ExperimentError::Shard {
+            value: text.to_string(),
+            message: message.to_string(),
+        };
+        let (k, n) = text
+            .split_once('/')
+            .ok_or_else(|| err("expected K/N, e.g. 3/8 for the third of eight shards"))?;
+        let k: usize = k
+            .trim()
+            .parse()
+            .map_err(|_| err("K (before the /) is not a whole number"))?;
+        let n: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| err("N (after the /) is not a whole number"))?;
+        if n == 0 {
+            return Err(err("N must be at least 1"));
+        }
+        if k == 0 {
+            return Err(err("K is 1-based: the first shard is 1/N"));
+        }
+        if k > n {
+            return Err(err("K must not exceed N"));
+        }
+        Ok(Shard { index: k, count: n })
+    }
+
+    /// Whether the unit at 0-based position `unit_index` belongs to this shard.
+    pub fn contains(&self, unit_index: usize) -> bool {
+        unit_index % self.count == self.index - 1
+    }
+
+    /// This shard's items of `items`, in their original order.
+    pub fn select<T>(&self, items: impl IntoIterator<Item = T>) -> Vec<T> {
+        items
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| self.contains(*i))
+            .map(|(_, t)| t)
+            .collect()
+    }
+}
+
+impl FromStr for Shard {
+    type Err = ExperimentError;
+    fn from_str(s: &str) -> Result<Shard> {
+        Shard::parse(s)
+    }
+}
+
+impl Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// What a result file holds: the unit id (checked on resume) and the result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnitRecord<R> {
+    /// Id of the unit that produced the result.
+    pub unit: String,
+    /// The result.
+    pub result: R,
+}
+
+/// One unit's result as returned by [`run_units`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnitOutcome<R> {
+    /// The unit's id.
+    pub id: String,
+    /// Its result, computed now or read back from its file.
+    pub result: R,
+    /// `true` when the result was read from an existing file instead of computed.
+    pub resumed: bool,
+}
+
+/// Path of a unit's result file: `out_dir/units/<id>.json`.
+pub fn unit_path(out_dir: &Path, id: &str) -> PathBuf {
+    out_dir.join("units").join(format!("{id}.json"))
+}
+
+/// Reads a finished unit's result; `None` when the file is missing, unreadable, does not parse
+/// as `R` or belongs to another unit (all of which mean: run it again).
+pub fn read_unit<R: DeserializeOwned>(out_dir: &Path, id: &str) -> Option<R> {
+    let text = std::fs::read_to_string(unit_path(out_dir, id)).ok()?;
+    let rec: UnitRecord<R> = serde_json::from_str(&text).ok()?;
+    (rec.unit == id).then_some(rec.result)
+}
+
+/// Runs `units` on a pool of `jobs` threads (`0` = one per core), writing each result to
+/// [`unit_path`] atomically and skipping units whose result file already exists and parses.
+///
+/// Results are returned in the order of `units`, whatever order they finished in. A failing unit
+/// does not stop the others (their results are kept for the next resume); the error then lists
+/// every failed unit. A progress bar is drawn on standard error only when it is a terminal and
+/// the `CI` variable is unset, so logs stay clean.
+///
+/// # Errors
+/// [`ExperimentError::DuplicateUnit`] when two units share an id (before anything runs);
+/// [`ExperimentError::ThreadPool`] when the pool cannot start; [`ExperimentError::Unit`] naming
+/// the failed unit(s) and their messages; [`ExperimentError::Io`] / [`ExperimentError::Json`] when
+/// a result cannot be written.
+pub fn run_units<U, R, E, F>(
+    units: &[U],
+    jobs: usize,
+    out_dir: &Path,
+    f: F,
+) -> Result<Vec<UnitOutcome<R>>>
+where
+    U: WorkUnit,
+    R: Serialize + DeserializeOwned + Send,
+    E: Display,
+    F: Fn(&U) -> std::result::Result<R, E> + Sync,
+{
+    let mut seen = HashSet::new();
+    for u in units {
+        let id = u.id();
+        if id.is_empty() || id.contains(['/', '\\']) || id.starts_with('.') {
+            return Err(ExperimentError::Unit {
+                unit: id.to_string(),
+                message: "a unit id must be a non-empty file name (no `/`, `\\` or leading `.`)"
+                    .into(),
+            });
+        }
+        if !seen.insert(id) {
+            return Err(ExperimentError::DuplicateUnit(id.to_string()));
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .thread_name(|i| format!("fastslow-unit-{i}"))
+        .build()
+        .map_err(|e| ExperimentError::ThreadPool {
+            jobs,
+            message: e.to_string(),
+        })?;
+
+    let progress = progress_bar(units.len() as u64);
+    let resumed_count = AtomicUsize::new(0);
+    let results: Vec<Result<UnitOutcome<R>>> = pool.install(|| {
+        units
+            .par_iter()
+            .map(|u| {
+                let id = u.id();
+                let out = if let Some(result) = read_unit::<R>(out_dir, id) {
+                    resumed_count.fetch_add(1, Ordering::Relaxed);
+                    Ok(UnitOutcome {
+                        id: id.to_string(),
+                        result,
+                        resumed: true,
+                    })
+                } else {
+                    match f(u) {
+                        Ok(result) => write_unit(out_dir, id, &result).map(|()| UnitOutcome {
+                            id: id.to_string(),
+                            result,
+                            resumed: false,
+                        }),
+                        Err(e) => Err(ExperimentError::Unit {
+                            unit: id.to_string(),
+                            message: e.to_string(),
+                        }),
+                    }
+                };
+                progress.inc(1);
+                out
+            })
+            .collect()
+    });
+    progress.finish_and_clear();
+
+    let mut ok = Vec::with_capacity(results.len());
+    let mut failed: Vec<ExperimentError> = Vec::new();
+    for r in results {
+        match r {
+            Ok(o) => ok.push(o),
+            Err(e) => failed.push(e),
+        }
+    }
+    match failed.len() {
+        0 => Ok(ok),
+        1 => Err(failed.remove(0)),
+        n => {
+            let first = failed.remove(0);
+            let rest: Vec<String> = failed.iter().map(|e| e.to_string()).collect();
+            Err(ExperimentError::Unit {
+                unit: match &first {
+                    ExperimentError::Unit { unit, .. } => unit.clone(),
+                    _ => String::from("?"),
+                },
+                message: format!(
+                    "{first}; and {} more unit(s) failed: {}",
+                    n - 1,
+                    rest.join("; ")
+                ),
+            })
+        }
+    }
+}
+
+/// Writes one unit's result record atomically.
+fn write_unit<R: Serialize>(out_dir: &Path, id: &str, result: &R) -> Result<()> {
+    let path = unit_path(out_dir, id);
+    let rec = UnitRecord {
+        unit: id.to_string(),
+        result,
+    };
+    let text = serde_json::to_string_pretty(&rec).map_err(|e| ExperimentError::Json {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    write_atomic(&path, text.as_bytes())
+}
+
+/// Whether progress should be drawn: standard error is a terminal and this is not CI.
+pub fn progress_enabled() -> bool {
+    std::io::stderr().is_terminal() && std::env::var_os("CI").is_none()
+}
+
+/// A unit progress bar on standard error, or a hidden one (see [`progress_enabled`]).
+fn progress_bar(len: u64) -> indicatif::ProgressBar {
+    if !progress_enabled() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} units, eta {eta}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
+#[cfg(test)]
+mod tests;
