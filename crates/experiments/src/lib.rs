@@ -1,7 +1,7 @@
 //! Experiments of fastslow: scenario configs, the work-unit harness (sharding, resume, parallel
 //! execution, manifests) and the paper's figures.
 //!
-//! - [`scenario`]: the TOML [`Scenario`](scenario::Scenario) schema, validation and seed derivation.
+//! - [`scenario`]: the TOML [`Scenario`] schema, validation and seed derivation.
 //! - [`harness`]: work units, `--shard K/N`, resumable parallel execution with [`run_units`].
 //! - [`manifest`]: the `manifest.json` written next to every experiment's results.
 //! - [`plot`]: Figs. 4-7 as PNG and SVG.

@@ -13,13 +13,13 @@
 //! | `description` | string | one line for reports |
 //! | `kind` | `predictive` \| `closed_loop` \| `timing` | what is measured (see [`Kind`]) |
 //! | `course` | string | built-in course: `fig4`, `circle`, `offroad` |
-//! | `desired_speed` | float > 0 | speed reference [m/s] |
+//! | `desired_speed` | float > 0 | speed reference (m/s) |
 //! | `runs` | int ≥ 1 | runs (traverses) per learner sequence |
 //! | `replicates` | int ≥ 1 | independent repetitions of the whole sequence with derived seeds |
 //! | `learners` | list of strings | `static`, `fast`, `longterm`, `fastslow`, `gp` |
 //! | `propagators` | list of strings | `ekf`, `ekf-no-cross`, `sigma-point`, `monte-carlo` |
 //! | `backends` | list of strings | `clarabel`, `osqp` |
-//! | `horizon_s` | float > 0 | prediction horizon [s], a whole number of 0.1 s steps |
+//! | `horizon_s` | float > 0 | prediction horizon (s), a whole number of 0.1 s steps |
 //! | `axis` | `v` \| `omega` | actuator evaluated by a `predictive` scenario |
 //! | `timing_steps` | int ≥ 1 | control steps timed per unit (`timing` only; 0 otherwise) |
 //! | `[seeds] base` | int | base seed; per-unit and per-run seeds derive from it ([`derive_seed`]) |
@@ -53,7 +53,7 @@ pub const CONFIGURATIONS: [&str; 6] = [
     "loaded-understeer",
     "loaded-oversteer",
 ];
-/// Control period [s] (equal to `fastslow_dynamics::DT`).
+/// Control period (s) (equal to `fastslow_dynamics::DT`).
 pub const DT: f64 = 0.1;
 
 /// Names of the scenarios shipped in `crates/experiments/scenarios/`.

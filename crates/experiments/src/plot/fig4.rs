@@ -83,9 +83,9 @@ impl ConfigSpan {
 pub struct Fig4Data {
     /// Figure title.
     pub title: String,
-    /// M-RMSE per learner [rad/s] (top panel).
+    /// M-RMSE per learner (rad/s) (top panel).
     pub rmse: Vec<Fig4Series>,
-    /// M-RMSZ per learner [−] (bottom panel, dashed reference line at 1).
+    /// M-RMSZ per learner (−) (bottom panel, dashed reference line at 1).
     pub rmsz: Vec<Fig4Series>,
     /// Configuration bands; may be empty.
     pub spans: Vec<ConfigSpan>,

@@ -18,9 +18,9 @@ use crate::error::{ExperimentError, Result};
 pub struct VertexStat {
     /// Path vertex (the x axis).
     pub vertex: u32,
-    /// Mean lateral error over runs [m].
+    /// Mean lateral error over runs (m).
     pub mean: f64,
-    /// Standard deviation over runs [m] (≥ 0).
+    /// Standard deviation over runs (m) (≥ 0).
     pub std: f64,
 }
 
@@ -61,7 +61,7 @@ pub struct Fig5Data {
 }
 
 /// Draws a Fig. 5 style figure to `dir/name.png` and `dir/name.svg`: for each learner the mean
-/// lateral error [m] against vertex as a line and a translucent ±1 std band.
+/// lateral error (m) against vertex as a line and a translucent ±1 std band.
 ///
 /// # Errors
 /// [`ExperimentError::FigureData`] when there is no series, a series is empty, a value is not

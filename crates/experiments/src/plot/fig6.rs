@@ -30,7 +30,7 @@ pub struct Fig6Data {
     pub series: Vec<Fig6Series>,
 }
 
-/// Draws a Fig. 6 style figure to `dir/name.png` and `dir/name.svg`: RMS lateral error [m]
+/// Draws a Fig. 6 style figure to `dir/name.png` and `dir/name.svg`: RMS lateral error (m)
 /// against run number, lines with markers per learner.
 ///
 /// # Errors

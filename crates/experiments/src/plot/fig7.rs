@@ -16,11 +16,11 @@ use crate::error::Result;
 /// One driven pose with its lateral (contouring) error.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathPoint {
-    /// x [m].
+    /// x (m).
     pub x: f64,
-    /// y [m].
+    /// y (m).
     pub y: f64,
-    /// Lateral error at this point [m] (signed or absolute; its magnitude is used).
+    /// Lateral error at this point (m) (signed or absolute; its magnitude is used).
     pub lateral_error: f64,
 }
 
@@ -38,7 +38,7 @@ pub struct Traverse {
 pub struct Fig7Data {
     /// Figure title.
     pub title: String,
-    /// Reference path vertices `(x, y)` [m] in driving order.
+    /// Reference path vertices `(x, y)` (m) in driving order.
     pub reference: Vec<(f64, f64)>,
     /// The traverses.
     pub traverses: Vec<Traverse>,

@@ -8,13 +8,13 @@ use super::DrawError;
 
 /// Font family registered in [`super::ensure_fonts`].
 pub(crate) const FONT: &str = "sans-serif";
-/// Title size [px].
+/// Title size (px).
 pub(crate) const TITLE_PX: u32 = 28;
-/// Axis description size [px].
+/// Axis description size (px).
 pub(crate) const AXIS_PX: u32 = 20;
-/// Tick label and legend size [px].
+/// Tick label and legend size (px).
 pub(crate) const TICK_PX: u32 = 17;
-/// Small annotation size [px].
+/// Small annotation size (px).
 pub(crate) const NOTE_PX: u32 = 16;
 
 /// Okabe-Ito colour-blind-safe palette (without yellow, which is unreadable on white).
@@ -139,18 +139,18 @@ pub(crate) struct LegendEntry {
     pub swatch: Swatch,
 }
 
-/// Height [px] of a legend row, for splitting it off the drawing area.
+/// Height (px) of a legend row, for splitting it off the drawing area.
 pub(crate) const LEGEND_ROW_PX: u32 = 34;
 
-/// Width [px] of a legend swatch and the gap between entries.
+/// Width (px) of a legend swatch and the gap between entries.
 const SWATCH_W: i32 = 34;
 const ENTRY_GAP: i32 = 28;
 
-/// Legend rows (entry indices per row) and each entry's width [px].
+/// Legend rows (entry indices per row) and each entry's width (px).
 type LegendLayout = (Vec<Vec<usize>>, Vec<i32>);
 
 /// Splits the legend entries greedily into rows that fit `area`'s width; returns the rows (entry
-/// indices) and each entry's width [px].
+/// indices) and each entry's width (px).
 fn legend_layout<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     entries: &[LegendEntry],

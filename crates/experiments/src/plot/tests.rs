@@ -3,7 +3,7 @@
 use super::*;
 use crate::testutil::scratch_dir;
 
-/// Deterministic pseudo-noise in [-1, 1] (no RNG needed for test pictures).
+/// Deterministic pseudo-noise in (-1, 1) (no RNG needed for test pictures).
 fn wiggle(i: u32, k: u32) -> f64 {
     (((i * 7919 + k * 104_729) % 1000) as f64 / 500.0) - 1.0
 }
