@@ -65,8 +65,8 @@ impl MonteCarlo {
         self.seed
     }
 
-    /// The sample states at the last step of the most recent successful propagation (all
-    /// zero before the first one): for quantiles, higher moments or plots.
+    /// The sample states at the last step of the most recent propagation (all zero before the
+    /// first one; partly advanced after a failed one): for quantiles, higher moments or plots.
     pub fn final_samples(&self) -> &[State] {
         &self.states
     }

@@ -25,7 +25,8 @@
 //! uncertainty puts about 0.04 % of the draws past $-1$, where the deviation grows like
 //! $|\mathrm{pole}|^k$. Those rare draws dominate the Monte Carlo speed variance (EKF and UT
 //! about 94 % below it), a heavy tail no Gaussian propagator can represent; see also
-//! `weight_uncertainty.rs`.
+//! `weight_uncertainty.rs`. The test checks that explanation: without the unstable draws the
+//! EKF speed variance is back within 15 % of the Monte Carlo one.
 
 mod common;
 
@@ -47,10 +48,8 @@ fn errors(rel_sd: f64, heading_sd: f64, feedback: Feedback) -> Errors {
     let commands = weaving_commands();
     let model = grizzly_model(rel_sd, 0.1);
     let input = PropagationInput::new(mean, cov, model, &commands).with_feedback(feedback);
-    let mc = MonteCarlo::new(MC_SAMPLES, 3)
-        .unwrap()
-        .trajectory(&input)
-        .unwrap();
+    let mut mc_prop = MonteCarlo::new(MC_SAMPLES, 3).unwrap();
+    let mc = mc_prop.trajectory(&input).unwrap();
     let ekf = Ekf::new().trajectory(&input).unwrap();
     let ut = SigmaPoint::default().trajectory(&input).unwrap();
     let r = |t: &Trajectory| position_rel_error(&t.covs()[30], &mc.covs()[30]);
@@ -69,12 +68,35 @@ fn errors(rel_sd: f64, heading_sd: f64, feedback: Feedback) -> Errors {
     for i in [2, 3, 4] {
         let m = mc.covs()[30][(i, i)];
         for (name, t) in [("EKF", &ekf), ("UT", &ut)] {
-            let rel = (t.covs()[30][(i, i)] - m).abs() / m;
-            eprintln!("    {name} var of state {i}: {:.2} %", 100.0 * rel);
+            let signed = (t.covs()[30][(i, i)] - m) / m;
+            let rel = signed.abs();
+            eprintln!("    {name} var of state {i}: {:+.2} %", 100.0 * signed);
             if rel_sd <= 0.1 {
                 assert!(rel <= 2.0 * bound(rel_sd), "{name} var of state {i}: {rel}");
             }
         }
+    }
+    if rel_sd > 0.1 && feedback.k_v != 0.0 {
+        // The heavy tail explained in the module docs: drop the draws whose closed-loop speed
+        // pole is unstable and the speed variance agrees with the EKF again.
+        let stable: Vec<f64> = mc_prop
+            .final_samples()
+            .iter()
+            .zip(mc_prop.weight_samples())
+            .filter(|(_, w)| (1.0_f64 + 0.1 * (w[1] + w[0] * feedback.k_v)).abs() < 1.0)
+            .map(|(s, _)| s[3])
+            .collect();
+        let unstable = MC_SAMPLES - stable.len();
+        let n = stable.len() as f64;
+        let mean = stable.iter().sum::<f64>() / n;
+        let var = stable.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let rel = (ekf.covs()[30][(3, 3)] - var) / var;
+        eprintln!(
+            "    {unstable} unstable draws; EKF speed variance vs the stable draws: {:+.2} %",
+            100.0 * rel
+        );
+        assert!((1..=100).contains(&unstable), "{unstable} unstable draws");
+        assert!(rel.abs() < 0.15, "{rel}");
     }
     e
 }
