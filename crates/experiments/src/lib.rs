@@ -5,8 +5,10 @@
 //! - [`harness`]: work units, `--shard K/N`, resumable parallel execution with [`run_units`].
 //! - [`manifest`]: the `manifest.json` written next to every experiment's results.
 //! - [`plot`]: Figs. 4-7 as PNG and SVG.
+//! - [`aggregate`]: per-vertex mean ± std over runs, RMS (figure inputs from per-run results).
 //! - [`atomic`]: atomic file writes (temporary file + rename).
 
+pub mod aggregate;
 pub mod atomic;
 mod error;
 pub mod harness;
