@@ -1,1 +1,35 @@
-fn main() {}
+//! `fastslow`: reproduce the paper's experiments, run scenarios, evaluate learners on logs, fit
+//! a weighted BLR model, simulate the Grizzly, and merge sharded results.
+//!
+//! Every failure is one clear line on stderr naming the file, column or flag, and a non-zero
+//! exit status.
+
+mod fit;
+
+use clap::{Parser, Subcommand};
+
+/// Safe predictive learning control: "Learn Fast, Forget Slow" reproduced and benchmarked.
+#[derive(Parser, Debug)]
+#[command(name = "fastslow", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Fit one weighted Bayesian linear regression model (eqs. 8-11) and print its posterior as JSON.
+    Fit(fit::FitArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Fit(args) => fit::run(&args),
+    };
+    if let Err(e) = result {
+        // `{:#}` prints the whole context chain on one line.
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
