@@ -93,11 +93,9 @@ fn fit<const D: usize>(args: &FitArgs) -> Result<serde_json::Value> {
         names.push(w);
     }
     let cols = fastslow_io::read_numeric_table(&args.dataset, &names)?;
-    let n = cols[0].len();
     let mut stats = SuffStats::<D>::zero();
-    for i in 0..n {
+    for (i, &y) in cols[D].iter().enumerate() {
         let x = SVector::<f64, D>::from_fn(|j, _| cols[j][i]);
-        let y = cols[D][i];
         let l = if args.weight.is_some() {
             cols[D + 1][i]
         } else {
