@@ -15,8 +15,8 @@ pub struct CellLocation {
     pub row: usize,
     /// Column name.
     pub column: String,
-    /// Whether the source is CSV (then the line number, `row + 1`, is also printed).
-    pub csv: bool,
+    /// The CSV line number of that row (1-based, header = line 1), when known.
+    pub line: Option<usize>,
 }
 
 impl std::fmt::Display for CellLocation {
@@ -25,18 +25,17 @@ impl std::fmt::Display for CellLocation {
             f,
             "{}: {}, column `{}`",
             self.path.display(),
-            row_desc(self.row, self.csv),
+            row_desc(self.row, self.line),
             self.column
         )
     }
 }
 
-/// `"data row 17 (line 18)"` for CSV, `"data row 17"` otherwise.
-pub(crate) fn row_desc(row: usize, csv: bool) -> String {
-    if csv {
-        format!("data row {row} (line {})", row + 1)
-    } else {
-        format!("data row {row}")
+/// `"data row 17 (line 18)"` when the line is known (CSV), `"data row 17"` otherwise.
+pub(crate) fn row_desc(row: usize, line: Option<usize>) -> String {
+    match line {
+        Some(line) => format!("data row {row} (line {line})"),
+        None => format!("data row {row}"),
     }
 }
 
@@ -86,6 +85,20 @@ pub enum IoError {
         column: String,
         /// Comma-separated list of the columns that are there.
         found: String,
+    },
+    /// A CSV record has a different number of fields than the header.
+    #[error("{}: {}: {found} fields, but the header has {expected} columns", path.display(), row_desc(*row, Some(*line)))]
+    RaggedLine {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// 1-based line number where the record starts.
+        line: usize,
+        /// Fields found.
+        found: usize,
+        /// Columns in the header.
+        expected: usize,
     },
     /// A column name occurs twice.
     #[error("{}: column `{column}` occurs more than once", path.display())]
@@ -145,7 +158,7 @@ pub enum IoError {
         "{}: run {run}{}, {}: time goes from {prev} s to {t} s; `t` must increase within a run{}",
         path.display(),
         seg_desc(*segment),
-        row_desc(*row, *csv),
+        row_desc(*row, *line),
         if segment.is_some() { " and segment" } else { "" }
     )]
     TimeNotIncreasing {
@@ -157,8 +170,8 @@ pub enum IoError {
         segment: Option<i64>,
         /// 1-based data row of the later sample.
         row: usize,
-        /// Whether the file is CSV (line numbers are printed too).
-        csv: bool,
+        /// CSV line number of that row, when known.
+        line: Option<usize>,
         /// Time of the previous row.
         prev: f64,
         /// Time of this row.
@@ -169,7 +182,7 @@ pub enum IoError {
         "{}: non-uniform sample period: run {run}{}, {}: time step {observed} s from the previous row, expected {expected} s ± {tolerance} s (the median of all time steps within blocks; tolerance {} % of it)",
         path.display(),
         seg_desc(*segment),
-        row_desc(*row, *csv),
+        row_desc(*row, *line),
         crate::log::PERIOD_TOLERANCE * 100.0
     )]
     NonUniformPeriod {
@@ -181,8 +194,8 @@ pub enum IoError {
         segment: Option<i64>,
         /// 1-based data row of the later sample.
         row: usize,
-        /// Whether the file is CSV.
-        csv: bool,
+        /// CSV line number of that row, when known.
+        line: Option<usize>,
         /// Observed time step (s).
         observed: f64,
         /// Inferred sample period (s).
@@ -202,7 +215,7 @@ pub enum IoError {
     #[error(
         "{}: {}: run {run}{} starts again after other rows; the rows of one run{} must be contiguous",
         path.display(),
-        row_desc(*row, *csv),
+        row_desc(*row, *line),
         seg_desc(*segment),
         if segment.is_some() { " and segment" } else { "" }
     )]
@@ -215,8 +228,8 @@ pub enum IoError {
         segment: Option<i64>,
         /// 1-based data row where it reappears.
         row: usize,
-        /// Whether the file is CSV.
-        csv: bool,
+        /// CSV line number of that row, when known.
+        line: Option<usize>,
     },
     /// Columns of an in-memory log or table have different lengths.
     #[error("column `{column}` has {found} rows, expected {expected}")]

@@ -275,7 +275,7 @@ impl Log {
             extras,
             missing: MissingCounts(missing),
         };
-        log.sample_period = log.check_time(raw.format == Format::Csv)?;
+        log.sample_period = log.check_time(raw.lines.as_deref())?;
         Ok(log)
     }
 
@@ -362,7 +362,7 @@ impl Log {
             }
         }
         self.missing = MissingCounts(missing);
-        self.sample_period = self.check_time(self.is_csv())?;
+        self.sample_period = self.check_time(None)?;
         Ok(())
     }
 
@@ -370,18 +370,12 @@ impl Log {
         self.path.clone().unwrap_or_else(|| PathBuf::from(MEMORY))
     }
 
-    fn is_csv(&self) -> bool {
-        self.path
-            .as_deref()
-            .is_some_and(|p| matches!(Format::from_path(p), Ok(Format::Csv)))
-    }
-
     fn at(&self, i: usize, column: &str) -> crate::error::CellLocation {
         crate::error::CellLocation {
             path: self.source(),
             row: i + 1,
             column: column.to_owned(),
-            csv: self.is_csv(),
+            line: None,
         }
     }
 
@@ -393,7 +387,8 @@ impl Log {
     }
 
     /// Checks contiguity and time steps; returns the inferred sample period.
-    fn check_time(&self, csv: bool) -> Result<f64> {
+    fn check_time(&self, lines: Option<&[usize]>) -> Result<f64> {
+        let line = |i: usize| lines.and_then(|l| l.get(i).copied());
         let path = self.source();
         // Contiguity: a run, or a (run, segment) pair, may not reappear after it ended.
         let mut finished_runs = HashSet::new();
@@ -419,7 +414,7 @@ impl Log {
                     run: cur.0,
                     segment,
                     row: w + 1,
-                    csv,
+                    line: line(w),
                 });
             }
         }
@@ -434,7 +429,7 @@ impl Log {
                         run: b.run,
                         segment: b.segment,
                         row: i + 1,
-                        csv,
+                        line: line(i),
                         prev: self.t[i - 1],
                         t: self.t[i],
                     });
@@ -466,7 +461,7 @@ impl Log {
                         run: b.run,
                         segment: b.segment,
                         row: i + 1,
-                        csv,
+                        line: line(i),
                         observed: round_sig(dt),
                         expected: round_sig(median),
                         tolerance: round_sig(tol),

@@ -52,13 +52,37 @@ pub(crate) enum RawColumn {
     Int(Vec<Option<i64>>),
 }
 
+impl RawColumn {
+    fn retain(&mut self, keep: &[bool]) {
+        fn go<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&true));
+        }
+        match self {
+            RawColumn::Text(v) => go(v, keep),
+            RawColumn::Float(v) => go(v, keep),
+            RawColumn::Int(v) => go(v, keep),
+        }
+    }
+}
+
+/// One CSV record after the header, as found by [`scan_csv`].
+#[derive(Clone, Copy, Debug)]
+struct Record {
+    /// 1-based line on which it starts.
+    line: usize,
+    /// An empty line (no field, no character other than `\r`).
+    blank: bool,
+}
+
 /// A file read into named columns, before any validation.
 #[derive(Clone, Debug)]
 pub(crate) struct RawTable {
     pub path: PathBuf,
-    pub format: Format,
     pub n_rows: usize,
     pub columns: Vec<(String, RawColumn)>,
+    /// CSV only: the 1-based line on which each data row starts.
+    pub lines: Option<Vec<usize>>,
 }
 
 /// What a numeric cell held.
@@ -71,33 +95,45 @@ impl RawTable {
     /// Reads `path` (format by extension).
     pub fn read(path: &Path) -> Result<RawTable> {
         let format = Format::from_path(path)?;
-        if !path.exists() {
-            return Err(IoError::Io {
-                path: path.to_path_buf(),
-                action: "opening".into(),
-                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
-            });
-        }
-        let df = match format {
-            Format::Csv => CsvReadOptions::default()
-                .with_has_header(true)
-                // No inference: every column is read as text and parsed by us.
-                .with_infer_schema_length(Some(0))
-                .try_into_reader_with_file_path(Some(path.to_path_buf()))
-                .and_then(|r| r.finish()),
-            Format::Parquet => std::fs::File::open(path)
-                .map_err(PolarsError::from)
-                .and_then(|f| ParquetReader::new(f).finish()),
-        }
-        .map_err(|e| IoError::Format {
+        let fail = |e: PolarsError| IoError::Format {
             path: path.to_path_buf(),
             action: "reading".into(),
-            message: e.to_string(),
-        })?;
-        Self::from_frame(path, format, &df)
+            message: first_line(&e.to_string()),
+        };
+        match format {
+            Format::Csv => {
+                let bytes = std::fs::read(path).map_err(|e| IoError::Io {
+                    path: path.to_path_buf(),
+                    action: "reading".into(),
+                    source: e,
+                })?;
+                // Our own record scan gives exact line numbers and rejects ragged records,
+                // which polars would otherwise pad with nulls (= silently "missing").
+                let records = scan_csv(path, &bytes)?;
+                let df = CsvReadOptions::default()
+                    .with_has_header(true)
+                    // No inference: every column is read as text and parsed by us.
+                    .with_infer_schema_length(Some(0))
+                    .into_reader_with_file_handle(std::io::Cursor::new(bytes))
+                    .finish()
+                    .map_err(fail)?;
+                let mut raw = Self::from_frame(path, &df)?;
+                raw.apply_scan(&records);
+                Ok(raw)
+            }
+            Format::Parquet => {
+                let file = std::fs::File::open(path).map_err(|e| IoError::Io {
+                    path: path.to_path_buf(),
+                    action: "opening".into(),
+                    source: e,
+                })?;
+                let df = ParquetReader::new(file).finish().map_err(fail)?;
+                Self::from_frame(path, &df)
+            }
+        }
     }
 
-    fn from_frame(path: &Path, format: Format, df: &DataFrame) -> Result<RawTable> {
+    fn from_frame(path: &Path, df: &DataFrame) -> Result<RawTable> {
         let mut columns = Vec::with_capacity(df.width());
         for col in df.columns() {
             let name = col.name().to_string();
@@ -136,9 +172,9 @@ impl RawTable {
         }
         Ok(RawTable {
             path: path.to_path_buf(),
-            format,
             n_rows: df.height(),
             columns,
+            lines: None,
         })
     }
 
@@ -171,8 +207,43 @@ impl RawTable {
             path: self.path.clone(),
             row: i + 1,
             column: column.to_owned(),
-            csv: self.format == Format::Csv,
+            line: self.line(i),
         }
+    }
+
+    /// Matches polars' rows with our scanned records: drops the all-null rows that polars makes
+    /// of blank lines (a trailing empty line is common and is not data), and keeps the line map
+    /// only when both agree on the records.
+    fn apply_scan(&mut self, records: &[Record]) {
+        if records.len() == self.n_rows {
+            let keep: Vec<bool> = records.iter().map(|r| !r.blank).collect();
+            if keep.iter().any(|k| !k) {
+                for (_, col) in &mut self.columns {
+                    col.retain(&keep);
+                }
+            }
+            self.lines = Some(
+                records
+                    .iter()
+                    .filter(|r| !r.blank)
+                    .map(|r| r.line)
+                    .collect(),
+            );
+            self.n_rows = self.lines.as_ref().map_or(0, Vec::len);
+        } else if records.iter().filter(|r| !r.blank).count() == self.n_rows {
+            self.lines = Some(
+                records
+                    .iter()
+                    .filter(|r| !r.blank)
+                    .map(|r| r.line)
+                    .collect(),
+            );
+        }
+    }
+
+    /// CSV line number of 0-based row `i`, when known.
+    pub fn line(&self, i: usize) -> Option<usize> {
+        self.lines.as_ref().and_then(|l| l.get(i).copied())
     }
 
     /// Parses column `name` as finite floats: an empty cell becomes NaN and is counted.
@@ -328,4 +399,99 @@ fn float_to_int(x: f64) -> Option<i64> {
     // 2^63 is exactly representable; the open upper bound keeps the cast exact.
     (x.is_finite() && x.fract() == 0.0 && x >= -(2f64.powi(63)) && x < 2f64.powi(63))
         .then_some(x as i64)
+}
+
+/// The first line of a polars message (later lines are hints about options we do not expose).
+fn first_line(msg: &str) -> String {
+    msg.lines()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or(msg)
+        .trim()
+        .to_owned()
+}
+
+/// Scans CSV records (RFC 4180 quoting, `,` separator, blank lines skipped, optional UTF-8 BOM)
+/// and returns every record after the header (blank ones flagged), with its start line.
+///
+/// # Errors
+/// [`IoError::RaggedLine`] for a record whose field count differs from the header's.
+fn scan_csv(path: &Path, bytes: &[u8]) -> Result<Vec<Record>> {
+    let bytes = bytes
+        .strip_prefix(b"\xef\xbb\xbf".as_slice())
+        .unwrap_or(bytes);
+    let mut starts = Vec::new();
+    let mut header_fields: Option<usize> = None;
+    let (mut line, mut start_line) = (1usize, 1usize);
+    let (mut fields, mut in_quotes, mut at_field_start, mut blank) = (1usize, false, true, true);
+    let mut i = 0;
+    let mut finish = |fields: usize, blank: bool, start_line: usize| -> Result<()> {
+        match header_fields {
+            // Blank lines before the header are not records.
+            None if blank => {}
+            None => header_fields = Some(fields),
+            Some(_) if blank => starts.push(Record {
+                line: start_line,
+                blank: true,
+            }),
+            Some(expected) if fields != expected => {
+                return Err(IoError::RaggedLine {
+                    path: path.to_path_buf(),
+                    row: starts.iter().filter(|r| !r.blank).count() + 1,
+                    line: start_line,
+                    found: fields,
+                    expected,
+                });
+            }
+            Some(_) => starts.push(Record {
+                line: start_line,
+                blank: false,
+            }),
+        }
+        Ok(())
+    };
+    while i < bytes.len() {
+        let b = bytes[i];
+        if in_quotes {
+            if b == b'"' {
+                if bytes.get(i + 1) == Some(&b'"') {
+                    i += 1;
+                } else {
+                    in_quotes = false;
+                }
+            } else if b == b'\n' {
+                line += 1;
+            }
+        } else {
+            match b {
+                b'"' if at_field_start => in_quotes = true,
+                b',' => {
+                    fields += 1;
+                    at_field_start = true;
+                    blank = false;
+                    i += 1;
+                    continue;
+                }
+                b'\n' => {
+                    finish(fields, blank, start_line)?;
+                    line += 1;
+                    start_line = line;
+                    (fields, at_field_start, blank) = (1, true, true);
+                    i += 1;
+                    continue;
+                }
+                b'\r' => {}
+                _ => {}
+            }
+            if b != b'\r' {
+                blank = false;
+            }
+        }
+        at_field_start = false;
+        i += 1;
+    }
+    // The empty "record" after a final newline is no record at all.
+    if !blank {
+        finish(fields, blank, start_line)?;
+    }
+    Ok(starts)
 }

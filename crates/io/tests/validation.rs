@@ -366,7 +366,7 @@ fn parquet_files_are_validated_the_same_way() {
         .unwrap();
     let (e, msg) = err_of(&p);
     assert!(
-        matches!(&e, IoError::NotFinite { at, .. } if at.row == 2 && at.column == "omega" && !at.csv),
+        matches!(&e, IoError::NotFinite { at, .. } if at.row == 2 && at.column == "omega" && at.line.is_none()),
         "{e:?}"
     );
     assert!(
@@ -408,4 +408,72 @@ fn parquet_files_are_validated_the_same_way() {
     let log = Log::read(&p).unwrap();
     assert_eq!(log.omega, vec![1.0, 2.0, 3.0, 4.0]);
     assert!((log.sample_period - 0.1).abs() < 1e-12);
+}
+
+#[test]
+fn ragged_records_are_errors_with_line_numbers() {
+    let dir = TempDir::new("ragged");
+    let mut rows = good_rows(3);
+    rows[3] = "1,0,1.0,0.5,0.1".into();
+    let p = dir.write("short.csv", &csv(HEADER, &rows));
+    let (e, msg) = err_of(&p);
+    assert!(
+        matches!(
+            e,
+            IoError::RaggedLine {
+                row: 4,
+                line: 5,
+                found: 5,
+                expected: 6,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(
+        msg.contains("short.csv: data row 4 (line 5): 5 fields, but the header has 6 columns"),
+        "{msg}"
+    );
+    let mut rows = good_rows(3);
+    rows[1] = "0,0.1,1.0,0.5,0.1,0.05,9".into();
+    let p = dir.write("long.csv", &csv(HEADER, &rows));
+    assert!(matches!(
+        err_of(&p).0,
+        IoError::RaggedLine {
+            row: 2,
+            found: 7,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn line_numbers_follow_blank_lines_quotes_crlf_and_bom() {
+    let dir = TempDir::new("lines");
+    // BOM, CRLF endings, a blank line, and a quoted label spanning two lines.
+    let text = "\u{feff}run,t,v_cmd,omega_cmd,v,omega,note\r\n\
+                0,0,1,0,0,0,plain\r\n\
+                \r\n\
+                0,0.1,1,0,0,0,\"two\r\nlines, with comma\"\r\n\
+                0,0.2,1,0,oops,0,x\r\n";
+    let p = dir.write("odd.csv", text);
+    let (e, msg) = err_of(&p);
+    match e {
+        IoError::NotANumber { at, text } => {
+            assert_eq!((at.row, at.line, text.as_str()), (3, Some(6), "oops"));
+        }
+        other => panic!("wrong error {other:?}"),
+    }
+    assert!(msg.contains("data row 3 (line 6), column `v`"), "{msg}");
+    let p = dir.write("odd_ok.csv", &text.replace("oops", "0.5"));
+    let log = Log::read(&p).unwrap();
+    assert_eq!(log.len(), 3);
+    assert_eq!(log.v[2], 0.5);
+    assert_eq!(log.labels["note"][1], "two\r\nlines, with comma");
+    // Trailing blank lines are not data rows.
+    let p = dir.write(
+        "trailing.csv",
+        &format!("{}\n\n\n", csv(HEADER, &good_rows(2))),
+    );
+    assert_eq!(Log::read(&p).unwrap().len(), 4);
 }
