@@ -5,6 +5,7 @@
 //! exit status.
 
 mod fit;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -20,12 +21,15 @@ struct Cli {
 enum Command {
     /// Fit one weighted Bayesian linear regression model (eqs. 8-11) and print its posterior as JSON.
     Fit(fit::FitArgs),
+    /// Drive the simulated Grizzly with the baseline follower and write a log (CSV or Parquet).
+    Simulate(simulate::SimulateArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fit(args) => fit::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
     };
     if let Err(e) = result {
         // `{:#}` prints the whole context chain on one line.
