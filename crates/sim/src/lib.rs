@@ -108,8 +108,15 @@
 //! | position noise | 3 cm per axis | stereo VT&R repeat localisation is accurate to a few cm |
 //! | heading noise | 0.5° | under a degree |
 //! | pose-error correlation time | 1 s | VT&R errors drift slowly rather than being white |
-//! | speed / turn-rate noise | 0.02 m/s / 0.01 rad/s | wheel odometry, gyro |
+//! | speed / turn-rate noise | 0.01 m/s / 0.005 rad/s | wheel odometry and gyro, averaged over the 0.1 s period |
 //! | latency (switch) | one step (0.1 s) | an unmodelled delay for robustness studies |
+//!
+//! Measured rates enter a one-step regression both as regressor ($\omega_k$) and in the target
+//! ($(\omega_{k+1}-\omega_k)/dt$), so measurement noise biases a least-squares fit of the weights
+//! (errors in variables): with these defaults, on the follower's fig4 runs, both yaw weights
+//! come out about 6 % too large (the response looks slightly faster) while the steady-state gain
+//! is right within 1 % (tested in `tests/plant.rs`). Set `measurement_noise_scale` to 0 for
+//! exact rates.
 //!
 //! Limits are enforced on the command interface (rate limit against the previously applied
 //! command, then magnitude); the under/oversteer and disturbance factors act after them, as a

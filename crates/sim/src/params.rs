@@ -384,14 +384,14 @@ pub struct MeasurementNoise {
 }
 
 impl Default for MeasurementNoise {
-    /// 3 cm, 0.5° (0.0087 rad), 1 s, 0.02 m/s, 0.01 rad/s.
+    /// 3 cm, 0.5° (0.0087 rad), 1 s, 0.01 m/s, 0.005 rad/s.
     fn default() -> Self {
         Self {
             position: 0.03,
             heading: 0.5_f64.to_radians(),
             pose_correlation_time: 1.0,
-            speed: 0.02,
-            turn_rate: 0.01,
+            speed: 0.01,
+            turn_rate: 0.005,
         }
     }
 }

@@ -213,7 +213,7 @@ fn noise_levels() {
     }
     let (sx, sv) = ((sx / n).sqrt(), (sv / n).sqrt());
     assert!((0.02..0.04).contains(&sx), "position noise {sx}");
-    assert!((0.017..0.023).contains(&sv), "speed noise {sv}");
+    assert!((0.0085..0.0115).contains(&sv), "speed noise {sv}");
     let p = |t: Terrain| Configuration::Nominal.params(t);
     assert!(p(Terrain::Gravel).sigma_omega > 3.0 * p(Terrain::Concrete).sigma_omega);
     assert!((DriveParams::noise_scale_at(2.0) - 1.0).abs() < 1e-15);
@@ -285,4 +285,125 @@ fn committed_course_pictures_are_current() {
             file.display()
         );
     }
+}
+
+/// Process noise is heteroscedastic in the simulation itself: the one-step residual of the
+/// yaw rate against the exact noise-free lag has the documented std on each terrain.
+#[test]
+fn process_noise_follows_the_terrain() {
+    let course = Course::fig4();
+    let cfg = PlantConfig {
+        measurement_noise_scale: 0.0,
+        seed: 11,
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(&course, cfg).unwrap();
+    let mut follower = PurePursuit::new(1.5);
+    let mut res: std::collections::HashMap<Terrain, (f64, f64, f64)> = Default::default();
+    for _ in 0..4 {
+        plant.reset_to_start();
+        follower.reset();
+        while !plant.finished() {
+            let before = plant.true_state();
+            let p = plant.true_params();
+            let info = plant
+                .step(follower.command(course.path(), &plant.measure()))
+                .unwrap();
+            let a = (-DT / p.omega_tau).exp();
+            let mean = a * before[4]
+                + (1.0 - a) * p.omega_gain_at(before[3]) * info.omega_factor * info.applied[1];
+            // Residual normalised to the documented std of dt·η at this speed.
+            let sd = DT * DriveParams::noise_scale_at(before[3]) * p.sigma_omega;
+            let z = (plant.true_state()[4] - mean) / sd;
+            let e = res.entry(info.terrain).or_default();
+            e.0 += z * z;
+            e.1 += 1.0;
+            e.2 += sd;
+        }
+        // Different noise on each lap of the loop above.
+        plant.reseed(plant.config().seed + 1);
+    }
+    let sd = |t: Terrain| res[&t].2 / res[&t].1;
+    for (t, (zz, n, _)) in &res {
+        let rms = (zz / n).sqrt();
+        assert!(
+            (rms - 1.0).abs() < 0.1,
+            "{t}: normalised residual rms {rms} over {n}"
+        );
+    }
+    assert!(sd(Terrain::Gravel) > 3.0 * sd(Terrain::Concrete));
+    assert!(sd(Terrain::Sand) > 2.5 * sd(Terrain::Concrete));
+}
+
+/// Least-squares fit of $(\omega_{k+1} - \omega_k)/dt$ on $[\omega^{cmd}_k, \omega_k]$ from
+/// logged rows (3 runs of the follower on fig4's path, all concrete), and the true discrete
+/// weights at the mean logged speed.
+fn fit_logged_yaw(c: Configuration, measurement_noise_scale: f64) -> ([f64; 2], [f64; 2]) {
+    let fig4 = Course::fig4();
+    let concrete = Course::new(
+        "fig4-concrete",
+        fig4.path().clone(),
+        Terrain::Concrete,
+        Vec::new(),
+    )
+    .unwrap();
+    let base = PlantConfig {
+        seed: 5,
+        measurement_noise_scale,
+        ..PlantConfig::default()
+    };
+    let rows = simulate_runs(&concrete, &[c; 3], &base, &PurePursuit::new(1.5), 200.0).unwrap();
+    let (mut xtx, mut xty) = (
+        nalgebra::Matrix2::<f64>::zeros(),
+        nalgebra::Vector2::zeros(),
+    );
+    let mut speed = (0.0, 0.0);
+    for w in rows.windows(2) {
+        if w[0].run != w[1].run || w[0].v < 1.0 {
+            continue;
+        }
+        let x = nalgebra::Vector2::new(w[0].omega_cmd, w[0].omega);
+        let y = (w[1].omega - w[0].omega) / DT;
+        xtx += x * x.transpose();
+        xty += x * y;
+        speed.0 += w[0].v;
+        speed.1 += 1.0;
+    }
+    let w = xtx.try_inverse().unwrap() * xty;
+    let truth = c
+        .params(Terrain::Concrete)
+        .discrete_weights(DT, speed.0 / speed.1, 1.0)
+        .omega;
+    ([w[0], w[1]], [truth[0], truth[1]])
+}
+
+/// What a learner sees in the log is learnable: with exact rate measurements the one-step fit
+/// recovers the plant's discrete weights within 5 % and tells the loaded robot from the
+/// nominal one. With the default measurement noise the steady-state gain $-w_0/w_1$ is still
+/// recovered within 3 %, while both weights are biased large (errors in variables: the measured
+/// $\omega_k$ is in both regressor and target), i.e. the response looks faster than it is.
+#[test]
+fn logged_rows_recover_the_true_yaw_weights() {
+    let mut fits = Vec::new();
+    for c in [Configuration::Nominal, Configuration::Loaded] {
+        let (w, truth) = fit_logged_yaw(c, 0.0);
+        for i in 0..2 {
+            assert!(
+                ((w[i] - truth[i]) / truth[i]).abs() < 0.05,
+                "{c}: fitted {w:?}, true {truth:?}"
+            );
+        }
+        fits.push(w);
+        let (w, truth) = fit_logged_yaw(c, 1.0);
+        let (gain, true_gain) = (-w[0] / w[1], -truth[0] / truth[1]);
+        assert!(
+            ((gain - true_gain) / true_gain).abs() < 0.03,
+            "{c}: {w:?} vs {truth:?}"
+        );
+        assert!(
+            w[1] < truth[1],
+            "{c}: errors-in-variables bias should make w1 more negative"
+        );
+    }
+    assert!((fits[0][1] - fits[1][1]).abs() > 0.2 * fits[0][1].abs());
 }
