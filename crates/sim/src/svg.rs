@@ -105,14 +105,15 @@ pub fn course_svg(course: &Course) -> String {
         );
     }
     let _ = writeln!(s, "</g>");
-    // Direction arrows every 15 m.
+    // Direction arrows every 15 m, a fixed size in pixels.
+    let unit = 1.0 / scale;
     let mut d = 7.5;
     while d < path.length() {
         let pt = path.point(d);
         let (c, t, n) = (pt.position, pt.tangent, pt.normal);
-        let tip = c + 1.2 * t;
-        let l = c - 0.6 * t + 0.7 * n;
-        let r = c - 0.6 * t - 0.7 * n;
+        let tip = c + 9.0 * unit * t;
+        let l = c - 5.0 * unit * t + 5.0 * unit * n;
+        let r = c - 5.0 * unit * t - 5.0 * unit * n;
         let _ = writeln!(
             s,
             r##"<polygon points="{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}" fill="#000000"/>"##,
@@ -125,14 +126,26 @@ pub fn course_svg(course: &Course) -> String {
         );
         d += 15.0;
     }
-    // Vertex labels every 50 vertices, offset to the right of the path.
+    // Vertex labels every 50 vertices, to the right of the path; labels of vertices at the
+    // same place (a second lap) are merged ("0, 100, 200").
+    let mut labels: Vec<(nalgebra::Vector2<f64>, String)> = Vec::new();
     for i in (0..v.len()).step_by(50) {
-        let d = path.arc_length_at(i);
-        let pt = path.point(d);
-        let q = pt.position - 2.2 * pt.normal;
+        let pt = path.point(path.arc_length_at(i));
+        let q = pt.position - 18.0 * unit * pt.normal;
+        match labels
+            .iter_mut()
+            .find(|(p, _)| (p - q).norm() < 10.0 * unit)
+        {
+            Some((_, text)) => {
+                let _ = write!(text, ", {i}");
+            }
+            None => labels.push((q, i.to_string())),
+        }
+    }
+    for (q, text) in &labels {
         let _ = writeln!(
             s,
-            r##"<text x="{:.1}" y="{:.1}" text-anchor="middle" fill="#303030">{i}</text>"##,
+            r##"<text x="{:.1}" y="{:.1}" text-anchor="middle" fill="#303030">{text}</text>"##,
             px(q.x),
             py(q.y) + 4.0
         );
