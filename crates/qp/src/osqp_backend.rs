@@ -1,6 +1,6 @@
 //! The OSQP (ADMM, operator splitting) backend, OSQP 0.6.3.
 //!
-//! OSQP takes $l \le A z \le u$ directly; bounds with $|b| \ge$ [`INFINITE_BOUND`] are passed as
+//! OSQP takes $l \le A z \le u$ directly; bounds with $|b| \ge$ [`INFINITE_BOUND`](crate::INFINITE_BOUND) are passed as
 //! $\pm$`OSQP_INFTY` ($10^{30}$), which OSQP treats as "no bound".
 //!
 //! # Status mapping

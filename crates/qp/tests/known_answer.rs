@@ -172,3 +172,17 @@ fn bad_settings_are_errors() {
         }
     }
 }
+
+#[test]
+fn time_limit_is_a_status_not_an_error() {
+    // A limit no solve can meet (1 ns): the status mapping, not a timing claim.
+    let problem = fastslow_qp::synthetic::mpc_like_qp(60);
+    let settings = QpSettings {
+        time_limit: Some(1e-9),
+        ..tight()
+    };
+    for mut b in backends(settings) {
+        let sol = b.solve(&problem).unwrap();
+        assert_eq!(sol.status, QpStatus::TimeLimit, "{}", b.name());
+    }
+}
