@@ -90,8 +90,8 @@
 //!   reference put its yaw gains at 0.85 (concrete) down to 0.55 (sand) and 0.43 (ice), with
 //!   loose ground also slowing the response (sand bulldozing: $\tau$ × 1.4–1.6). Loose,
 //!   uneven ground (gravel most of all) adds the most process noise; ice is smooth but
-//!   slippery. Every effective time constant is in 0.3–0.9 s and every gain in 0.3–1.0
-//!   (tested).
+//!   slippery. Over all configurations and terrains the effective time constants span
+//!   0.30–0.91 s and the gains 0.36–0.98 (a test keeps them inside the Warthog's 0.2–2 s).
 //! - **Loaded.** Six gravel bags (~150 kg, +17 % mass) at the rear add mass and much more yaw
 //!   inertia and normal load on the rear wheels, which scrub harder when turning: speed a bit
 //!   slower ($\tau_v$ × 1.3), yaw clearly slower and weaker ($\tau_\omega$ × 1.6,
