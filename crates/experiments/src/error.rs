@@ -81,6 +81,12 @@ pub enum ExperimentError {
         /// What is wrong with the data.
         message: String,
     },
+    /// Shard folders cannot be merged.
+    #[error("cannot merge: {message}")]
+    Merge {
+        /// What is wrong (names the folders, experiment or units).
+        message: String,
+    },
     /// The drawing library failed while rendering a figure.
     #[error("figure `{figure}` could not be drawn: {message}")]
     Plot {

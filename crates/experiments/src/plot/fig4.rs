@@ -332,36 +332,73 @@ impl Figure for Fig4<'_> {
             }
 
             // Band labels in the strip above the top panel, staggered in two rows when a label is
-            // wider than its band would allow.
+            // wider than its band would allow. When even two rows cannot hold them without
+            // overlap (many short spans), draw a colour key of the configurations instead.
             if top_strip > 0 {
                 let font = text_style(NOTE_PX);
+                let mut placed = Vec::with_capacity(d.spans.len());
                 let mut row_right = [i32::MIN; 2];
+                let mut fits = true;
                 for s in &d.spans {
                     let (l, top_px) = chart.backend_coord(&(s.first_run as f64 - 0.5, y_range.end));
                     let (r, _) = chart.backend_coord(&(s.last_run as f64 + 0.5, y_range.end));
                     let (tw, _) = root.estimate_text_size(&s.name, &font)?;
                     let cx = (l + r) / 2;
-                    let left = cx - tw as i32 / 2;
-                    let row = if left > row_right[0] + 6 { 0 } else { 1 };
-                    row_right[row] = cx + tw as i32 / 2;
-                    let y = top_px - 6 - row as i32 * 24;
-                    // Tick linking the label to its band.
-                    root.draw(&PathElement::new(
-                        vec![(cx, y + 2), (cx, top_px)],
-                        RGBColor(150, 150, 150).stroke_width(1),
-                    ))?;
-                    root.draw(&Rectangle::new(
-                        [
-                            (cx - tw as i32 / 2 - 3, y - 19),
-                            (cx + tw as i32 / 2 + 3, y + 1),
-                        ],
-                        band_color(&s.name).filled(),
-                    ))?;
-                    root.draw(&Text::new(
-                        s.name.clone(),
-                        (cx, y),
-                        font.clone().pos(Pos::new(HPos::Center, VPos::Bottom)),
-                    ))?;
+                    let half = tw as i32 / 2 + 3;
+                    let Some(row) = (0..2).find(|&k| cx - half > row_right[k] + 4) else {
+                        fits = false;
+                        break;
+                    };
+                    row_right[row] = cx + half;
+                    placed.push((s, cx, top_px, half, row));
+                }
+                if fits {
+                    for (s, cx, top_px, half, row) in placed {
+                        let y = top_px - 6 - row as i32 * 24;
+                        // Tick linking the label to its band.
+                        root.draw(&PathElement::new(
+                            vec![(cx, y + 2), (cx, top_px)],
+                            RGBColor(150, 150, 150).stroke_width(1),
+                        ))?;
+                        root.draw(&Rectangle::new(
+                            [(cx - half, y - 19), (cx + half, y + 1)],
+                            band_color(&s.name).filled(),
+                        ))?;
+                        root.draw(&Text::new(
+                            s.name.clone(),
+                            (cx, y),
+                            font.clone().pos(Pos::new(HPos::Center, VPos::Bottom)),
+                        ))?;
+                    }
+                } else {
+                    let (_, top_px) = chart.backend_coord(&(x_range.start, y_range.end));
+                    let (left, _) = chart.backend_coord(&(x_range.start, y_range.end));
+                    let (right, _) = chart.backend_coord(&(x_range.end, y_range.end));
+                    let key_font = font.clone().pos(Pos::new(HPos::Left, VPos::Center));
+                    let mut widths = Vec::with_capacity(band_names.len());
+                    for n in &band_names {
+                        widths.push(26 + root.estimate_text_size(n, &font)?.0 as i32);
+                    }
+                    let intro = "background colour = configuration:";
+                    let intro_w = root.estimate_text_size(intro, &font)?.0 as i32;
+                    let total: i32 =
+                        intro_w + widths.iter().sum::<i32>() + 24 * widths.len() as i32;
+                    let mut x = left + ((right - left) - total).max(0) / 2;
+                    let y = top_px - 18;
+                    root.draw(&Text::new(intro, (x, y), key_font.clone()))?;
+                    x += intro_w + 24;
+                    for (n, w) in band_names.iter().zip(&widths) {
+                        root.draw(&Rectangle::new(
+                            [(x, y - 8), (x + 18, y + 8)],
+                            band_color(n).filled(),
+                        ))?;
+                        root.draw(&Rectangle::new(
+                            [(x, y - 8), (x + 18, y + 8)],
+                            RGBColor(150, 150, 150).stroke_width(1),
+                        ))?;
+                        root.draw(&Text::new(n.to_string(), (x + 24, y), key_font.clone()))?;
+                        x += w + 24;
+                    }
                 }
             }
         }

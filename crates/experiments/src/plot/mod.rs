@@ -144,4 +144,4 @@ pub(crate) fn empty(figure: &str, what: &str) -> ExperimentError {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -303,3 +303,33 @@ fn fig7_rejects_short_reference() {
         .to_string();
     assert!(e.contains("reference path"), "{e}");
 }
+
+#[test]
+fn fig4_staggers_labels_of_narrow_bands() {
+    // 40 runs alternating configurations every run or two: labels must not overlap.
+    let names = [
+        "Nominal",
+        "Loaded & Understeer",
+        "Loaded & Oversteer",
+        "Oversteer",
+    ];
+    let configs: Vec<&str> = (0..40).map(|i| names[(i / 2 + i % 3) % 4]).collect();
+    let spans = ConfigSpan::from_sequence(&configs);
+    let mut d = fig4_data();
+    for s in d.rmse.iter_mut().chain(d.rmsz.iter_mut()) {
+        let p = s.points.clone();
+        s.points = (1..=40)
+            .map(|r| RunQuartiles {
+                run: r,
+                ..p[(r as usize - 1) % 20]
+            })
+            .collect();
+    }
+    d.spans = spans;
+    let dir = scratch_dir("fig4-narrow");
+    let files = fig4_prediction(&dir, "fig4", &d).unwrap();
+    assert_written(&files, &d.title);
+    // Too many short spans for labels: a colour key is drawn instead.
+    let svg = std::fs::read_to_string(&files.svg).unwrap();
+    assert!(svg.contains("background colour = configuration:"));
+}
