@@ -200,25 +200,30 @@ impl Conversion {
         }
     }
 
-    /// Values of $A'$ in its stored order.
-    fn a_values(&self, a: &CscMatrix) -> Vec<f64> {
-        self.a_source.iter().map(|&(k, s)| s * a.nzval[k]).collect()
+    /// Values of $A'$ in its stored order, written into `out` (reused between solves).
+    fn fill_a_values(&self, a: &CscMatrix, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(self.a_source.iter().map(|&(k, s)| s * a.nzval[k]));
     }
 
     /// $A'$ itself.
     fn a_matrix(&self, a: &CscMatrix) -> ClCsc<f64> {
+        let mut values = Vec::new();
+        self.fill_a_values(a, &mut values);
         ClCsc::new(
             self.n_eq + self.n_ineq,
             a.ncols,
             self.ap_colptr.clone(),
             self.ap_rowval.clone(),
-            self.a_values(a),
+            values,
         )
     }
 
-    /// The right-hand side $b$.
-    fn b_values(&self, l: &[f64], u: &[f64]) -> Vec<f64> {
-        let mut b = vec![0.0; self.n_eq + self.n_ineq];
+    /// The right-hand side $b$, written into `b` (reused between solves). Every row of $A'$
+    /// is one side of one original row, so every entry is written.
+    fn fill_b_values(&self, l: &[f64], u: &[f64], b: &mut Vec<f64>) {
+        b.clear();
+        b.resize(self.n_eq + self.n_ineq, 0.0);
         for i in 0..l.len() {
             let r = self.row_eq_or_upper[i];
             if r != NONE {
@@ -234,7 +239,6 @@ impl Conversion {
                 b[r] = -l[i];
             }
         }
-        b
     }
 
     fn cones(&self) -> Vec<SupportedConeT<f64>> {
@@ -270,6 +274,9 @@ impl Conversion {
 struct Built {
     solver: DefaultSolver<f64>,
     conversion: Conversion,
+    /// Scratch for the values of $A'$ and $b$ on updates (no allocation after the first).
+    a_buf: Vec<f64>,
+    b_buf: Vec<f64>,
 }
 
 /// The clarabel interior-point backend. See the [module docs](self) for the conversion, the
@@ -338,7 +345,8 @@ impl ClarabelBackend {
         let conversion = Conversion::new(problem);
         let p = to_clarabel(&problem.p);
         let a = conversion.a_matrix(&problem.a);
-        let b = conversion.b_values(&problem.l, &problem.u);
+        let mut b = Vec::new();
+        conversion.fill_b_values(&problem.l, &problem.u, &mut b);
         let solver = DefaultSolver::new(
             &p,
             &problem.q,
@@ -351,7 +359,12 @@ impl ClarabelBackend {
             backend: "clarabel",
             reason: e.to_string(),
         })?;
-        Ok(Built { solver, conversion })
+        Ok(Built {
+            solver,
+            conversion,
+            a_buf: Vec::new(),
+            b_buf: b,
+        })
     }
 
     /// Overwrites the values of an existing set-up; `false` if clarabel refused.
@@ -359,13 +372,14 @@ impl ClarabelBackend {
         if !built.solver.is_data_update_allowed() {
             return false;
         }
-        let a = built.conversion.a_values(&problem.a);
-        let b = built.conversion.b_values(&problem.l, &problem.u);
+        let c = &built.conversion;
+        c.fill_a_values(&problem.a, &mut built.a_buf);
+        c.fill_b_values(&problem.l, &problem.u, &mut built.b_buf);
         let s = &mut built.solver;
         s.update_P(&problem.p.nzval).is_ok()
             && s.update_q(&problem.q).is_ok()
-            && s.update_A(&a).is_ok()
-            && s.update_b(&b).is_ok()
+            && s.update_A(&built.a_buf).is_ok()
+            && s.update_b(&built.b_buf).is_ok()
     }
 }
 

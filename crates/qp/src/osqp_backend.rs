@@ -78,6 +78,9 @@ pub struct OsqpBackend {
     /// Last usable $(x, y)$: the warm start for the next solve.
     last_good: Option<(Vec<f64>, Vec<f64>)>,
     stats: QpStats,
+    /// Scratch for the bounds in OSQP's form (no allocation after the first solve).
+    l_buf: Vec<f64>,
+    u_buf: Vec<f64>,
 }
 
 impl std::fmt::Debug for OsqpBackend {
@@ -105,6 +108,8 @@ impl OsqpBackend {
             built: None,
             last_good: None,
             stats: QpStats::default(),
+            l_buf: Vec::new(),
+            u_buf: Vec::new(),
         })
     }
 
@@ -200,21 +205,47 @@ impl QpBackend for OsqpBackend {
 
     fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError> {
         problem.validate()?;
-        let (n, m) = (problem.n(), problem.m());
-        let l: Vec<f64> = problem
-            .l
-            .iter()
-            .map(|&b| if is_infinite_bound(b) { -OSQP_INFTY } else { b })
-            .collect();
-        let u: Vec<f64> = problem
-            .u
-            .iter()
-            .map(|&b| if is_infinite_bound(b) { OSQP_INFTY } else { b })
-            .collect();
+        // OSQP's bounds, in buffers reused between solves.
+        let (mut l, mut u) = (
+            std::mem::take(&mut self.l_buf),
+            std::mem::take(&mut self.u_buf),
+        );
+        l.clear();
+        l.extend(
+            problem
+                .l
+                .iter()
+                .map(|&b| if is_infinite_bound(b) { -OSQP_INFTY } else { b }),
+        );
+        u.clear();
+        u.extend(
+            problem
+                .u
+                .iter()
+                .map(|&b| if is_infinite_bound(b) { OSQP_INFTY } else { b }),
+        );
+        let result = self.solve_with_bounds(problem, &l, &u);
+        (self.l_buf, self.u_buf) = (l, u);
+        result
+    }
 
+    fn stats(&self) -> QpStats {
+        self.stats
+    }
+}
+
+impl OsqpBackend {
+    /// [`QpBackend::solve`] after validation, with the bounds already in OSQP's form.
+    fn solve_with_bounds(
+        &mut self,
+        problem: &QpProblem,
+        l: &[f64],
+        u: &[f64],
+    ) -> Result<QpSolution, QpError> {
+        let (n, m) = (problem.n(), problem.m());
         let updated = match self.built.as_mut() {
             Some(built) if built.p.same_pattern(&problem.p) && built.a.same_pattern(&problem.a) => {
-                Self::update_in_place(built, problem, &l, &u)
+                Self::update_in_place(built, problem, l, u)
             }
             _ => false,
         };
@@ -223,7 +254,7 @@ impl QpBackend for OsqpBackend {
         } else {
             // Drop the old workspace first: never two alive at once.
             self.built = None;
-            self.built = Some(self.build(problem, &l, &u)?);
+            self.built = Some(self.build(problem, l, u)?);
             self.stats.rebuilds += 1;
         }
         let built = self.built.as_mut().expect("built just above");
@@ -287,7 +318,14 @@ impl QpBackend for OsqpBackend {
             }
         };
         if status.is_usable() {
-            self.last_good = Some((x.clone(), y.clone()));
+            // clone_from reuses the previous allocation.
+            match &mut self.last_good {
+                Some((lx, ly)) => {
+                    lx.clone_from(&x);
+                    ly.clone_from(&y);
+                }
+                None => self.last_good = Some((x.clone(), y.clone())),
+            }
         }
         Ok(QpSolution {
             status,
@@ -296,10 +334,6 @@ impl QpBackend for OsqpBackend {
             objective,
             iterations,
         })
-    }
-
-    fn stats(&self) -> QpStats {
-        self.stats
     }
 }
 
