@@ -933,6 +933,31 @@ mod tests {
         assert!(last + 1 >= path.num_vertices() - 1);
     }
 
+    /// A position far ahead moves the tracker by at most its window, a position behind does
+    /// not move it back, and on a circle the projection from a nearby guess finds the exact
+    /// closest point on the right lap.
+    #[test]
+    fn tracker_window_and_projection() {
+        let line =
+            Path::from_vertices((0..50).map(|i| Vector2::new(0.4 * i as f64, 0.0)).collect())
+                .unwrap();
+        let mut t = VertexTracker::starting_at(3, 10);
+        assert_eq!(t.update(&line, &line.vertices()[40]), 13);
+        assert_eq!(t.update(&line, &line.vertices()[5]), 13);
+        assert_eq!(t.update(&line, &Vector2::new(5.85, 2.0)), 15);
+        let path = circle(6.0, 100, 2, true);
+        // At the end of lap 1 the start of lap 2 is chosen, not vertex 0 at the same place.
+        let mut t = VertexTracker::starting_at(97, 10);
+        assert_eq!(t.update(&path, &path.vertices()[0]), 100);
+        // A point 0.5 m outside the circle at angle 1.3 rad past the start of lap 2.
+        let lap = 2.0 * PI * 6.0;
+        let phi = 1.3 - PI / 2.0;
+        let p = Vector2::new(6.5 * phi.cos(), 6.5 * phi.sin());
+        let d = path.project(&p, lap + 1.3 * 6.0 - 0.9);
+        assert!((d - (lap + 1.3 * 6.0)).abs() < 1e-4, "{d}");
+        assert!((path.lag_contouring(&p, d).e_c + 0.5).abs() < 1e-5);
+    }
+
     #[test]
     fn tracker_does_not_jump_on_second_lap() {
         let path = circle(6.0, 100, 2, true);
