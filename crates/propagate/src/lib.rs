@@ -6,11 +6,22 @@
 //! [`Propagator`] returns the means and covariances $\bar s_k, \Sigma^{ss}_k$, $k = 0..N$, and
 //! the standard deviations of the feedback errors needed by the input tightening (26).
 //!
-//! | propagator | what | cost (30 steps) |
+//! | propagator | what | median, 30 steps |
 //! |---|---|---|
-//! | [`Ekf`] | EKF prediction (20)-(22) on $[s; \mathbf w]$, cross-covariance carried | a few µs |
-//! | [`SigmaPoint`] | unscented transform on $[s; \mathbf w]$, 19 points per step | tens of µs |
-//! | [`MonteCarlo`] | seeded sampling of $s_0$, $\mathbf w$ and the noise; the reference | ms per 1,000 samples |
+//! | [`Ekf`] | EKF prediction (20)-(22) on $[s; \mathbf w]$, cross-covariance carried | 10.7 µs |
+//! | [`SigmaPoint`] | unscented transform on $[s; \mathbf w]$, 19 points per step | 64 µs |
+//! | [`MonteCarlo`] | seeded sampling of $s_0$, $\mathbf w$ and the noise; the reference | 2.8 ms (1,000 samples) |
+//!
+//! (criterion bench `propagate`, with the paper's feedback, measured on a 2-core machine under
+//! a load average of 13, where the bench process got about a third of a core: expect roughly
+//! three times faster on an idle core.)
+//!
+//! Agreement with a 50,000-sample Monte Carlo on a 3 s weaving manoeuvre (relative Frobenius
+//! error of the final position covariance; tests `unicycle_agreement`): 0.6 % (EKF and
+//! sigma-point) at 5 % weight uncertainty, 1.2-1.9 % at 10 %, 3-11 % at 20 % with a 0.2 rad
+//! heading spread. The sigma-point propagator pays off only for large heading spreads
+//! (0.5 rad: 12 % against the EKF's 28 %). The ancillary feedback with $K = -5$ cuts the growth
+//! of the lateral variance over the horizon by a factor of about 140 (tests `feedback`).
 //!
 //! All three take the same [`PropagationInput`] and write into a preallocated [`Trajectory`]:
 //! the MPC allocates one trajectory and one propagator and calls
@@ -36,12 +47,14 @@
 //! assert!(out.covs()[30][(1, 1)] > 0.0);
 //! ```
 
-mod ekf;
-mod error;
+#![warn(missing_docs)]
+
+pub mod ekf;
+pub mod error;
 mod linalg;
-mod monte_carlo;
-mod propagator;
-mod sigma_point;
+pub mod monte_carlo;
+pub mod propagator;
+pub mod sigma_point;
 
 pub use ekf::Ekf;
 pub use error::PropagateError;

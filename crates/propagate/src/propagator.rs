@@ -232,7 +232,7 @@ impl Trajectory {
 
     /// Standard deviation of the feedback part of the command at step `k`:
     /// $[|K_v|\sigma(e^v_k),\; |K_\theta|\sigma(e^\theta_k)]$. The tightened input limit (26) is
-    /// $u^{[i]}_k + r^{u^{[i]}}\,$`command_std(k, fb)[i]` $\le u^{[i],max}$.
+    /// $u^{(i)}_k + r^{u^{(i)}}\,$`command_std(k, fb)[i]` $\le u^{(i),max}$.
     ///
     /// # Panics
     /// If `k > horizon()` (an index out of range, as for a slice).
