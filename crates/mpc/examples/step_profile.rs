@@ -1,7 +1,7 @@
 //! Where the time of a control step goes: runs the circle course at 2 m/s on the simulated
 //! Grizzly with each backend and prints the median time of each part of the step.
 //!
-//! `cargo run --release -p fastslow-mpc --example step_profile`
+//! `cargo run --release -p fastslow-mpc --example step_profile [osqp|clarabel] [eps]`
 
 use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
 use fastslow_mpc::{MpcConfig, MpcController, StepTiming};
@@ -29,12 +29,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
     };
     let course = Course::circle();
+    let only: Option<String> = std::env::args().nth(1);
     for backend in ["osqp", "clarabel"] {
+        if only.as_deref().is_some_and(|b| b != backend) {
+            continue;
+        }
         let mut plant = Plant::new(&course, PlantConfig::default())?;
-        let config = MpcConfig {
+        let mut config = MpcConfig {
             backend: backend.into(),
             ..MpcConfig::default()
         };
+        if let Some(eps) = std::env::args().nth(2).and_then(|e| e.parse::<f64>().ok()) {
+            config.qp.eps_abs = eps;
+            config.qp.eps_rel = eps;
+        }
         let mut mpc = MpcController::new(config, course.path().clone())?;
         let mut timings: Vec<StepTiming> = Vec::new();
         let mut iters: Vec<Vec<u32>> = Vec::new();

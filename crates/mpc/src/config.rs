@@ -3,6 +3,8 @@
 //! Every default is the paper's value (Sec. VI-A) where the paper gives one; the others are
 //! marked as our choice.
 
+use fastslow_qp::QpSettings;
+
 use crate::error::MpcError;
 
 /// Cost weights of the MPCC problem (paper Sec. VI-A). The stage cost is
@@ -212,7 +214,7 @@ impl Default for TubeGains {
 /// | `backend` | `"osqp"` | QP backend name |
 /// | `propagator` | `"ekf"` | propagator name (`fastslow_propagate::propagator_by_name`) |
 /// | `propagator_seed` | 0 | seed of the Monte Carlo propagator |
-/// | `qp_time_limit` | `None` | per-solve wall-clock limit (s) |
+/// | `qp` | [`QpSettings::default`] | backend settings: tolerances $10^{-6}$, 4000 iterations, no time limit, warm start on |
 /// | `initial_cov_diag` | zeros | covariance of the measured state (localisation) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
 #[derive(Debug, Clone, PartialEq)]
@@ -253,8 +255,8 @@ pub struct MpcConfig {
     pub propagator: String,
     /// Seed of the Monte Carlo propagator (unused by the others).
     pub propagator_seed: u64,
-    /// Per-solve wall-clock limit (s).
-    pub qp_time_limit: Option<f64>,
+    /// QP backend settings (tolerances, iteration and time limits, warm start).
+    pub qp: QpSettings,
     /// Diagonal of the measured state's covariance $[x, y, \theta, v, \omega]$.
     pub initial_cov_diag: [f64; 5],
     /// Forward search window of the progress tracker (m).
@@ -282,7 +284,7 @@ impl Default for MpcConfig {
             backend: "osqp".into(),
             propagator: "ekf".into(),
             propagator_seed: 0,
-            qp_time_limit: None,
+            qp: QpSettings::default(),
             initial_cov_diag: [0.0; 5],
             progress_search: 5.0,
         }
@@ -347,11 +349,9 @@ impl MpcConfig {
         if !(self.slack_quadratic.is_finite() && self.slack_quadratic > 0.0) {
             return bad("slack_quadratic must be positive".into());
         }
-        if let Some(t) = self.qp_time_limit
-            && !(t.is_finite() && t > 0.0)
-        {
-            return bad(format!("qp_time_limit must be positive, got {t}"));
-        }
+        self.qp
+            .validate()
+            .map_err(|e| MpcError::Config(format!("qp settings: {e}")))?;
         if self
             .initial_cov_diag
             .iter()

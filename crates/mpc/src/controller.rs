@@ -22,7 +22,7 @@ use fastslow_dynamics::{
     Input, RobotModel, State, jacobian_input, jacobian_state, path::Path, step as model_step,
 };
 use fastslow_propagate::{Feedback, Matrix5, PropagationInput, Propagator, Trajectory};
-use fastslow_qp::{QpBackend, QpSettings, QpStatus};
+use fastslow_qp::{QpBackend, QpStatus};
 
 use crate::assembly::{
     AssemblySettings, Linearisation, NU, NX, QpAssembly, StageData, is, islack, iu,
@@ -149,16 +149,12 @@ impl<P: PathReference> MpcController<P> {
     /// path that cannot be followed, [`MpcError::Qp`] for an unknown backend.
     pub fn new(config: MpcConfig, path: P) -> Result<Self, MpcError> {
         config.check()?;
-        let qp_settings = QpSettings {
-            time_limit: config.qp_time_limit,
-            ..QpSettings::default()
-        };
-        let backend = fastslow_qp::backend_by_name(&config.backend, qp_settings)?;
+        let backend = fastslow_qp::backend_by_name(&config.backend, config.qp)?;
         Self::with_backend(config, path, backend)
     }
 
     /// As [`MpcController::new`] with a backend supplied by the caller (`config.backend` and
-    /// `config.qp_time_limit` are then not used).
+    /// `config.qp` are then not used).
     ///
     /// # Errors
     /// As [`MpcController::new`].

@@ -96,3 +96,83 @@ fn osqp_warm_start_cuts_iterations() {
         "warm {warm} vs cold {cold}: warm start should at least halve the work"
     );
 }
+
+/// The 175 m off-road course at a desired 3 m/s with the high-speed weights and the static
+/// nominal model (no learning: the grass, gravel and sand patches make that model wrong).
+#[test]
+fn offroad_at_3_m_s_static_model() {
+    let course = Course::offroad();
+    let plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let mut sim = SimPlant::new(plant);
+    let config = MpcConfig {
+        desired_speed: 3.0,
+        weights: fastslow_mpc::MpcWeights::high_speed(),
+        ..MpcConfig::default()
+    };
+    let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+    let model = static_model();
+    let run = run_closed_loop(&mut mpc, &mut sim, |_, _| model, 2000).unwrap();
+    let lat = &sim.true_lateral;
+    eprintln!(
+        "offroad: steps {}, finished {}, true lateral RMS {:.3} max {:.3}, mean speed {:.2}, top {:.2}, \
+         fallbacks {}, slack steps {}",
+        run.records.len(),
+        run.finished,
+        rms(lat),
+        max_abs(lat),
+        run.mean_speed(),
+        run.top_speed(),
+        run.fallbacks(),
+        run.slack_steps()
+    );
+    assert!(run.finished);
+    assert!(max_abs(lat) < 2.0, "max lateral error {}", max_abs(lat));
+    assert_eq!(run.fallbacks(), 0);
+}
+
+/// Starting 2.6 m beside the path (outside the 2 m contouring band), the QP stays feasible
+/// through the slack, the slack is reported, and the robot is brought back inside the band,
+/// after which no slack is used.
+#[test]
+fn slack_recovers_from_outside_the_band() {
+    use fastslow_dynamics::{State, step};
+    use fastslow_mpc::PathReference;
+    let course = Course::circle();
+    let path = course.path().clone();
+    let r = path.sample(2.0);
+    // 2.6 m to the right (outside the circle), heading along the path.
+    let mut s = State::new(
+        r.x + 2.6 * r.heading.sin(),
+        r.y - 2.6 * r.heading.cos(),
+        r.heading,
+        1.0,
+        0.0,
+    );
+    let mut mpc = MpcController::new(MpcConfig::default(), path).unwrap();
+    let model = static_model();
+    let first = mpc.step(&s, &model).unwrap();
+    assert!(!first.fallback && first.status.is_usable());
+    assert!((first.e_c + 2.6).abs() < 0.05, "e_c = {}", first.e_c);
+    assert!(first.slack_used > 0.5, "slack {}", first.slack_used);
+    let mut out = first;
+    let mut inside_at = None;
+    for k in 0..150 {
+        s = step(&s, &out.command, &model.weights(), 0.1);
+        out = mpc.step(&s, &model).unwrap();
+        assert!(!out.fallback, "step {k}");
+        if inside_at.is_none() && out.e_c.abs() < 1.0 {
+            inside_at = Some(k);
+        }
+    }
+    assert!(
+        inside_at.is_some_and(|k| k < 60),
+        "back inside after {inside_at:?} steps"
+    );
+    assert!(
+        out.e_c.abs() < 0.1 && out.slack_used < 1e-3,
+        "e_c {} slack {}",
+        out.e_c,
+        out.slack_used
+    );
+    assert!(mpc.stats().slack_steps > 0);
+}

@@ -261,3 +261,34 @@ fn bad_inputs_are_errors() {
         Err(MpcError::Qp(_))
     ));
 }
+
+/// Every propagator of `fastslow_propagate::propagator_by_name` drives the controller.
+#[test]
+fn every_propagator_works() {
+    let model = common::static_model();
+    for name in ["ekf", "ekf-no-cross", "sigma-point", "monte-carlo"] {
+        let cfg = MpcConfig {
+            propagator: name.into(),
+            ..MpcConfig::default()
+        };
+        let mut mpc = MpcController::new(cfg, Course::circle().path().clone()).unwrap();
+        let out = mpc
+            .step(&State::new(0.0, 0.2, 0.1, 1.0, 0.0), &model)
+            .unwrap();
+        assert!(!out.fallback && out.status.is_usable(), "{name}");
+        assert!(
+            out.sigma_ec_max > 0.0 && out.sigma_ec_max < 1.0,
+            "{name}: {}",
+            out.sigma_ec_max
+        );
+        assert_eq!(mpc.stats().propagation_failures, 0, "{name}");
+    }
+    let cfg = MpcConfig {
+        propagator: "particle".into(),
+        ..MpcConfig::default()
+    };
+    assert!(matches!(
+        MpcController::new(cfg, Course::circle().path().clone()),
+        Err(MpcError::Config(_))
+    ));
+}

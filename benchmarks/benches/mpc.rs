@@ -1,0 +1,71 @@
+//! One full control step of the tube MPCC (30-step horizon, 3 SQP iterations, EKF propagation
+//! under the ancillary feedback, chance-constraint tightening, QP assembly and solve) per QP
+//! backend, in closed loop with the simulated Grizzly on the circle course at 2 m/s.
+//!
+//! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
+//! warm start and the shifted initial guess are exercised as in a real run; the course restarts
+//! when it is finished. Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms
+//! with osqp, ≤ 5 ms with clarabel.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
+use fastslow_mpc::{MpcConfig, MpcController};
+use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
+use nalgebra::{Matrix2, Vector2};
+use std::hint::black_box;
+
+fn static_model() -> RobotModel {
+    let p = DriveParams::NOMINAL;
+    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
+    RobotModel {
+        v: ActuatorModel {
+            w: first_order_weights(p.v_gain, p.v_tau),
+            w_cov: small,
+            noise_var: p.sigma_v * p.sigma_v,
+        },
+        omega: ActuatorModel {
+            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
+            w_cov: small,
+            noise_var: p.sigma_omega * p.sigma_omega,
+        },
+    }
+}
+
+fn bench_mpc(c: &mut Criterion) {
+    let course = Course::circle();
+    let model = static_model();
+    let mut group = c.benchmark_group("mpc_step_30x3_ekf");
+    for backend in ["osqp", "clarabel"] {
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let config = MpcConfig {
+            backend: backend.into(),
+            ..MpcConfig::default()
+        };
+        let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+        // Past the start transient.
+        for _ in 0..30 {
+            let out = mpc.step(&plant.measure(), &model).unwrap();
+            plant.step(out.command).unwrap();
+        }
+        group.bench_function(backend, |b| {
+            b.iter(|| {
+                let out = mpc.step(black_box(&plant.measure()), &model).unwrap();
+                if out.finished {
+                    plant.reset_to_start();
+                    mpc.reset();
+                } else {
+                    plant.step(out.command).unwrap();
+                }
+                out.command
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(50);
+    targets = bench_mpc
+}
+criterion_main!(benches);
