@@ -20,6 +20,23 @@ pub trait ClosedLoopPlant {
     fn apply(&mut self, command: &Input);
 }
 
+/// What the model callback of [`run_closed_loop`] sees at step `k`: enough for a learner to
+/// add the last transition (previous measured state, the command applied, this measurement)
+/// and to look up the path section ahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopContext {
+    /// Step index.
+    pub k: usize,
+    /// The measurement at step `k`.
+    pub measured: State,
+    /// The measurement at step `k − 1` (`None` at the first step).
+    pub previous: Option<State>,
+    /// The command applied between `k − 1` and `k`.
+    pub last_command: Option<Input>,
+    /// The controller's progress at step `k − 1` (m).
+    pub last_progress: Option<f64>,
+}
+
 /// One step of a closed-loop run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepRecord {
@@ -120,8 +137,8 @@ impl ClosedLoopRun {
 
 /// Runs the controller on `plant` until the end of the path or `max_steps` steps.
 ///
-/// At each step: measure, ask `model_for` for the model (it sees the step index and the measured
-/// state, so a learner can update from the last transition), compute the command, apply it.
+/// At each step: measure, ask `model_for` for the model (it sees a [`LoopContext`], so a
+/// learner can update from the last transition), compute the command, apply it.
 ///
 /// # Errors
 /// Any [`MpcError`] from [`MpcController::step`] (bad state or model).
@@ -134,13 +151,21 @@ pub fn run_closed_loop<P, Pl, F>(
 where
     P: PathReference,
     Pl: ClosedLoopPlant,
-    F: FnMut(usize, &State) -> RobotModel,
+    F: FnMut(&LoopContext) -> RobotModel,
 {
-    let mut records = Vec::with_capacity(max_steps.min(100_000));
+    let mut records: Vec<StepRecord> = Vec::with_capacity(max_steps.min(100_000));
     let mut finished = false;
     for k in 0..max_steps {
         let s = plant.measure();
-        let model = model_for(k, &s);
+        let last = records.last();
+        let ctx = LoopContext {
+            k,
+            measured: s,
+            previous: last.map(|r| r.state),
+            last_command: last.map(|r| r.command),
+            last_progress: last.map(|r| r.progress),
+        };
+        let model = model_for(&ctx);
         let out = controller.step(&s, &model)?;
         records.push(StepRecord::from_output(k, s, &out));
         if out.finished {

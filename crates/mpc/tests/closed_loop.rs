@@ -19,7 +19,17 @@ fn circle_run(backend: &str) {
     let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
     let model = static_model();
     // Two laps of 40 m at 2 m/s take 40 s: 600 steps is ample.
-    let run = run_closed_loop(&mut mpc, &mut sim, |_, _| model, 600).unwrap();
+    let run = run_closed_loop(
+        &mut mpc,
+        &mut sim,
+        |ctx| {
+            assert_eq!(ctx.previous.is_some(), ctx.k > 0);
+            assert_eq!(ctx.last_command.is_some(), ctx.k > 0);
+            model
+        },
+        600,
+    )
+    .unwrap();
     let lat = &sim.true_lateral;
     let (t_med, t_max) = run.step_time_median_max();
     eprintln!(
@@ -111,7 +121,7 @@ fn offroad_at_3_m_s_static_model() {
     };
     let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
     let model = static_model();
-    let run = run_closed_loop(&mut mpc, &mut sim, |_, _| model, 2000).unwrap();
+    let run = run_closed_loop(&mut mpc, &mut sim, |_| model, 2000).unwrap();
     let lat = &sim.true_lateral;
     eprintln!(
         "offroad: steps {}, finished {}, true lateral RMS {:.3} max {:.3}, mean speed {:.2}, top {:.2}, \
@@ -175,4 +185,68 @@ fn slack_recovers_from_outside_the_band() {
         out.slack_used
     );
     assert!(mpc.stats().slack_steps > 0);
+}
+
+/// The paper's Fig. 5 disturbance (turn-rate commands × 0.5 from the start of lap 2) with the
+/// static model, which is then wrong: the controller keeps solving (no fallback), stays on the
+/// course, and the lateral error grows after the disturbance, as the paper's non-learning
+/// controller does. With the oracle model of the disturbed plant the error stays small: the
+/// error comes from the model, not from the controller.
+#[test]
+fn circle_ice_patch_static_versus_oracle_model() {
+    use fastslow_sim::{Disturbance, DriveParams};
+    let course = Course::circle();
+    let lap2 = course.path().arc_length_at(100);
+    let mut results = Vec::new();
+    for oracle in [false, true] {
+        let cfg = PlantConfig {
+            disturbance: Some(Disturbance::ice_patch()),
+            ..PlantConfig::default()
+        };
+        let mut sim = SimPlant::new(Plant::new(&course, cfg).unwrap());
+        let mut mpc = MpcController::new(MpcConfig::default(), course.path().clone()).unwrap();
+        let nominal = static_model();
+        let mut disturbed = nominal;
+        disturbed.omega.w = DriveParams::NOMINAL.discrete_weights(0.1, 2.0, 0.5).omega;
+        // Drive by hand so the model can switch at the disturbance for the oracle.
+        let mut records = Vec::new();
+        for _ in 0..600 {
+            let s = sim.plant.measure();
+            let after = sim.plant.current_vertex() >= 100;
+            let m = if oracle && after { disturbed } else { nominal };
+            let out = mpc.step(&s, &m).unwrap();
+            assert!(!out.fallback);
+            records.push((out.progress, sim.plant.lateral_error()));
+            if out.finished {
+                break;
+            }
+            sim.plant.step(out.command).unwrap();
+        }
+        assert!(records.last().unwrap().0 > course.path().length() - 0.1);
+        let lap1: Vec<f64> = records.iter().filter(|r| r.0 < lap2).map(|r| r.1).collect();
+        let lap2e: Vec<f64> = records
+            .iter()
+            .filter(|r| r.0 >= lap2)
+            .map(|r| r.1)
+            .collect();
+        eprintln!(
+            "ice patch, {} model: lap 1 RMS {:.3} max {:.3}; lap 2 RMS {:.3} max {:.3}",
+            if oracle { "oracle" } else { "static" },
+            rms(&lap1),
+            max_abs(&lap1),
+            rms(&lap2e),
+            max_abs(&lap2e)
+        );
+        results.push((rms(&lap1), rms(&lap2e), max_abs(&lap2e)));
+    }
+    let (stat, orac) = (results[0], results[1]);
+    assert!(
+        stat.1 > 2.0 * stat.0,
+        "static model: the disturbance shows in lap 2"
+    );
+    assert!(
+        orac.1 < stat.1,
+        "the oracle model tracks better after the disturbance"
+    );
+    assert!(stat.2 < 2.0, "still inside the contouring band");
 }
