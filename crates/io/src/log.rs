@@ -81,6 +81,14 @@ impl Block {
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()
     }
+
+    /// This block's part of a column of the log: `block.slice(&log.omega)`.
+    ///
+    /// # Panics
+    /// If `column` is shorter than the block's end (a column of another log).
+    pub fn slice<'a, T>(&self, column: &'a [T]) -> &'a [T] {
+        &column[self.rows.clone()]
+    }
 }
 
 /// The columns of a log before validation: build one in memory (e.g. from a simulation) and turn

@@ -54,6 +54,8 @@ fn good_file_loads_with_blocks_and_period() {
         (1, None, 5..10)
     );
     assert_eq!(log.runs(), vec![(0, 0..5), (1, 5..10)]);
+    assert_eq!(blocks[1].slice(&log.run), &[1; 5]);
+    assert_eq!(blocks[1].slice(&log.t)[4], 0.4);
     assert_eq!(log.run_rows(1), Some(5..10));
     assert_eq!(log.missing.total(), 0);
     assert_eq!(log.v[7], 0.1 * 2.0);
