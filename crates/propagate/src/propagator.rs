@@ -266,7 +266,8 @@ impl Trajectory {
 /// actuator models, the feed-forward commands and the ancillary feedback.
 ///
 /// Implementations keep their working memory inside `self` (allocated at construction), so a
-/// call allocates nothing; that is why `propagate` takes `&mut self`. The trait is object safe:
+/// call allocates nothing (checked for all three by `tests/no_allocation.rs`); that is why
+/// `propagate` takes `&mut self`. The trait is object safe:
 /// the MPC can hold a `Box<dyn Propagator + Send>` chosen by name
 /// ([`crate::propagator_by_name`]).
 pub trait Propagator {
