@@ -87,6 +87,12 @@ pub enum ExperimentError {
         /// What is wrong (names the folders, experiment or units).
         message: String,
     },
+    /// The simulator refused a setting or a run did not finish.
+    #[error("simulation: {0}")]
+    Sim(#[from] fastslow_sim::SimError),
+    /// A learner or the predictive evaluation failed.
+    #[error("learner: {0}")]
+    Learn(#[from] fastslow_learn::LearnError),
     /// The drawing library failed while rendering a figure.
     #[error("figure `{figure}` could not be drawn: {message}")]
     Plot {

@@ -5,6 +5,7 @@
 //! - [`harness`]: work units, `--shard K/N`, resumable parallel execution with [`run_units`].
 //! - [`manifest`]: the `manifest.json` written next to every experiment's results.
 //! - [`plot`]: Figs. 4-7 as PNG and SVG.
+//! - [`predictive`]: the `predictive` scenarios (Fig. 4): simulated runs, learner evaluation.
 //! - [`aggregate`]: per-vertex mean ± std over runs, RMS (figure inputs from per-run results).
 //! - [`atomic`]: atomic file writes (temporary file + rename).
 
@@ -14,6 +15,7 @@ mod error;
 pub mod harness;
 pub mod manifest;
 pub mod plot;
+pub mod predictive;
 pub mod scenario;
 
 pub use error::{ExperimentError, Result};

@@ -498,14 +498,27 @@ impl Scenario {
         Ok(s)
     }
 
-    /// Seed of the simulated plant (process and localisation noise) for `run` of `replicate`.
+    /// Base seed of the simulator for `replicate`: the scenario's base seed itself for
+    /// replicate 0 (so `fig4` replicate 0 drives exactly the runs of `fastslow simulate
+    /// --scenario fig4 --seed 4`), [`derive_seed`]`(base, ["replicate"], [replicate])` otherwise.
+    pub fn replicate_seed(&self, replicate: u32) -> u64 {
+        if replicate == 0 {
+            self.seeds.base
+        } else {
+            derive_seed(self.seeds.base, &["replicate"], &[replicate as u64])
+        }
+    }
+
+    /// Seed of the simulated plant (process and localisation noise) for `run` (1-based) of
+    /// `replicate`: `fastslow_sim::run_seed(replicate_seed(replicate), run)`, the seed
+    /// `fastslow_sim::simulate_runs` gives that run.
     ///
     /// Independent of the learner on purpose: every learner drives run `k` through the same noise
     /// realisation (common random numbers), so differences between learners are not noise. It is
     /// also independent of the scenario name: two scenarios with the same base seed, course and
     /// configurations drive the same runs (`fig5` and `fig6` share base 5 for that reason).
     pub fn plant_seed(&self, replicate: u32, run: u32) -> u64 {
-        derive_seed(self.seeds.base, &["plant"], &[replicate as u64, run as u64])
+        fastslow_sim::run_seed(self.replicate_seed(replicate), run)
     }
 
     /// Seed of a work unit's own randomness (e.g. the Monte Carlo propagator).

@@ -244,3 +244,15 @@ fn seeds_are_deterministic_distinct_and_documented() {
     assert_ne!(s.plant_seed(0, 1), s.plant_seed(0, 2));
     assert_ne!(s.plant_seed(0, 1), s.plant_seed(1, 1));
 }
+
+#[test]
+fn name_lists_match_the_crates_that_implement_them() {
+    assert_eq!(COURSES, fastslow_sim::Course::NAMES);
+    let configs: Vec<&str> = fastslow_sim::Configuration::ALL
+        .iter()
+        .map(|c| c.name())
+        .collect();
+    assert_eq!(CONFIGURATIONS.to_vec(), configs);
+    assert_eq!(LEARNERS, fastslow_learn::LEARNER_NAMES);
+    assert_eq!(DT, fastslow_dynamics::DT);
+}
