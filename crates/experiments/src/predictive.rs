@@ -135,6 +135,20 @@ pub fn run_predictive_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Vec<P
         .collect())
 }
 
+/// Runs `units` of a predictive scenario with [`run_units`](crate::run_units) into `dir` (resume,
+/// atomic unit files, `jobs` threads).
+///
+/// # Errors
+/// As [`run_units`](crate::run_units).
+pub fn run_predictive(
+    scenario: &Scenario,
+    units: &[UnitSpec],
+    jobs: usize,
+    dir: &std::path::Path,
+) -> Result<Vec<crate::UnitOutcome<Vec<PredictiveRun>>>> {
+    crate::run_units(units, jobs, dir, |u: &UnitSpec| run_predictive_unit(scenario, u))
+}
+
 /// Display name of a configuration for figures: `loaded-understeer` → `Loaded & Understeer`.
 pub fn config_display(name: &str) -> String {
     name.split('-')
