@@ -298,6 +298,41 @@ impl QpAssembly {
     }
 }
 
+impl QpAssembly {
+    /// Rewrites the QP in the translated variable $w = z - o$: $q \leftarrow q + P o$,
+    /// $l \leftarrow l - A o$, $u \leftarrow u - A o$ (infinite bounds stay infinite). $P$ and
+    /// $A$ are unchanged, so the backend still updates in place; a solution $w^*$ gives
+    /// $z^* = w^* + o$. `scratch` must have length $m$.
+    pub fn translate(&mut self, o: &[f64], scratch: &mut [f64]) {
+        let pr = &mut self.problem;
+        // q += P o with P symmetric, stored as its upper triangle.
+        for c in 0..pr.p.ncols {
+            for t in pr.p.colptr[c]..pr.p.colptr[c + 1] {
+                let r = pr.p.rowval[t];
+                let v = pr.p.nzval[t];
+                pr.q[r] += v * o[c];
+                if r != c {
+                    pr.q[c] += v * o[r];
+                }
+            }
+        }
+        scratch.iter_mut().for_each(|v| *v = 0.0);
+        for c in 0..pr.a.ncols {
+            for t in pr.a.colptr[c]..pr.a.colptr[c + 1] {
+                scratch[pr.a.rowval[t]] += pr.a.nzval[t] * o[c];
+            }
+        }
+        for (i, ao) in scratch.iter().enumerate() {
+            if pr.l[i].is_finite() {
+                pr.l[i] -= ao;
+            }
+            if pr.u[i].is_finite() {
+                pr.u[i] -= ao;
+            }
+        }
+    }
+}
+
 /// Adds $\tfrac12 w (\mathbf c^T z_{idx} + c_0)^2$ to the cost.
 #[inline]
 fn quad<S: Sink>(sink: &mut S, q: &mut [f64], w: f64, idx: &[usize], coef: &[f64], c0: f64) {

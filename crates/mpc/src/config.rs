@@ -215,6 +215,7 @@ impl Default for TubeGains {
 /// | `propagator` | `"ekf"` | propagator name (`fastslow_propagate::propagator_by_name`) |
 /// | `propagator_seed` | 0 | seed of the Monte Carlo propagator |
 /// | `qp` | [`QpSettings::default`] | backend settings: tolerances $10^{-6}$, 4000 iterations, no time limit, warm start on |
+/// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP only) |
 /// | `initial_cov_diag` | zeros | covariance of the measured state (localisation) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
 #[derive(Debug, Clone, PartialEq)]
@@ -257,6 +258,10 @@ pub struct MpcConfig {
     pub propagator_seed: u64,
     /// QP backend settings (tolerances, iteration and time limits, warm start).
     pub qp: QpSettings,
+    /// Translate the QP variables each step so that a warm-started backend (OSQP) starts from
+    /// the shifted previous plan rather than from its unshifted last solution. Ignored by
+    /// backends without warm start.
+    pub warm_start_shift: bool,
     /// Diagonal of the measured state's covariance $[x, y, \theta, v, \omega]$.
     pub initial_cov_diag: [f64; 5],
     /// Forward search window of the progress tracker (m).
@@ -285,6 +290,7 @@ impl Default for MpcConfig {
             propagator: "ekf".into(),
             propagator_seed: 0,
             qp: QpSettings::default(),
+            warm_start_shift: true,
             initial_cov_diag: [0.0; 5],
             progress_search: 5.0,
         }

@@ -124,6 +124,12 @@ pub struct MpcController<P: PathReference = Path> {
     /// Nominal commands of the iterate, for the propagator.
     cmds: Vec<Input>,
     cov0: Matrix5,
+    /// Translation $o$ of the QP variables in this step ($w = z - o$), see `warm_start_shift`.
+    offset: Vec<f64>,
+    /// The backend's warm start: its last usable solution, in its own (translated) variables.
+    x_warm: Vec<f64>,
+    row_scratch: Vec<f64>,
+    shift: bool,
     has_plan: bool,
     last_input: [f64; NU],
     stats: MpcStats,
@@ -180,6 +186,8 @@ impl<P: PathReference> MpcController<P> {
         };
         let n = config.horizon;
         let qp = QpAssembly::new(n, &settings)?;
+        let (qp_n, qp_m) = (qp.problem().n(), qp.problem().m());
+        let shift = config.warm_start_shift && config.qp.warm_start && backend.name() == "osqp";
         let cov0 = Matrix5::from_diagonal(&nalgebra::Vector5::from_column_slice(
             &config.initial_cov_diag,
         ));
@@ -201,6 +209,10 @@ impl<P: PathReference> MpcController<P> {
             s_nom: vec![State::zeros(); n + 1],
             cmds: vec![Input::zeros(); n],
             cov0,
+            offset: vec![0.0; qp_n],
+            x_warm: vec![0.0; qp_n],
+            row_scratch: vec![0.0; qp_m],
+            shift,
             has_plan: false,
             last_input: [0.0; NU],
             stats: MpcStats::default(),
@@ -224,9 +236,16 @@ impl<P: PathReference> MpcController<P> {
         self.stats
     }
 
-    /// The QP of the last SQP iteration (for inspection and tests).
+    /// The QP of the last SQP iteration as the backend saw it: in the translated variables
+    /// $w = z - o$ when the warm-start shift is active (see [`MpcController::qp_offset`]).
     pub fn qp(&self) -> &fastslow_qp::QpProblem {
         self.qp.problem()
+    }
+
+    /// The translation $o$ of the last step's QP variables ($z = w + o$), or `None` when the
+    /// warm-start shift is off (then the QP is in $z$ itself).
+    pub fn qp_offset(&self) -> Option<&[f64]> {
+        self.shift.then_some(&self.offset[..])
     }
 
     /// The name of the QP backend.
@@ -312,7 +331,19 @@ impl<P: PathReference> MpcController<P> {
         }
         self.rollout(model);
 
-        // 3. SQP.
+        // 3. SQP. The QP is solved in w = z − o with o chosen so that the backend's warm start
+        // (its last solution, in w) stands for this step's initial guess in z.
+        if self.shift {
+            for k in 0..n {
+                for i in 0..NU {
+                    self.offset[iu(k, i)] = self.lin.z_input[k][i] - self.x_warm[iu(k, i)];
+                }
+                for j in 0..NX {
+                    self.offset[is(k, j)] = self.lin.z_state[k][j] - self.x_warm[is(k, j)];
+                }
+                self.offset[islack(k)] = -self.x_warm[islack(k)];
+            }
+        }
         let mut statuses = Vec::with_capacity(self.config.sqp_iterations);
         let mut iterations = Vec::with_capacity(self.config.sqp_iterations);
         let mut accepted = false;
@@ -331,6 +362,9 @@ impl<P: PathReference> MpcController<P> {
 
             let t = Instant::now();
             self.qp.update(&self.settings, &self.lin);
+            if self.shift {
+                self.qp.translate(&self.offset, &mut self.row_scratch);
+            }
             timing.assemble += t.elapsed();
 
             let t = Instant::now();
@@ -345,16 +379,22 @@ impl<P: PathReference> MpcController<P> {
                     if sol.status.is_usable() && finite {
                         accepted = true;
                         slack_used = 0.0;
+                        let o = if self.shift {
+                            &self.offset[..]
+                        } else {
+                            &[][..]
+                        };
+                        let z = |i: usize| sol.x[i] + o.get(i).copied().unwrap_or(0.0);
                         for k in 0..n {
                             for i in 0..NU {
-                                self.lin.z_input[k][i] = sol.x[iu(k, i)];
+                                self.lin.z_input[k][i] = z(iu(k, i));
                             }
                             for j in 0..NX {
-                                self.lin.z_state[k][j] = sol.x[is(k, j)];
+                                self.lin.z_state[k][j] = z(is(k, j));
                             }
-                            let sl: f64 = sol.x[islack(k)];
-                            slack_used = f64::max(slack_used, sl.max(0.0));
+                            slack_used = f64::max(slack_used, z(islack(k)).max(0.0));
                         }
+                        self.x_warm.copy_from_slice(&sol.x);
                     } else {
                         self.stats.failed_solves += 1;
                         break;

@@ -250,3 +250,49 @@ fn circle_ice_patch_static_versus_oracle_model() {
     );
     assert!(stat.2 < 2.0, "still inside the contouring band");
 }
+
+/// The warm-start shift (QP solved in $w = z - o$) changes where OSQP starts, not the answer:
+/// the same run with and without it gives the same commands (to solver tolerance), and the
+/// first SQP iteration of a step takes fewer iterations with it.
+#[test]
+fn warm_start_shift_keeps_the_answer_and_saves_iterations() {
+    let course = Course::circle();
+    let model = static_model();
+    let mut runs = Vec::new();
+    for shift in [false, true] {
+        let cfg = PlantConfig {
+            process_noise_scale: 0.0,
+            measurement_noise_scale: 0.0,
+            ..PlantConfig::default()
+        };
+        let mut plant = Plant::new(&course, cfg).unwrap();
+        let config = MpcConfig {
+            warm_start_shift: shift,
+            ..MpcConfig::default()
+        };
+        let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+        assert_eq!(mpc.qp_offset().is_some(), shift);
+        let (mut cmds, mut first_iters) = (Vec::new(), 0u64);
+        for _ in 0..150 {
+            let out = mpc.step(&plant.measure(), &model).unwrap();
+            first_iters += u64::from(out.iterations[0]);
+            cmds.push(out.command);
+            plant.step(out.command).unwrap();
+        }
+        // Allocated once: one set-up, every other solve an in-place update.
+        assert_eq!(mpc.backend_stats().rebuilds, 1);
+        runs.push((cmds, first_iters));
+    }
+    let dev = runs[0]
+        .0
+        .iter()
+        .zip(&runs[1].0)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "first-iteration OSQP iterations over 150 steps: without shift {}, with {}; largest command difference {dev:.2e}",
+        runs[0].1, runs[1].1
+    );
+    assert!(dev < 1e-2, "commands differ by {dev}");
+    assert!(runs[1].1 < runs[0].1);
+}
