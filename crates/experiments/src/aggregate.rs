@@ -71,6 +71,20 @@ pub fn mean_sample_std(xs: &[f64]) -> (f64, f64) {
     (mean, (ss / (n - 1.0)).sqrt())
 }
 
+/// The $p$-quantile ($0 \le p \le 1$) of sorted, non-empty `xs` with linear interpolation
+/// between order statistics (numpy's default, as `fastslow_learn::Quantiles`): with
+/// $h = (n-1)p$, $x_{\lfloor h\rfloor} + (h-\lfloor h\rfloor)(x_{\lfloor h\rfloor+1}-x_{\lfloor h\rfloor})$.
+/// Returns NaN for an empty slice.
+pub fn percentile(xs: &[f64], p: f64) -> f64 {
+    if xs.is_empty() {
+        return f64::NAN;
+    }
+    let h = (xs.len() - 1) as f64 * p.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(xs.len() - 1);
+    xs[lo] + (h - lo as f64) * (xs[hi] - xs[lo])
+}
+
 /// Root mean square of `xs`: $\sqrt{\tfrac1n\sum_i x_i^2}$.
 ///
 /// # Errors
@@ -120,6 +134,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("run 1") && e.contains("vertex 7"), "{e}");
+    }
+
+    #[test]
+    fn percentile_interpolates_like_numpy() {
+        let xs = [1.0, 2.0, 3.0, 4.0];
+        // numpy.percentile([1,2,3,4], [0, 25, 50, 99, 100]) = 1, 1.75, 2.5, 3.97, 4
+        for (p, want) in [
+            (0.0, 1.0),
+            (0.25, 1.75),
+            (0.5, 2.5),
+            (0.99, 3.97),
+            (1.0, 4.0),
+        ] {
+            assert!((percentile(&xs, p) - want).abs() < 1e-12, "p = {p}");
+        }
+        assert!(percentile(&[], 0.5).is_nan());
     }
 
     #[test]

@@ -7,10 +7,12 @@
 //! - [`plot`]: Figs. 4-7 as PNG and SVG.
 //! - [`predictive`]: the `predictive` scenarios (Fig. 4): simulated runs, learner evaluation.
 //! - [`aggregate`]: per-vertex mean ± std over runs, RMS (figure inputs from per-run results).
+//! - [`closed_loop`]: closed-loop and timing run records, their summaries and Figs. 5-7 inputs.
 //! - [`atomic`]: atomic file writes (temporary file + rename).
 
 pub mod aggregate;
 pub mod atomic;
+pub mod closed_loop;
 mod error;
 pub mod harness;
 pub mod manifest;
