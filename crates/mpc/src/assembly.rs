@@ -317,9 +317,9 @@ impl QpAssembly {
             }
         }
         scratch.iter_mut().for_each(|v| *v = 0.0);
-        for c in 0..pr.a.ncols {
+        for (c, oc) in o.iter().enumerate().take(pr.a.ncols) {
             for t in pr.a.colptr[c]..pr.a.colptr[c + 1] {
-                scratch[pr.a.rowval[t]] += pr.a.nzval[t] * o[c];
+                scratch[pr.a.rowval[t]] += pr.a.nzval[t] * oc;
             }
         }
         for (i, ao) in scratch.iter().enumerate() {
