@@ -109,6 +109,37 @@ impl Display for Shard {
     }
 }
 
+/// This shard's units of a multi-scenario sweep (`reproduce all --shard K/N`).
+///
+/// The units of all `scenarios` are concatenated in the given scenario order (each in
+/// [`Scenario::units`](crate::scenario::Scenario::units) order) and sharded round-robin over that
+/// global list, so the N shards partition the whole sweep and balance it across scenarios.
+/// Returns, per scenario, the units this shard runs (possibly none).
+pub fn shard_plan<'a>(
+    scenarios: &'a [crate::scenario::Scenario],
+    shard: Shard,
+) -> Vec<(
+    &'a crate::scenario::Scenario,
+    Vec<crate::scenario::UnitSpec>,
+)> {
+    let mut index = 0;
+    scenarios
+        .iter()
+        .map(|s| {
+            let mine = s
+                .units()
+                .into_iter()
+                .filter(|_| {
+                    let keep = shard.contains(index);
+                    index += 1;
+                    keep
+                })
+                .collect();
+            (s, mine)
+        })
+        .collect()
+}
+
 /// What a result file holds: the unit id (checked on resume) and the result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UnitRecord<R> {

@@ -208,3 +208,25 @@ fn results_do_not_depend_on_jobs() {
     let b = run_units(&us, 4, &scratch_dir("jobs-4"), f).unwrap();
     assert_eq!(a, b);
 }
+
+#[test]
+fn shard_plan_partitions_a_multi_scenario_sweep() {
+    let scenarios: Vec<crate::scenario::Scenario> = crate::scenario::BUILTIN_NAMES
+        .iter()
+        .map(|n| crate::scenario::Scenario::builtin(n).unwrap())
+        .collect();
+    let total: usize = scenarios.iter().map(|s| s.units().len()).sum();
+    for n in [1, 3, 8, 40] {
+        let mut seen = std::collections::HashMap::new();
+        for k in 1..=n {
+            for (s, units) in shard_plan(&scenarios, Shard { index: k, count: n }) {
+                for u in units {
+                    assert_eq!(u.scenario, s.name);
+                    *seen.entry(u.id).or_insert(0) += 1;
+                }
+            }
+        }
+        assert_eq!(seen.len(), total, "{n} shards");
+        assert!(seen.values().all(|&c| c == 1));
+    }
+}
