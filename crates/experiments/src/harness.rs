@@ -115,13 +115,10 @@ impl Display for Shard {
 /// [`Scenario::units`](crate::scenario::Scenario::units) order) and sharded round-robin over that
 /// global list, so the N shards partition the whole sweep and balance it across scenarios.
 /// Returns, per scenario, the units this shard runs (possibly none).
-pub fn shard_plan<'a>(
-    scenarios: &'a [crate::scenario::Scenario],
+pub fn shard_plan(
+    scenarios: &[crate::scenario::Scenario],
     shard: Shard,
-) -> Vec<(
-    &'a crate::scenario::Scenario,
-    Vec<crate::scenario::UnitSpec>,
-)> {
+) -> Vec<(&crate::scenario::Scenario, Vec<crate::scenario::UnitSpec>)> {
     let mut index = 0;
     scenarios
         .iter()
