@@ -13,7 +13,7 @@ use fastslow_dynamics::{ActuatorModel, RobotModel};
 use nalgebra::Vector2;
 
 use crate::gp::Gp;
-use crate::selection::{LiveWindow, Selection, SelectionParams, select_runs};
+use crate::selection::{DofCache, LiveWindow, Selection, SelectionParams, WeakPrior, select_runs};
 use crate::store::{ExperienceStore, LivePoint, Section};
 use crate::{LearnError, LearnerConfig};
 
@@ -242,11 +242,12 @@ impl BlrKind {
 pub struct BlrLearner {
     kind: BlrKind,
     static_prior: [Nig<2>; 2],
-    weak: [Nig<2>; 2],
+    weak: [WeakPrior; 2],
     fast: [Nig<2>; 2],
     stores: [ExperienceStore; 2],
     live: LiveWindow,
     selection: Selection,
+    cache: DofCache,
     n0: f64,
     params: SelectionParams,
 }
@@ -259,14 +260,14 @@ impl BlrLearner {
     pub fn new(kind: BlrKind, cfg: &LearnerConfig) -> Result<Self, LearnError> {
         cfg.check()?;
         let static_prior = [cfg.prior(Axis::V)?, cfg.prior(Axis::Omega)?];
-        let weak_of = |axis| -> Result<Nig<2>, LearnError> {
+        let weak_of = |axis| -> Result<WeakPrior, LearnError> {
             let p = cfg.prior_config(axis);
-            Ok(Nig::from_strength(
+            Ok(WeakPrior::new(Nig::from_strength(
                 p.w0,
                 p.noise_var,
                 cfg.local_prior_strength,
                 p.second_moment,
-            )?)
+            )?))
         };
         Ok(Self {
             kind,
@@ -279,6 +280,7 @@ impl BlrLearner {
             ],
             live: LiveWindow::default(),
             selection: Selection::default(),
+            cache: DofCache::default(),
             n0: cfg.n0,
             params: SelectionParams {
                 alpha: cfg.alpha,
@@ -328,6 +330,7 @@ impl BlrLearner {
             &self.weak[i],
             query.section(),
             &self.params,
+            &mut self.cache,
             out,
         )?;
         if stats.sum_w > 0.0 {

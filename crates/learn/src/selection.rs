@@ -147,17 +147,156 @@ impl LiveWindow {
     }
 }
 
+/// Per-degrees-of-freedom constants, memoised: the local models of one step have only a few
+/// distinct $\nu = 2a$ (the point counts of the runs in the recent section), and the log-gamma
+/// and incomplete-beta evaluations dominate the per-run cost otherwise.
+#[derive(Debug, Clone, Default)]
+pub struct DofCache {
+    /// $(\nu,\; \ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi),\; p)$ with
+    /// $p$ the tail probability beyond `sigma_bound` (NaN until needed).
+    entries: Vec<(f64, f64, f64)>,
+    /// Index of the last hit: consecutive runs mostly share $\nu$.
+    last: usize,
+}
+
+impl DofCache {
+    const CAPACITY: usize = 256;
+
+    fn index(&mut self, nu: f64) -> usize {
+        if self.entries.get(self.last).is_some_and(|e| e.0 == nu) {
+            return self.last;
+        }
+        if let Some(i) = self.entries.iter().position(|e| e.0 == nu) {
+            self.last = i;
+            return i;
+        }
+        if self.entries.len() >= Self::CAPACITY {
+            self.entries.clear();
+        }
+        let c = ln_gamma(0.5 * (nu + 1.0))
+            - ln_gamma(0.5 * nu)
+            - 0.5 * (nu * std::f64::consts::PI).ln();
+        self.entries.push((nu, c, f64::NAN));
+        self.last = self.entries.len() - 1;
+        self.last
+    }
+
+    /// The log-density constant of a standard Student-t with $\nu$ degrees of freedom.
+    fn log_const(&mut self, nu: f64) -> f64 {
+        let i = self.index(nu);
+        self.entries[i].1
+    }
+
+    /// [`tail_beyond_k_sigma`]`(k, ν)` (the cache holds one `k`: the caller's `sigma_bound`).
+    fn tail(&mut self, nu: f64, k: f64) -> f64 {
+        let i = self.index(nu);
+        if self.entries[i].2.is_nan() {
+            self.entries[i].2 = tail_beyond_k_sigma(k, nu);
+        }
+        self.entries[i].2
+    }
+
+    /// [`binomial_upper_tail`]`(count, n, p)` with $p$ = [`DofCache::tail`]: the p-value of
+    /// `count` of `n` live points beyond the band of a model with $\nu$ degrees of freedom.
+    fn binomial_tail(&mut self, nu: f64, k: f64, count: usize, n: usize) -> f64 {
+        let p = self.tail(nu, k);
+        binomial_upper_tail(count, n, p)
+    }
+}
+
+/// What the test needs of a model: mean weights, covariance factor $V$ (upper triangle),
+/// noise scale $s^2 = b/a$ and $\nu = 2a$.
+#[derive(Debug, Clone, Copy)]
+struct Local {
+    w: [f64; 2],
+    v: [f64; 3],
+    s2: f64,
+    nu: f64,
+}
+
+impl Local {
+    fn of(m: &Nig<2>) -> Self {
+        let v = m.cov_factor();
+        Self {
+            w: [m.mean()[0], m.mean()[1]],
+            v: [v[(0, 0)], v[(0, 1)], v[(1, 1)]],
+            s2: m.noise_var(),
+            nu: m.dof(),
+        }
+    }
+}
+
+/// The weak prior of the local models with the parts of (8)-(11) that do not depend on data
+/// precomputed, so a local fit is a closed-form 2×2 solve (the same numbers as
+/// [`Nig::posterior`], without its general checks, in the hot loop over past runs).
+#[derive(Debug, Clone, Copy)]
+pub struct WeakPrior {
+    nig: Nig<2>,
+    lam: [f64; 3],
+    lam_w: [f64; 2],
+    w_lam_w: f64,
+}
+
+impl WeakPrior {
+    /// Wraps a NIG used as the local models' prior.
+    pub fn new(nig: Nig<2>) -> Self {
+        let l = nig.precision();
+        let lw = l * nig.mean();
+        Self {
+            nig,
+            lam: [l[(0, 0)], l[(0, 1)], l[(1, 1)]],
+            lam_w: [lw[0], lw[1]],
+            w_lam_w: nig.mean().dot(&lw),
+        }
+    }
+
+    /// The NIG.
+    pub fn nig(&self) -> &Nig<2> {
+        &self.nig
+    }
+
+    /// The posterior given `s`, or `None` if its precision is numerically singular.
+    fn fit(&self, s: &SuffStats<2>) -> Option<Local> {
+        let l00 = self.lam[0] + s.xtlx[(0, 0)];
+        let l01 = self.lam[1] + 0.5 * (s.xtlx[(0, 1)] + s.xtlx[(1, 0)]);
+        let l11 = self.lam[2] + s.xtlx[(1, 1)];
+        let det = l00 * l11 - l01 * l01;
+        if det.is_nan() || det <= 1e-12 * l00 * l11 {
+            return None;
+        }
+        let (r0, r1) = (self.lam_w[0] + s.xtly[0], self.lam_w[1] + s.xtly[1]);
+        let inv = 1.0 / det;
+        let (v00, v01, v11) = (l11 * inv, -l01 * inv, l00 * inv);
+        let w0 = v00 * r0 + v01 * r1;
+        let w1 = v01 * r0 + v11 * r1;
+        let quad = (self.w_lam_w + s.ytly - (w0 * r0 + w1 * r1)).max(0.0);
+        let a = self.nig.a() + 0.5 * s.sum_w.max(0.0);
+        let b = self.nig.b() + 0.5 * quad;
+        Some(Local {
+            w: [w0, w1],
+            v: [v00, v01, v11],
+            s2: b / a,
+            nu: 2.0 * a,
+        })
+    }
+}
+
 /// $\sum_j \ln \mathcal T(y_j \mid m)$ over the live window and the number of points beyond
 /// $\pm k\sigma_j$ ($\sigma_j$ the predictive standard deviation; none when $\nu \le 2$).
 pub fn window_log_lik(m: &Nig<2>, live: &LiveWindow, k: f64) -> (f64, usize) {
-    let w = m.mean();
-    let v = m.cov_factor();
-    let s2 = m.noise_var();
-    let nu = m.dof();
-    let (v00, v01, v11) = (v[(0, 0)], v[(0, 1)], v[(1, 1)]);
-    let c = ln_gamma(0.5 * (nu + 1.0))
-        - ln_gamma(0.5 * nu)
-        - 0.5 * (nu * std::f64::consts::PI * s2).ln();
+    window_log_lik_cached(&Local::of(m), live, k, &mut DofCache::default())
+}
+
+fn window_log_lik_cached(
+    m: &Local,
+    live: &LiveWindow,
+    k: f64,
+    cache: &mut DofCache,
+) -> (f64, usize) {
+    let w = m.w;
+    let (s2, nu) = (m.s2, m.nu);
+    let [v00, v01, v11] = m.v;
+    let c = cache.log_const(nu) - 0.5 * s2.ln();
     let half_nu1 = 0.5 * (nu + 1.0);
     // |r| > kσ  ⟺  r² > k² s²(1+q) ν/(ν−2).
     let band = if nu > 2.0 {
@@ -166,27 +305,33 @@ pub fn window_log_lik(m: &Nig<2>, live: &LiveWindow, k: f64) -> (f64, usize) {
         f64::INFINITY
     };
     let inv_nu_s2 = 1.0 / (nu * s2);
-    let mut ll = 0.0;
     let mut outside = 0usize;
-    // Σ ln(1+q_j) as the log of a product: q_j ≥ 0 is small (≈ 2/n), so the product of ≤ 1000
-    // such factors stays far from overflow, and one log replaces N_n of them.
-    let mut prod_q = 1.0;
+    // ln T_j = c − ½ln q_j − (ν+1)/2·ln(1 + r_j²/(νs²q_j)), q_j = 1 + xᵀVx
+    //        = c + (ν/2)·ln q_j − (ν+1)/2·ln(q_j + r_j²/(νs²)).
+    // Both sums of logs are taken as logs of products (all factors ≥ 1), flushed before they
+    // could overflow: no division and only a handful of logs per run instead of 2 N_n.
+    let (mut prod_q, mut prod_r) = (1.0f64, 1.0f64);
+    let (mut ln_q, mut ln_r) = (0.0, 0.0);
     for j in 0..live.y.len() {
         let (a, b) = (live.x0[j], live.x1[j]);
         let q1 = 1.0 + v00 * a * a + 2.0 * v01 * a * b + v11 * b * b;
         let r = live.y[j] - w[0] * a - w[1] * b;
         let r2 = r * r;
         prod_q *= q1;
-        ll -= half_nu1 * (r2 * inv_nu_s2 / q1).ln_1p();
-        if r2 > band * q1 {
-            outside += 1;
-        }
-        if prod_q > 1e250 {
-            ll -= 0.5 * prod_q.ln();
+        prod_r *= q1 + r2 * inv_nu_s2;
+        outside += usize::from(r2 > band * q1);
+        if prod_q > 1e100 {
+            ln_q += prod_q.ln();
             prod_q = 1.0;
         }
+        if prod_r > 1e100 {
+            ln_r += prod_r.ln();
+            prod_r = 1.0;
+        }
     }
-    ll += c * live.y.len() as f64 - 0.5 * prod_q.ln();
+    ln_q += prod_q.ln();
+    ln_r += prod_r.ln();
+    let ll = c * live.y.len() as f64 + 0.5 * nu * ln_q - half_nu1 * ln_r;
     (ll, outside)
 }
 
@@ -197,13 +342,17 @@ pub fn window_log_lik(m: &Nig<2>, live: &LiveWindow, k: f64) -> (f64, usize) {
 ///
 /// # Errors
 /// Inconsistent statistics from the BLR core (not expected for data the store accepted).
+// The inputs are distinct borrowed parts of the learner's state; bundling them would only
+// move the same eight names into a struct built for every call.
+#[allow(clippy::too_many_arguments)]
 pub fn select_runs(
     store: &ExperienceStore,
     live: &LiveWindow,
     prior: &Nig<2>,
-    weak: &Nig<2>,
+    weak: &WeakPrior,
     upcoming: Section,
     params: &SelectionParams,
+    cache: &mut DofCache,
     out: &mut AxisSelection,
 ) -> Result<SuffStats<2>, LearnError> {
     out.runs.clear();
@@ -213,7 +362,7 @@ pub fn select_runs(
     if live.len() < params.min_live_points || store.n_runs() == 0 {
         return Ok(SuffStats::zero());
     }
-    let (prior_ll, _) = window_log_lik(prior, live, params.sigma_bound);
+    let (prior_ll, _) = window_log_lik_cached(&Local::of(prior), live, params.sigma_bound, cache);
     out.prior_log_lik = prior_ll;
     let recent = store.recent_section();
     let n = live.len();
@@ -230,12 +379,17 @@ pub fn select_runs(
             weight: 0.0,
         };
         if local.sum_w >= params.min_local_points {
-            let m = weak.posterior(&local)?;
-            let (ll, outside) = window_log_lik(&m, live, params.sigma_bound);
+            let m = match weak.fit(&local) {
+                Some(m) => m,
+                // Singular only for degenerate statistics: let the BLR core name the problem.
+                None => Local::of(&weak.nig().posterior(&local)?),
+            };
+            let (ll, outside) = window_log_lik_cached(&m, live, params.sigma_bound, cache);
             verdict.log_lik = ll;
             verdict.outside = outside;
-            let p = tail_beyond_k_sigma(params.sigma_bound, m.dof());
-            verdict.p_value = binomial_upper_tail(outside, n, p);
+            if outside > 0 {
+                verdict.p_value = cache.binomial_tail(m.nu, params.sigma_bound, outside, n);
+            }
             verdict.verdict = if verdict.p_value < params.alpha {
                 Verdict::FailedBinomial
             } else if ll < prior_ll || ll.is_nan() {
@@ -261,4 +415,90 @@ pub fn select_runs(
         }
     }
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::LivePoint;
+    use nalgebra::{Matrix2, Vector2};
+
+    /// The product-of-factors log-likelihood equals the sum of Student-t log densities, also
+    /// for a model so wrong that the products must be flushed.
+    #[test]
+    fn window_log_lik_is_the_sum_of_predictive_log_densities() {
+        let mut store = ExperienceStore::new(30);
+        store.start_run();
+        for j in 0..40 {
+            let t = j as f64 * 0.1;
+            let x = Vector2::new(t.sin(), 0.5 * (2.0 * t).cos());
+            store
+                .push(LivePoint {
+                    x,
+                    y: 3.0 * x[0] - x[1] + 0.1 * (7.0 * t).sin(),
+                    vertex: None,
+                })
+                .unwrap();
+        }
+        let mut live = LiveWindow::default();
+        live.fill(&store);
+        assert_eq!(live.len(), 30);
+        for (w, s2) in [
+            (Vector2::new(3.0, -1.0), 0.01),
+            (Vector2::new(-30.0, 40.0), 1e-4),
+        ] {
+            let m = Nig::from_strength(w, s2, 12.0, Matrix2::new(0.5, 0.1, 0.1, 0.2)).unwrap();
+            let direct: f64 = store.recent().map(|p| m.predictive(&p.x).ln_pdf(p.y)).sum();
+            let outside = store
+                .recent()
+                .filter(|p| {
+                    let t = m.predictive(&p.x);
+                    (p.y - t.loc).abs() > 2.0 * t.std_dev()
+                })
+                .count();
+            let (ll, k) = window_log_lik(&m, &live, 2.0);
+            assert!(
+                (ll - direct).abs() < 1e-9 * (1.0 + direct.abs()),
+                "{ll} vs {direct}"
+            );
+            assert_eq!(k, outside);
+        }
+    }
+}
+
+#[cfg(test)]
+mod weak_tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2};
+
+    /// The closed-form local fit is eqs. (8)-(11) of the BLR core.
+    #[test]
+    fn closed_form_fit_matches_posterior() {
+        let nig = Nig::from_strength(
+            Vector2::new(2.3, -2.8),
+            0.04,
+            2.0,
+            Matrix2::new(0.04, 0.036, 0.036, 0.04),
+        )
+        .unwrap();
+        let weak = WeakPrior::new(nig);
+        let mut s = SuffStats::zero();
+        for j in 0..25 {
+            let t = j as f64 * 0.1;
+            let x = Vector2::new(0.3 * t.sin(), 0.25 * (t - 0.3).sin());
+            s.add_point(&x, 2.0 * x[0] - 2.5 * x[1] + 0.05 * (5.0 * t).cos(), 1.0)
+                .unwrap();
+        }
+        let exact = Local::of(&nig.posterior(&s).unwrap());
+        let fast = weak.fit(&s).unwrap();
+        for (a, b) in exact
+            .w
+            .iter()
+            .zip(fast.w.iter())
+            .chain(exact.v.iter().zip(fast.v.iter()))
+        {
+            assert!((a - b).abs() < 1e-10 * (1.0 + a.abs()), "{a} vs {b}");
+        }
+        assert!((exact.s2 - fast.s2).abs() < 1e-12 && exact.nu == fast.nu);
+    }
 }

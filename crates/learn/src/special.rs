@@ -105,6 +105,10 @@ pub fn binomial_upper_tail(k: usize, n: usize, p: f64) -> f64 {
     for i in k..n {
         term *= (n - i) as f64 / (i + 1) as f64 * odds;
         sum += term;
+        // Past the mode the terms fall geometrically: stop once they no longer change the sum.
+        if term < 1e-17 * sum && (i as f64) > nf * p {
+            break;
+        }
     }
     (ln_pmf_k.exp() * sum).min(1.0)
 }

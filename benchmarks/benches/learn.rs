@@ -1,0 +1,139 @@
+//! Learners: long-term model construction per control step against the number of past runs
+//! (target: ≤ 50 µs with 100 runs, linear in runs), and the GP baseline's fit + predict
+//! against the BLR equivalent (target: BLR ≥ 100× cheaper at 300 points).
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use fastslow_blr::{Nig, SuffStats};
+use fastslow_learn::{
+    ActuatorLearner, ActuatorSample, BlrKind, BlrLearner, Gp, GpHyper, LearnerConfig, ModelQuery,
+};
+use nalgebra::{Matrix2, Vector2};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Deterministic uniform numbers in [-1, 1) (an LCG: the same bench inputs on every run).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+const VERTICES: u32 = 50;
+const PER_VERTEX: u32 = 6;
+
+/// One run of both actuators: 50 vertices × 6 samples (30 s at 10 Hz), two alternating
+/// operating conditions (yaw gain 1.3 or 0.7) so that run selection rejects half of the runs.
+fn run_samples(run: u64, rng: &mut Lcg) -> Vec<ActuatorSample> {
+    let gain = if run.is_multiple_of(2) { 1.3 } else { 0.7 };
+    let (wv, ww) = (Vector2::new(1.8, -1.8), Vector2::new(2.8 * gain, -2.8));
+    let (mut v, mut omega) = (0.0, 0.0);
+    let mut out = Vec::new();
+    for k in 0..VERTICES * PER_VERTEX {
+        let t = f64::from(k) * 0.1;
+        let (vc, wc) = (
+            1.5 + 0.3 * (0.2 * t).sin(),
+            0.3 * (0.3 * t).sin() + 0.1 * (1.3 * t).sin(),
+        );
+        let (xv, xw) = (Vector2::new(vc, v), Vector2::new(wc, omega));
+        let (yv, yw) = (
+            wv.dot(&xv) + 0.2 * rng.next(),
+            ww.dot(&xw) + 0.2 * rng.next(),
+        );
+        out.push(ActuatorSample {
+            vertex: Some(k / PER_VERTEX),
+            v: Some((xv, yv)),
+            omega: Some((xw, yw)),
+        });
+        v += 0.1 * yv;
+        omega += 0.1 * yw;
+    }
+    out
+}
+
+fn learner_with_runs(kind: BlrKind, n_runs: u64) -> BlrLearner {
+    let mut l = BlrLearner::new(kind, &LearnerConfig::default()).unwrap();
+    let mut rng = Lcg(7);
+    for run in 0..n_runs {
+        l.start_run();
+        for s in run_samples(run, &mut rng) {
+            l.observe(&s).unwrap();
+        }
+        l.finish_run();
+    }
+    // The live run: condition of the even runs, 25 vertices driven (150 samples).
+    l.start_run();
+    for s in run_samples(0, &mut rng).into_iter().take(150) {
+        l.observe(&s).unwrap();
+    }
+    l
+}
+
+fn bench_longterm(c: &mut Criterion) {
+    let mut g = c.benchmark_group("learn_step");
+    let query = ModelQuery {
+        vertex: Some(25),
+        upcoming: 8,
+    };
+    for n in [10u64, 100, 1_000, 10_000] {
+        if n >= 1_000 {
+            g.sample_size(10).measurement_time(Duration::from_secs(3));
+        }
+        let mut l = learner_with_runs(BlrKind::FastSlow, n);
+        g.bench_with_input(
+            BenchmarkId::new("fastslow_model_both_axes", n),
+            &n,
+            |b, _| b.iter(|| black_box(l.model(black_box(&query)).unwrap())),
+        );
+        drop(l);
+    }
+    g.finish();
+}
+
+fn gp_data(n: usize) -> Vec<(Vector2<f64>, f64)> {
+    let mut rng = Lcg(11);
+    (0..n)
+        .map(|_| {
+            let x = Vector2::new(0.3 * rng.next(), 0.3 * rng.next());
+            (x, 2.3 * x[0] - 2.8 * x[1] + 0.2 * rng.next())
+        })
+        .collect()
+}
+
+fn bench_gp_vs_blr(c: &mut Criterion) {
+    let cfg = LearnerConfig::default();
+    let hyper: GpHyper = cfg.gp_omega;
+    let w0 = cfg.prior_omega.w0;
+    let xstar = Vector2::new(0.1, 0.05);
+    let mut g = c.benchmark_group("learn_fit_predict");
+    for n in [30usize, 100, 300] {
+        let pts = gp_data(n);
+        g.bench_with_input(BenchmarkId::new("gp", n), &n, |b, _| {
+            b.iter(|| {
+                let gp = Gp::fit(&hyper, w0, black_box(&pts)).unwrap();
+                black_box(gp.predict(&xstar))
+            })
+        });
+    }
+    let pts = gp_data(300);
+    let prior =
+        Nig::from_strength(w0, 0.04, 100.0, Matrix2::new(0.04, 0.036, 0.036, 0.04)).unwrap();
+    g.bench_function(BenchmarkId::new("blr", 300), |b| {
+        b.iter(|| {
+            let mut s = SuffStats::<2>::zero();
+            for (x, y) in black_box(&pts) {
+                s.add_point_unchecked(x, *y, 1.0);
+            }
+            let post = prior.posterior(&s).unwrap();
+            black_box(post.predictive(&xstar))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_longterm, bench_gp_vs_blr);
+criterion_main!(benches);
