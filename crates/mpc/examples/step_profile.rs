@@ -1,7 +1,7 @@
 //! Where the time of a control step goes: runs the circle course at 2 m/s on the simulated
 //! Grizzly with each backend and prints the median time of each part of the step.
 //!
-//! `cargo run --release -p fastslow-mpc --example step_profile [osqp|clarabel] [eps]`
+//! `cargo run --release -p fastslow-mpc --example step_profile [osqp|clarabel] [eps] [steps]`
 
 use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
 use fastslow_mpc::{MpcConfig, MpcController, StepTiming};
@@ -9,6 +9,9 @@ use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
 use nalgebra::{Matrix2, Vector2};
 
 fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
@@ -46,7 +49,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut mpc = MpcController::new(config, course.path().clone())?;
         let mut timings: Vec<StepTiming> = Vec::new();
         let mut iters: Vec<Vec<u32>> = Vec::new();
-        for _ in 0..600 {
+        let max_steps: usize = std::env::args()
+            .nth(3)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(600);
+        for _ in 0..max_steps {
             let out = mpc.step(&plant.measure(), &model)?;
             timings.push(out.timing);
             iters.push(out.iterations.clone());

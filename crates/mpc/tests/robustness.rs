@@ -292,3 +292,11 @@ fn every_propagator_works() {
         Err(MpcError::Config(_))
     ));
 }
+
+/// The controller can move to a worker thread (rayon over independent runs).
+#[test]
+fn controller_is_send() {
+    fn assert_send<T: Send>() {}
+    assert_send::<MpcController>();
+    assert_send::<fastslow_mpc::ControlOutput>();
+}
