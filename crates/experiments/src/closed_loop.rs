@@ -263,7 +263,7 @@ pub fn fig7_data(scenario: &Scenario, unit: &ClosedLoopUnit) -> Result<Fig7Data>
     }
     Ok(Fig7Data {
         title: format!(
-            "{} traverses of the {:.0} m `{}` course, {} m/s desired ({})",
+            "{} traverses of the {:.0} m {} course, {} m/s desired, learner {}",
             unit.runs.len(),
             course.path().length(),
             scenario.course,

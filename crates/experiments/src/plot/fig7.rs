@@ -234,6 +234,21 @@ impl Figure for Fig7<'_> {
             text_style(NOTE_PX).pos(Pos::new(HPos::Left, VPos::Top)),
         ))?;
 
+        // Mark the end of an open path (a closed one ends where it starts).
+        let (first, last) = (d.reference[0], d.reference[n - 1]);
+        if ((first.0 - last.0).powi(2) + (first.1 - last.1).powi(2)).sqrt() > 1.0 {
+            let e = chart.backend_coord(&last);
+            root.draw(&Rectangle::new(
+                [(e.0 - 6, e.1 - 6), (e.0 + 6, e.1 + 6)],
+                BLACK.filled(),
+            ))?;
+            root.draw(&Text::new(
+                "end",
+                (e.0 + 10, e.1 + 6),
+                text_style(NOTE_PX).pos(Pos::new(HPos::Left, VPos::Top)),
+            ))?;
+        }
+
         // Circle the worst point and annotate it, placing the text towards the plot centre so it
         // stays inside the plotting area.
         let (ti, wp) = worst;
