@@ -29,9 +29,17 @@ impl ClosedLoopPlant for SimPlant {
     }
 
     fn apply(&mut self, command: &Input) {
-        self.plant
+        let info = self
+            .plant
             .step(*command)
             .expect("the controller's commands are finite");
+        // The controller plans within the plant's limits: nothing is clipped by the plant.
+        assert!(
+            (info.applied - info.commanded).norm() < 1e-9,
+            "the plant clipped {:?} to {:?}",
+            info.commanded,
+            info.applied
+        );
         self.true_lateral.push(self.plant.lateral_error());
     }
 }
