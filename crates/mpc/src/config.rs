@@ -298,6 +298,22 @@ impl Default for MpcConfig {
 }
 
 impl MpcConfig {
+    /// The paper's set-up of the closed-loop comparison (Sec. VI-A, VI-C): the defaults, desired
+    /// speed 2 m/s.
+    pub fn paper() -> Self {
+        Self::default()
+    }
+
+    /// The paper's high-speed set-up (Sec. VI-D): desired speed 3 m/s and turn-rate command
+    /// rate penalty 20 ([`MpcWeights::high_speed`]).
+    pub fn paper_high_speed() -> Self {
+        Self {
+            desired_speed: 3.0,
+            weights: MpcWeights::high_speed(),
+            ..Self::default()
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors

@@ -114,11 +114,7 @@ fn offroad_at_3_m_s_static_model() {
     let course = Course::offroad();
     let plant = Plant::new(&course, PlantConfig::default()).unwrap();
     let mut sim = SimPlant::new(plant);
-    let config = MpcConfig {
-        desired_speed: 3.0,
-        weights: fastslow_mpc::MpcWeights::high_speed(),
-        ..MpcConfig::default()
-    };
+    let config = MpcConfig::paper_high_speed();
     let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
     let model = static_model();
     let run = run_closed_loop(&mut mpc, &mut sim, |_| model, 2000).unwrap();
