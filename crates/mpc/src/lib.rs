@@ -32,7 +32,7 @@
 //! | warm start | OSQP warm-starts from its last solution. Each step the QP is solved in translated variables $w = z - o$ with $o$ = (shifted previous plan) − (OSQP's last solution), so OSQP's warm start *is* the shifted plan (same $P$, $A$: still an in-place update; tested to give the same commands). SQP iterations 2–3 then start from the previous iterate. Clarabel has no warm start (no translation) | the backend trait cannot take a warm-start vector; this gets the shifted warm start anyway (first-iteration OSQP iterations 30 → 15) |
 //! | failure | first input of the last usable SQP iterate; if none, the shifted previous plan; if no plan, both commands towards zero at their rate limits; always clamped to the limits | never a non-finite or out-of-limit command |
 //!
-//! ```no_run
+//! ```
 //! use fastslow_dynamics::{ActuatorModel, RobotModel, State, first_order_weights};
 //! use fastslow_dynamics::path::Path;
 //! use fastslow_mpc::{MpcConfig, MpcController};
@@ -44,7 +44,8 @@
 //! };
 //! let mut mpc = MpcController::new(MpcConfig::default(), path)?;
 //! let out = mpc.step(&State::zeros(), &model)?;
-//! println!("command {:?}, status {}", out.command, out.status.name());
+//! assert!(out.status.is_usable() && !out.fallback);
+//! assert!(out.command[0] > 0.0 && out.command[0] <= 0.25 + 1e-12); // rate-limited start
 //! # Ok(()) }
 //! ```
 
