@@ -292,3 +292,37 @@ fn warm_start_shift_keeps_the_answer_and_saves_iterations() {
     assert!(dev < 1e-2, "commands differ by {dev}");
     assert!(runs[1].1 < runs[0].1);
 }
+
+/// Other horizons and SQP iteration counts work too (the layout is generic in N).
+#[test]
+fn other_horizons_and_sqp_counts() {
+    let course = Course::circle();
+    let model = static_model();
+    for (horizon, sqp) in [(5, 1), (10, 2), (60, 3)] {
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let config = MpcConfig {
+            horizon,
+            sqp_iterations: sqp,
+            ..MpcConfig::default()
+        };
+        let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+        let mut worst: f64 = 0.0;
+        for _ in 0..150 {
+            let out = mpc.step(&plant.measure(), &model).unwrap();
+            assert!(!out.fallback, "N = {horizon}");
+            assert_eq!(out.plan.len(), horizon);
+            assert_eq!(out.statuses.len(), sqp);
+            plant.step(out.command).unwrap();
+            worst = worst.max(plant.lateral_error().abs());
+        }
+        assert!(
+            worst < 0.5,
+            "N = {horizon}, SQP {sqp}: max lateral error {worst}"
+        );
+        assert!(
+            plant.progress() > 20.0,
+            "N = {horizon}: progress {}",
+            plant.progress()
+        );
+    }
+}
