@@ -300,3 +300,33 @@ fn controller_is_send() {
     assert_send::<MpcController>();
     assert_send::<fastslow_mpc::ControlOutput>();
 }
+
+/// A real solver time-out (a 100 ns limit) is a fallback with a valid command, not an error.
+#[test]
+fn solver_time_limit_falls_back() {
+    for backend in ["osqp", "clarabel"] {
+        let mut cfg = MpcConfig {
+            backend: backend.into(),
+            ..MpcConfig::default()
+        };
+        cfg.qp.time_limit = Some(1e-7);
+        let mut mpc = MpcController::new(cfg.clone(), Course::circle().path().clone()).unwrap();
+        let prev = Input::new(1.0, 0.1);
+        mpc.set_last_command(&prev);
+        let out = mpc
+            .step(
+                &State::new(0.0, 0.3, 0.1, 1.0, 0.1),
+                &common::static_model(),
+            )
+            .unwrap();
+        assert!(
+            out.statuses.iter().any(|s| !s.is_usable()),
+            "{backend}: {:?}",
+            out.statuses
+        );
+        if out.fallback {
+            assert_eq!(mpc.stats().fallbacks, 1);
+        }
+        check_command(&cfg, &out.command, &prev).unwrap();
+    }
+}
