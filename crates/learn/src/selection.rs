@@ -121,6 +121,8 @@ pub struct LiveWindow {
     x0: Vec<f64>,
     x1: Vec<f64>,
     y: Vec<f64>,
+    /// Quadratic features $(x_0^2, 2x_0x_1, x_1^2)$, so $\mathbf x^TV\mathbf x$ is a dot product.
+    quad: Vec<[f64; 3]>,
 }
 
 impl LiveWindow {
@@ -129,10 +131,13 @@ impl LiveWindow {
         self.x0.clear();
         self.x1.clear();
         self.y.clear();
+        self.quad.clear();
         for p in store.recent() {
-            self.x0.push(p.x[0]);
-            self.x1.push(p.x[1]);
+            let (a, b) = (p.x[0], p.x[1]);
+            self.x0.push(a);
+            self.x1.push(b);
             self.y.push(p.y);
+            self.quad.push([a * a, 2.0 * a * b, b * b]);
         }
     }
 
@@ -314,7 +319,8 @@ fn window_log_lik_cached(
     let (mut ln_q, mut ln_r) = (0.0, 0.0);
     for j in 0..live.y.len() {
         let (a, b) = (live.x0[j], live.x1[j]);
-        let q1 = 1.0 + v00 * a * a + 2.0 * v01 * a * b + v11 * b * b;
+        let f = live.quad[j];
+        let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
         let r = live.y[j] - w[0] * a - w[1] * b;
         let r2 = r * r;
         prod_q *= q1;

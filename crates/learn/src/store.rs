@@ -39,13 +39,19 @@ pub enum Section {
     Whole,
 }
 
+/// One prefix sum on its own 64-byte cache line: a window lookup touches exactly two lines
+/// (an unaligned 64-byte `SuffStats<2>` would often straddle two each).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(align(64))]
+struct Line(SuffStats<2>);
+
 /// A finished run's statistics.
 #[derive(Debug, Clone, PartialEq)]
 struct StoredRun {
     /// First vertex of the span (`prefix[0]` is the empty sum before it).
     offset: u32,
     /// Prefix sums over the vertex span; empty when the run had no vertex at all.
-    prefix: Vec<SuffStats<2>>,
+    prefix: Vec<Line>,
     /// All of the run's points, with or without vertex.
     total: SuffStats<2>,
 }
@@ -137,10 +143,10 @@ impl ExperienceStore {
         if !live.per_vertex.is_empty() {
             prefix.reserve_exact(live.per_vertex.len() + 1);
             let mut acc = SuffStats::zero();
-            prefix.push(acc);
+            prefix.push(Line(acc));
             for s in &live.per_vertex {
                 acc += *s;
-                prefix.push(acc);
+                prefix.push(Line(acc));
             }
         }
         self.runs.push(StoredRun {
@@ -167,7 +173,7 @@ impl ExperienceStore {
         if a >= b {
             SuffStats::zero()
         } else {
-            r.prefix[b] - r.prefix[a]
+            r.prefix[b].0 - r.prefix[a].0
         }
     }
 
