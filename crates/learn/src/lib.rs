@@ -11,6 +11,24 @@
 //! | `fastslow` | the same on the fast-adaptation model as prior (the paper's method) |
 //! | `gp` | exact GP on the previous run's data over the upcoming section |
 //!
+//! Decisions (details in each module):
+//! - **Model handed to the controller**: mean $\mathbf w_N$, weight covariance
+//!   $(b_N/a_N)V_N$, noise variance $b_N/a_N$ (the Student-t scale of (13); with $a \ge 50$ it is
+//!   within 2 % of the posterior mean $b_N/(a_N-1)$).
+//! - **Fast adaptation** restarts every run from the static prior.
+//! - **Local models of run selection** are fitted on a weak prior: the static prior's mean and
+//!   noise variance with a strength of 2 points ([`LearnerConfig::local_prior_strength`]), so
+//!   they are essentially each run's own fit; runs with fewer than 10 points in the recent
+//!   section are no candidates, and selection waits for 10 live points.
+//! - **Binomial test**: $p$ is the local model's own Student-t probability beyond ±2 standard
+//!   deviations; reject when $P(K \ge k) < \alpha = 0.05$.
+//! - **Upcoming section** = vertices `vertex ..= vertex + upcoming` of [`ModelQuery`]; without
+//!   vertices, whole runs.
+//! - **GP**: nominal linear mean plus an SE-ARD GP with fixed hyperparameters
+//!   ([`GpHyper`]), previous run only, at most 300 points; linearised for the controller.
+//! - **Evaluation**: EKF on $[y; \mathbf w]$ for the BLR learners (weight uncertainty included),
+//!   mean through the GP with first-order variance for the GP ([`eval`]).
+//!
 //! Modules: [`config`] (parameters and their table), [`learner`] (trait, samples, BLR
 //! learners), [`store`] (per-(run, vertex) statistics with prefix sums), [`selection`]
 //! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`].
