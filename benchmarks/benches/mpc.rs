@@ -5,7 +5,15 @@
 //! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
 //! warm start and the shifted initial guess are exercised as in a real run; the course restarts
 //! when it is finished. Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms
-//! with osqp, ≤ 5 ms with clarabel.
+//! with osqp, ≤ 5 ms with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
+//! propagator (19 sigma points per step).
+//!
+//! Measured on the 2-core development machine while other builds ran (load 6–12): wall-clock
+//! medians 1.6 ms (osqp) and 7.0 ms (clarabel); CPU time per step (perf task-clock over a
+//! 407-step closed loop, set-up subtracted) 0.79 ms (osqp) and 4.0 ms (clarabel). The solve is
+//! over 90 % of the step (OSQP: Ruiz re-scaling and one refactorisation per in-place update,
+//! ~30 ADMM iterations over the 3 SQP solves; clarabel: 7 interior-point iterations per solve
+//! with iterative refinement).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
@@ -35,10 +43,15 @@ fn bench_mpc(c: &mut Criterion) {
     let course = Course::circle();
     let model = static_model();
     let mut group = c.benchmark_group("mpc_step_30x3_ekf");
-    for backend in ["osqp", "clarabel"] {
+    for (name, backend, propagator) in [
+        ("osqp", "osqp", "ekf"),
+        ("clarabel", "clarabel", "ekf"),
+        ("osqp-sigma-point", "osqp", "sigma-point"),
+    ] {
         let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
         let config = MpcConfig {
             backend: backend.into(),
+            propagator: propagator.into(),
             ..MpcConfig::default()
         };
         let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
@@ -47,7 +60,7 @@ fn bench_mpc(c: &mut Criterion) {
             let out = mpc.step(&plant.measure(), &model).unwrap();
             plant.step(out.command).unwrap();
         }
-        group.bench_function(backend, |b| {
+        group.bench_function(name, |b| {
             b.iter(|| {
                 let out = mpc.step(black_box(&plant.measure()), &model).unwrap();
                 if out.finished {
