@@ -6,12 +6,49 @@
 use std::collections::BTreeMap;
 
 use fastslow_dynamics::DT;
-use fastslow_learn::{Axis, Block, LearnerConfig, RunMetrics, evaluate_sequence};
-use fastslow_sim::{Course, PlantConfig, PurePursuit, fig4_sequence, simulate_runs};
+use fastslow_dynamics::RobotModel;
+use fastslow_learn::{
+    ActuatorLearner, ActuatorSample, Axis, Block, LearnError, LearnerConfig, ModelQuery,
+    RunMetrics, evaluate_sequence, evaluate_with,
+};
+use fastslow_sim::{Configuration, Course, PlantConfig, PurePursuit, fig4_sequence, simulate_runs};
+
+/// A diagnostic "learner" that knows the simulator's truth: the configuration of each run and
+/// the terrain at the current vertex (it reads the sim's labels, which real learners never do).
+/// Its errors are the floor set by noise and by the unmodelled effects of the plant.
+struct Oracle {
+    course: Course,
+    configs: Vec<Configuration>,
+    run: usize,
+    last_v: f64,
+}
+
+impl ActuatorLearner for Oracle {
+    fn name(&self) -> &'static str {
+        "oracle"
+    }
+    fn start_run(&mut self) {}
+    fn observe(&mut self, s: &ActuatorSample) -> Result<(), LearnError> {
+        if let Some((x, _)) = s.v {
+            self.last_v = x[1];
+        }
+        Ok(())
+    }
+    fn model(&mut self, q: &ModelQuery) -> Result<RobotModel, LearnError> {
+        let c = self.configs[self.run];
+        let terrain = self.course.terrain_at(q.vertex.unwrap_or(0) as usize);
+        Ok(c.params(terrain).robot_model(self.last_v, c.steer_factor()))
+    }
+    fn finish_run(&mut self) {
+        self.run += 1;
+    }
+}
 
 const LEARNERS: [&str; 4] = ["gp", "fast", "longterm", "fastslow"];
 
 struct Fig4 {
+    /// The oracle's metrics, in run order.
+    oracle: Vec<RunMetrics>,
     /// Configuration name per run id.
     config: BTreeMap<i64, String>,
     /// Metrics per learner, in run order.
@@ -64,7 +101,18 @@ fn run_fig4() -> Fig4 {
             evaluate_sequence(&blocks, name, &cfg, Axis::Omega, 30, DT).unwrap(),
         );
     }
-    Fig4 { config, metrics }
+    let mut oracle = Oracle {
+        course: Course::fig4(),
+        configs: fig4_sequence(),
+        run: 0,
+        last_v: 0.0,
+    };
+    let oracle = evaluate_with(&blocks, &mut oracle, Axis::Omega, 30, DT).unwrap();
+    Fig4 {
+        oracle,
+        config,
+        metrics,
+    }
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -135,6 +183,14 @@ fn fig4_claims_on_the_simulated_grizzly() {
             );
         }
     }
+    for c in &configs {
+        let sel: Vec<&RunMetrics> = f.oracle.iter().filter(|m| &f.config[&m.run] == c).collect();
+        let e = median(sel.iter().map(|m| m.mrmse.median).collect());
+        let z = median(sel.iter().map(|m| m.mrmsz.median).collect());
+        println!(
+            "{c:<20} oracle    {e:.4}  {z:.3}  (true weights of the configuration and terrain, process noise only)"
+        );
+    }
     // Claim (2): a lower M-RMSE than the GP. Holds for fast and fastslow in every
     // configuration; longterm loses in `loaded`, where its first loaded run (run 2) draws on
     // nominal run 1 with the nominal static prior, so it must beat the GP in four of five.
@@ -165,10 +221,10 @@ fn fig4_claims_on_the_simulated_grizzly() {
         "longterm beats the GP in {longterm_wins} configurations"
     );
     // Claim (1), M-RMSZ < 1.0 in all configurations, does NOT hold here: the BLR learners' M-RMSZ
-    // is near 1 (0.9 to 1.1 for fast and fastslow, up to 1.4 for longterm), i.e. their spread
-    // slightly under-covers the error, which is dominated by model mismatch along the horizon
-    // (terrain changes, speed-dependent yaw gain) rather than by noise. Asserted: fastslow is
-    // calibrated within 20 %; the rest is printed.
+    // is near 1 (0.9 to 1.1 for fast and fastslow, up to 1.4 for longterm). Even the oracle
+    // (true weights and true process noise) scores 0.93 to 1.03: on this plant a calibrated
+    // model sits at about 1, and "below 1" would need a noise estimate inflated beyond the
+    // truth. Asserted: fastslow is calibrated within 20 %; the rest is printed.
     for c in &configs {
         let z = per[&(c.clone(), "fastslow")].1;
         assert!(z < 1.2, "{c}: fastslow M-RMSZ {z}");
