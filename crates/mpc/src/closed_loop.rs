@@ -18,6 +18,12 @@ pub trait ClosedLoopPlant {
 
     /// Applies `command` for one control period.
     fn apply(&mut self, command: &Input);
+
+    /// The true lateral (contouring) error now, if the plant knows it (a simulator does; a
+    /// real robot does not). Recorded next to the measured one for metrics.
+    fn true_lateral_error(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// What the model callback of [`run_closed_loop`] sees at step `k`: enough for a learner to
@@ -50,6 +56,8 @@ pub struct StepRecord {
     pub progress: f64,
     /// Contouring (lateral) error of the measured position (m).
     pub e_c: f64,
+    /// True lateral error from [`ClosedLoopPlant::true_lateral_error`] (m), when known.
+    pub true_e_c: Option<f64>,
     /// Lag error (m).
     pub e_lag: f64,
     /// Predicted σ of the contouring error one step ahead (m).
@@ -65,13 +73,14 @@ pub struct StepRecord {
 }
 
 impl StepRecord {
-    fn from_output(k: usize, state: State, out: &ControlOutput) -> Self {
+    fn from_output(k: usize, state: State, true_e_c: Option<f64>, out: &ControlOutput) -> Self {
         Self {
             k,
             state,
             command: out.command,
             progress: out.progress,
             e_c: out.e_c,
+            true_e_c,
             e_lag: out.e_lag,
             sigma_ec: out.sigma_ec,
             slack_used: out.slack_used,
@@ -92,7 +101,23 @@ pub struct ClosedLoopRun {
 }
 
 impl ClosedLoopRun {
-    /// RMS contouring error over the run (m).
+    /// RMS of the true lateral error over the run (m); `None` when the plant does not know it.
+    pub fn rms_true_contouring(&self) -> Option<f64> {
+        let v: Option<Vec<f64>> = self.records.iter().map(|r| r.true_e_c).collect();
+        let v = v?;
+        let n = v.len().max(1) as f64;
+        Some((v.iter().map(|e| e * e).sum::<f64>() / n).sqrt())
+    }
+
+    /// Largest absolute true lateral error (m); `None` when the plant does not know it.
+    pub fn max_true_contouring(&self) -> Option<f64> {
+        self.records
+            .iter()
+            .map(|r| r.true_e_c.map(f64::abs))
+            .try_fold(0.0, |m, e| e.map(|e| f64::max(m, e)))
+    }
+
+    /// RMS contouring error of the measured positions over the run (m).
     pub fn rms_contouring(&self) -> f64 {
         let n = self.records.len().max(1) as f64;
         (self.records.iter().map(|r| r.e_c * r.e_c).sum::<f64>() / n).sqrt()
@@ -167,7 +192,12 @@ where
         };
         let model = model_for(&ctx);
         let out = controller.step(&s, &model)?;
-        records.push(StepRecord::from_output(k, s, &out));
+        records.push(StepRecord::from_output(
+            k,
+            s,
+            plant.true_lateral_error(),
+            &out,
+        ));
         if out.finished {
             finished = true;
             break;

@@ -42,6 +42,10 @@ impl ClosedLoopPlant for SimPlant {
         );
         self.true_lateral.push(self.plant.lateral_error());
     }
+
+    fn true_lateral_error(&self) -> Option<f64> {
+        Some(self.plant.lateral_error())
+    }
 }
 
 /// The "static" model: the sim's Nominal configuration on concrete as first-order lags
