@@ -130,6 +130,8 @@ pub struct MpcController<P: PathReference = Path> {
     x_warm: Vec<f64>,
     row_scratch: Vec<f64>,
     shift: bool,
+    /// True when the backend was made from `config.backend` (so `reset` can make a fresh one).
+    backend_by_name: bool,
     has_plan: bool,
     last_input: [f64; NU],
     stats: MpcStats,
@@ -156,7 +158,9 @@ impl<P: PathReference> MpcController<P> {
     pub fn new(config: MpcConfig, path: P) -> Result<Self, MpcError> {
         config.check()?;
         let backend = fastslow_qp::backend_by_name(&config.backend, config.qp)?;
-        Self::with_backend(config, path, backend)
+        let mut mpc = Self::with_backend(config, path, backend)?;
+        mpc.backend_by_name = true;
+        Ok(mpc)
     }
 
     /// As [`MpcController::new`] with a backend supplied by the caller (`config.backend` and
@@ -213,6 +217,7 @@ impl<P: PathReference> MpcController<P> {
             x_warm: vec![0.0; qp_n],
             row_scratch: vec![0.0; qp_m],
             shift,
+            backend_by_name: false,
             has_plan: false,
             last_input: [0.0; NU],
             stats: MpcStats::default(),
@@ -258,13 +263,22 @@ impl<P: PathReference> MpcController<P> {
         self.backend.stats()
     }
 
-    /// Starts a new run on the same path: forgets progress, plan, last command and counters.
-    /// The QP stays allocated.
+    /// Starts a new run on the same path: forgets progress, plan, last command, counters and
+    /// the solver's warm start, so a run after `reset` is bit-for-bit the run of a fresh
+    /// controller (tested). The QP stays allocated; a backend made by name is replaced by a
+    /// fresh one (set up again on the next solve); a backend given to
+    /// [`MpcController::with_backend`] is kept, with whatever warm start it holds.
     pub fn reset(&mut self) {
         self.tracker.reset();
         self.has_plan = false;
         self.last_input = [0.0; NU];
         self.stats = MpcStats::default();
+        if self.backend_by_name
+            && let Ok(b) = fastslow_qp::backend_by_name(&self.config.backend, self.config.qp)
+        {
+            self.backend = b;
+            self.x_warm.iter_mut().for_each(|v| *v = 0.0);
+        }
     }
 
     /// Tells the controller which command is currently applied (e.g. the robot starts moving):

@@ -326,3 +326,26 @@ fn other_horizons_and_sqp_counts() {
         );
     }
 }
+
+/// Same seed, same run: a fresh controller and a reset one give bit-identical commands.
+#[test]
+fn reset_gives_a_bit_identical_run() {
+    let course = Course::circle();
+    let model = static_model();
+    let mut mpc = MpcController::new(MpcConfig::default(), course.path().clone()).unwrap();
+    let mut runs = Vec::new();
+    for run in 0..2 {
+        if run == 1 {
+            mpc.reset();
+        }
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let mut cmds = Vec::new();
+        for _ in 0..80 {
+            let out = mpc.step(&plant.measure(), &model).unwrap();
+            cmds.push(out.command);
+            plant.step(out.command).unwrap();
+        }
+        runs.push(cmds);
+    }
+    assert_eq!(runs[0], runs[1]);
+}
