@@ -51,11 +51,14 @@ pub struct RunVerdict {
     pub run: usize,
     /// Effective number of its points in the recently traversed section $\mathcal D_i^-$.
     pub n_local: f64,
-    /// Number of live points beyond ±`sigma_bound`·σ of its local model.
+    /// Number of live points beyond ±`sigma_bound`·σ of its local model. Counting stops at the
+    /// critical count once the run is sure to fail the binomial test.
     pub outside: usize,
-    /// Binomial upper-tail p-value of `outside` (1 when not tested).
+    /// Binomial upper-tail p-value of `outside` (1 when not tested; for a failed run the
+    /// p-value of the count where counting stopped, already below $\alpha$).
     pub p_value: f64,
-    /// $\ln p(\mathcal D_n^- \mid \hat m_i)$ (−∞ when not computed).
+    /// $\ln p(\mathcal D_n^- \mid \hat m_i)$ (−∞ when not computed: too little data; NaN when
+    /// the run failed the binomial test before all live points were scored).
     pub log_lik: f64,
     /// Accepted or why not.
     pub verdict: Verdict,
@@ -160,6 +163,9 @@ pub struct DofCache {
     /// $(\nu,\; \ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi),\; p)$ with
     /// $p$ the tail probability beyond `sigma_bound` (NaN until needed).
     entries: Vec<(f64, f64, f64)>,
+    /// Per entry: $(n, k^*)$, the smallest count of $n$ live points that fails the binomial
+    /// test (`usize::MAX` until needed).
+    critical: Vec<(usize, usize)>,
     /// Index of the last hit: consecutive runs mostly share $\nu$.
     last: usize,
 }
@@ -177,11 +183,13 @@ impl DofCache {
         }
         if self.entries.len() >= Self::CAPACITY {
             self.entries.clear();
+            self.critical.clear();
         }
         let c = ln_gamma(0.5 * (nu + 1.0))
             - ln_gamma(0.5 * nu)
             - 0.5 * (nu * std::f64::consts::PI).ln();
         self.entries.push((nu, c, f64::NAN));
+        self.critical.push((usize::MAX, usize::MAX));
         self.last = self.entries.len() - 1;
         self.last
     }
@@ -199,6 +207,21 @@ impl DofCache {
             self.entries[i].2 = tail_beyond_k_sigma(k, nu);
         }
         self.entries[i].2
+    }
+
+    /// The smallest number of the `n` live points beyond the band that makes the binomial test
+    /// reject at level `alpha` (`n + 1` if none does).
+    fn critical_count(&mut self, nu: f64, k: f64, n: usize, alpha: f64) -> usize {
+        let i = self.index(nu);
+        if self.critical[i].0 != n {
+            let p = self.tail(nu, k);
+            let start = (n as f64 * p).floor() as usize;
+            let kc = (start..=n)
+                .find(|&c| binomial_upper_tail(c, n, p) < alpha)
+                .unwrap_or(n + 1);
+            self.critical[i] = (n, kc);
+        }
+        self.critical[i].1
     }
 
     /// [`binomial_upper_tail`]`(count, n, p)` with $p$ = [`DofCache::tail`]: the p-value of
@@ -289,13 +312,16 @@ impl WeakPrior {
 /// $\sum_j \ln \mathcal T(y_j \mid m)$ over the live window and the number of points beyond
 /// $\pm k\sigma_j$ ($\sigma_j$ the predictive standard deviation; none when $\nu \le 2$).
 pub fn window_log_lik(m: &Nig<2>, live: &LiveWindow, k: f64) -> (f64, usize) {
-    window_log_lik_cached(&Local::of(m), live, k, &mut DofCache::default())
+    window_log_lik_cached(&Local::of(m), live, k, usize::MAX, &mut DofCache::default())
 }
 
+/// As [`window_log_lik`]; stops counting as soon as `stop_at` points are beyond the band
+/// (the run then fails the binomial test whatever the rest) and returns a NaN log-likelihood.
 fn window_log_lik_cached(
     m: &Local,
     live: &LiveWindow,
     k: f64,
+    stop_at: usize,
     cache: &mut DofCache,
 ) -> (f64, usize) {
     let w = m.w;
@@ -326,6 +352,9 @@ fn window_log_lik_cached(
         prod_q *= q1;
         prod_r *= q1 + r2 * inv_nu_s2;
         outside += usize::from(r2 > band * q1);
+        if outside >= stop_at {
+            return (f64::NAN, outside);
+        }
         if prod_q > 1e100 {
             ln_q += prod_q.ln();
             prod_q = 1.0;
@@ -368,7 +397,13 @@ pub fn select_runs(
     if live.len() < params.min_live_points || store.n_runs() == 0 {
         return Ok(SuffStats::zero());
     }
-    let (prior_ll, _) = window_log_lik_cached(&Local::of(prior), live, params.sigma_bound, cache);
+    let (prior_ll, _) = window_log_lik_cached(
+        &Local::of(prior),
+        live,
+        params.sigma_bound,
+        usize::MAX,
+        cache,
+    );
     out.prior_log_lik = prior_ll;
     let recent = store.recent_section();
     let n = live.len();
@@ -390,13 +425,14 @@ pub fn select_runs(
                 // Singular only for degenerate statistics: let the BLR core name the problem.
                 None => Local::of(&weak.nig().posterior(&local)?),
             };
-            let (ll, outside) = window_log_lik_cached(&m, live, params.sigma_bound, cache);
+            let kc = cache.critical_count(m.nu, params.sigma_bound, n, params.alpha);
+            let (ll, outside) = window_log_lik_cached(&m, live, params.sigma_bound, kc, cache);
             verdict.log_lik = ll;
             verdict.outside = outside;
             if outside > 0 {
                 verdict.p_value = cache.binomial_tail(m.nu, params.sigma_bound, outside, n);
             }
-            verdict.verdict = if verdict.p_value < params.alpha {
+            verdict.verdict = if outside >= kc {
                 Verdict::FailedBinomial
             } else if ll < prior_ll || ll.is_nan() {
                 Verdict::LessLikelyThanPrior
@@ -476,6 +512,20 @@ mod tests {
 mod weak_tests {
     use super::*;
     use nalgebra::{Matrix2, Vector2};
+
+    /// The critical count is the boundary of the binomial test: it rejects, one fewer does not.
+    #[test]
+    fn critical_count_is_the_test_boundary() {
+        let mut cache = DofCache::default();
+        for nu in [5.0, 12.0, 40.0, 1e6] {
+            for n in [10usize, 30] {
+                let kc = cache.critical_count(nu, 2.0, n, 0.05);
+                let p = tail_beyond_k_sigma(2.0, nu);
+                assert!(binomial_upper_tail(kc, n, p) < 0.05, "nu={nu} n={n}");
+                assert!(binomial_upper_tail(kc - 1, n, p) >= 0.05, "nu={nu} n={n}");
+            }
+        }
+    }
 
     /// The closed-form local fit is eqs. (8)-(11) of the BLR core.
     #[test]
