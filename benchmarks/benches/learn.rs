@@ -1,6 +1,17 @@
 //! Learners: long-term model construction per control step against the number of past runs
 //! (target: ≤ 50 µs with 100 runs, linear in runs), and the GP baseline's fit + predict
 //! against the BLR equivalent (target: BLR ≥ 100× cheaper at 300 points).
+//!
+//! Measured (2-core machine shared with other builds, load average 7-8, so upper bounds):
+//!
+//! | bench | median |
+//! |---|---|
+//! | `learn_step/fastslow_model_both_axes/10` | 7.5 µs |
+//! | `learn_step/fastslow_model_both_axes/100` | 56 µs (0.28 µs per run and actuator) |
+//! | `learn_step/fastslow_model_both_axes/1000` | 0.63 ms |
+//! | `learn_step/fastslow_model_both_axes/10000` | 11.8 ms (store of 130 MB: cache misses) |
+//! | `learn_fit_predict/gp/30`, `/100`, `/300` | 15 µs, 0.24 ms, 3.0 ms |
+//! | `learn_fit_predict/blr/300` | 0.88 µs (3,500× cheaper than the GP) |
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fastslow_blr::{Nig, SuffStats};
