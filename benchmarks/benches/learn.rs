@@ -9,7 +9,7 @@
 //! | `learn_step/fastslow_model_both_axes/10` | 7.5 µs |
 //! | `learn_step/fastslow_model_both_axes/100` | 56 µs (0.28 µs per run and actuator) |
 //! | `learn_step/fastslow_model_both_axes/1000` | 0.63 ms |
-//! | `learn_step/fastslow_model_both_axes/10000` | 11.8 ms (store of 130 MB: cache misses) |
+//! | `learn_step/fastslow_model_both_axes/10000` | 11.8 ms (65 MB of statistics: cache misses) |
 //! | `learn_fit_predict/gp/30`, `/100`, `/300` | 15 µs, 0.24 ms, 3.0 ms |
 //! | `learn_fit_predict/blr/300` | 0.88 µs (3,500× cheaper than the GP) |
 
