@@ -4,6 +4,7 @@
 //! Every failure is one clear line on stderr naming the file, column or flag, and a non-zero
 //! exit status.
 
+mod eval;
 mod fit;
 mod simulate;
 
@@ -21,6 +22,8 @@ struct Cli {
 enum Command {
     /// Fit one weighted Bayesian linear regression model (eqs. 8-11) and print its posterior as JSON.
     Fit(fit::FitArgs),
+    /// Evaluate learners' multi-step predictions (M-RMSE, M-RMSZ; paper Fig. 4) on a log.
+    Eval(eval::EvalArgs),
     /// Drive the simulated Grizzly with the baseline follower and write a log (CSV or Parquet).
     Simulate(simulate::SimulateArgs),
 }
@@ -29,6 +32,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fit(args) => fit::run(&args),
+        Command::Eval(args) => eval::run(&args),
         Command::Simulate(args) => simulate::run(&args),
     };
     if let Err(e) = result {
