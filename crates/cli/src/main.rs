@@ -4,8 +4,10 @@
 //! Every failure is one clear line on stderr naming the file, column or flag, and a non-zero
 //! exit status.
 
+mod claims;
 mod eval;
 mod fit;
+mod reproduce;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +26,12 @@ enum Command {
     Fit(fit::FitArgs),
     /// Evaluate learners' multi-step predictions (M-RMSE, M-RMSZ; paper Fig. 4) on a log.
     Eval(eval::EvalArgs),
+    /// Reproduce the paper's experiments (fig4, fig5, fig6, fig7, timing, all) on the simulated Grizzly.
+    Reproduce(reproduce::ReproduceArgs),
+    /// Run a scenario file (closed loop, predictive or timing) and write its results.
+    Run(reproduce::RunArgs),
+    /// Merge the result folders of a sharded sweep into the same tables and figures.
+    Merge(reproduce::MergeArgs),
     /// Drive the simulated Grizzly with the baseline follower and write a log (CSV or Parquet).
     Simulate(simulate::SimulateArgs),
 }
@@ -33,6 +41,9 @@ fn main() {
     let result = match cli.command {
         Command::Fit(args) => fit::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Reproduce(args) => reproduce::reproduce(&args),
+        Command::Run(args) => reproduce::run(&args),
+        Command::Merge(args) => reproduce::merge(&args),
         Command::Simulate(args) => simulate::run(&args),
     };
     if let Err(e) = result {

@@ -93,6 +93,17 @@ pub enum ExperimentError {
     /// A learner or the predictive evaluation failed.
     #[error("learner: {0}")]
     Learn(#[from] fastslow_learn::LearnError),
+    /// A results table could not be written or read.
+    #[error(transparent)]
+    Table(#[from] fastslow_io::IoError),
+    /// A closed-loop run could not be set up or driven (course, plant, controller, learner).
+    #[error("closed loop: {what}: {message}")]
+    Run {
+        /// What failed.
+        what: String,
+        /// Its message.
+        message: String,
+    },
     /// The drawing library failed while rendering a figure.
     #[error("figure `{figure}` could not be drawn: {message}")]
     Plot {

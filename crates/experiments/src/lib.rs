@@ -8,17 +8,42 @@
 //! - [`predictive`]: the `predictive` scenarios (Fig. 4): simulated runs, learner evaluation.
 //! - [`aggregate`]: per-vertex mean ± std over runs, RMS (figure inputs from per-run results).
 //! - [`closed_loop`]: closed-loop and timing run records, their summaries and Figs. 5-7 inputs.
+//! - [`output`]: an experiment's folder (table, summary, manifest) and merging sharded folders.
+//! - [`tables`]: the result tables of each scenario kind.
 //! - [`atomic`]: atomic file writes (temporary file + rename).
+//!
+//! # How `fastslow reproduce` uses this crate
+//!
+//! ```text
+//! let scenarios = BUILTIN_NAMES.map(Scenario::builtin)          // or Scenario::load(file)
+//!     .map(|s| if quick { s.quick() } else { Ok(s) });
+//! for (scenario, units) in shard_plan(&scenarios, shard) {     // --shard K/N (Shard::parse)
+//!     let dir = out.join(&scenario.name);
+//!     // one unit = one learner's run sequence; resumable, parallel over units (--jobs)
+//!     let outcomes = run_units(&units, jobs, &dir, |u| run_unit(scenario, u))?;
+//!     // figures from the results: predictive::fig4_data, closed_loop::fig5_data/fig6_data/fig7_data
+//!     let fig = plot::fig4_prediction(&dir, "fig4", &data)?;
+//!     output::write_experiment(&dir, &table, &[fig], &Manifest::new(scenario, quick, shard), notes)?;
+//! }
+//! // after a Slurm array (benchmarks/slurm/reproduce.sbatch):
+//! let merged = output::merge(&shard_dirs, &out)?;             // then redraw figures per experiment
+//! ```
+//!
+//! Unit results live in `OUT/<name>/units/<unit-id>.json`, so a killed sweep resumes where it
+//! stopped and shards can be merged without recomputation.
 
 pub mod aggregate;
 pub mod atomic;
 pub mod closed_loop;
+pub mod drive;
 mod error;
 pub mod harness;
 pub mod manifest;
+pub mod output;
 pub mod plot;
 pub mod predictive;
 pub mod scenario;
+pub mod tables;
 
 pub use error::{ExperimentError, Result};
 pub use harness::{Shard, UnitOutcome, WorkUnit, run_units};

@@ -146,7 +146,92 @@ pub fn run_predictive(
     jobs: usize,
     dir: &std::path::Path,
 ) -> Result<Vec<crate::UnitOutcome<Vec<PredictiveRun>>>> {
-    crate::run_units(units, jobs, dir, |u: &UnitSpec| run_predictive_unit(scenario, u))
+    crate::run_units(units, jobs, dir, |u: &UnitSpec| {
+        run_predictive_unit(scenario, u)
+    })
+}
+
+/// What [`reproduce_predictive`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictiveOutput {
+    /// The results table (see [`predictive_table`](crate::tables::predictive_table)).
+    pub table: fastslow_io::Table,
+    /// The figure, when this process holds every unit of the scenario (unsharded or merged).
+    pub figure: Option<crate::plot::FigureFiles>,
+    /// The table, summary and manifest files.
+    pub files: crate::output::ExperimentFiles,
+    /// Units computed now (the rest were resumed from their files).
+    pub computed: usize,
+}
+
+/// Runs this shard's `units` of a predictive scenario into `dir` (resumable) and writes the
+/// experiment's table, summary and manifest; the Fig. 4 figure is drawn when `units` are all the
+/// scenario's units (otherwise after [`merge`](crate::output::merge), with [`finish_predictive`]).
+///
+/// # Errors
+/// As [`run_predictive`], [`finish_predictive`].
+pub fn reproduce_predictive(
+    scenario: &Scenario,
+    units: &[UnitSpec],
+    quick: bool,
+    shard: crate::Shard,
+    jobs: usize,
+    dir: &std::path::Path,
+) -> Result<PredictiveOutput> {
+    let outcomes = run_predictive(scenario, units, jobs, dir)?;
+    let computed = outcomes.iter().filter(|o| !o.resumed).count();
+    let results: Vec<(String, Vec<PredictiveRun>)> =
+        outcomes.into_iter().map(|o| (o.id, o.result)).collect();
+    let manifest = crate::Manifest::new(scenario, quick, shard);
+    let complete = units.len() == scenario.units().len();
+    let (table, figure, files) = finish_predictive(scenario, dir, &results, &manifest, complete)?;
+    Ok(PredictiveOutput {
+        table,
+        figure,
+        files,
+        computed,
+    })
+}
+
+/// Writes the table, (when `draw`) the Fig. 4 figure, the summary and the manifest of a
+/// predictive experiment from its units' results.
+///
+/// # Errors
+/// As [`fig4_data`], [`fig4_prediction`](crate::plot::fig4_prediction) and
+/// [`write_experiment`](crate::output::write_experiment).
+#[allow(clippy::type_complexity)]
+pub fn finish_predictive(
+    scenario: &Scenario,
+    dir: &std::path::Path,
+    results: &[(String, Vec<PredictiveRun>)],
+    manifest: &crate::Manifest,
+    draw: bool,
+) -> Result<(
+    fastslow_io::Table,
+    Option<crate::plot::FigureFiles>,
+    crate::output::ExperimentFiles,
+)> {
+    let table = crate::tables::predictive_table(results)?;
+    let figure = if draw {
+        let per_learner: Vec<Vec<PredictiveRun>> = results.iter().map(|(_, r)| r.clone()).collect();
+        Some(crate::plot::fig4_prediction(
+            dir,
+            &scenario.name,
+            &fig4_data(scenario, &per_learner)?,
+        )?)
+    } else {
+        None
+    };
+    let notes = if draw {
+        String::new()
+    } else {
+        format!(
+            "Shard {} of a sharded sweep: merge every shard with `fastslow merge` for the figure.",
+            manifest.shard
+        )
+    };
+    let files = crate::output::write_experiment(dir, &table, figure.as_slice(), manifest, &notes)?;
+    Ok((table, figure, files))
 }
 
 /// Display name of a configuration for figures: `loaded-understeer` → `Loaded & Understeer`.
@@ -244,6 +329,58 @@ mod tests {
         let d = fig4_data(&s, &[a]).unwrap();
         assert_eq!(d.spans.len(), 3);
         assert_eq!(d.spans[1].name, "Loaded");
+    }
+
+    #[test]
+    fn sharded_quick_fig4_merges_into_the_unsharded_result() {
+        let s = Scenario::builtin("fig4").unwrap().quick().unwrap();
+        let root = crate::testutil::scratch_dir("fig4-e2e");
+        let whole = reproduce_predictive(
+            &s,
+            &s.units(),
+            true,
+            crate::Shard::ALL,
+            2,
+            &root.join("whole/fig4"),
+        )
+        .unwrap();
+        assert!(whole.figure.is_some());
+        assert_eq!(whole.computed, 2);
+        let md = std::fs::read_to_string(&whole.files.summary).unwrap();
+        assert!(
+            md.contains("![fig4](fig4.png)") && md.contains("Quick mode"),
+            "{md}"
+        );
+        let mut dirs = Vec::new();
+        for k in 1..=2 {
+            let shard = crate::Shard { index: k, count: 2 };
+            let dir = root.join(format!("shards/{k}"));
+            let part = reproduce_predictive(
+                &s,
+                &shard.select(s.units()),
+                true,
+                shard,
+                1,
+                &dir.join("fig4"),
+            )
+            .unwrap();
+            assert!(part.figure.is_none());
+            dirs.push(dir);
+        }
+        let merged = crate::output::merge(&dirs, &root.join("merged")).unwrap();
+        assert_eq!(merged[0].table, whole.table);
+        // Rerunning a finished sweep computes nothing.
+        let again = reproduce_predictive(
+            &s,
+            &s.units(),
+            true,
+            crate::Shard::ALL,
+            2,
+            &root.join("whole/fig4"),
+        )
+        .unwrap();
+        assert_eq!(again.computed, 0);
+        assert_eq!(again.table, whole.table);
     }
 
     #[test]

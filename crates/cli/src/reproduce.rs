@@ -1,0 +1,296 @@
+//! `fastslow reproduce`, `fastslow run` and `fastslow merge`: the paper's experiments on the
+//! simulated Grizzly, a user's scenario, and the union of a sharded sweep.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use fastslow_experiments::closed_loop::{ClosedLoopUnit, fig5_data, fig6_data, fig7_data};
+use fastslow_experiments::plot::{FigureFiles, fig5_lateral_error, fig6_rms_per_run, fig7_paths};
+use fastslow_experiments::predictive::{PredictiveRun, reproduce_predictive};
+use fastslow_experiments::scenario::{BUILTIN_NAMES, Kind};
+use fastslow_experiments::{Manifest, Scenario, Shard, UnitSpec, drive, output, run_units, tables};
+
+use crate::claims;
+
+/// Arguments of `fastslow reproduce`.
+#[derive(clap::Args, Debug)]
+pub struct ReproduceArgs {
+    /// Experiment: fig4, fig5, fig6, fig7, timing, or all.
+    #[arg(default_value = "all")]
+    experiment: String,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+/// Arguments of `fastslow run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scenario file (TOML; see crates/experiments/scenarios/ for the schema and examples).
+    scenario: PathBuf,
+    /// Learner(s) to use instead of the scenario's, comma separated.
+    #[arg(long, value_delimiter = ',')]
+    learner: Option<Vec<String>>,
+    /// Propagator(s) instead of the scenario's: ekf, ekf-no-cross, sigma-point, monte-carlo.
+    #[arg(long, value_delimiter = ',')]
+    propagator: Option<Vec<String>>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+/// Flags shared by `reproduce` and `run`.
+#[derive(clap::Args, Debug)]
+pub struct CommonArgs {
+    /// Output folder; each experiment goes to OUT/<name>/.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Reduced runs and learners (for tests and a first look; not the paper's experiment).
+    #[arg(long)]
+    quick: bool,
+    /// QP backend instead of the scenario's: clarabel or osqp.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Parallel work units (threads).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Base seed instead of the scenario's.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run only the K-th of N deterministic parts of the units (e.g. 2/8), for batch schedulers.
+    #[arg(long, default_value = "1/1")]
+    shard: String,
+}
+
+/// Arguments of `fastslow merge`.
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// Shard output folders (each a `--out` of `reproduce --shard K/N`, or one experiment's folder).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Where the merged experiments go.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Parallel threads for redrawing (nothing is recomputed).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+}
+
+/// What one experiment produced, for the top-level summary.
+pub struct Outcome {
+    pub name: String,
+    pub dir: PathBuf,
+    pub claims: Vec<claims::Claim>,
+    pub complete: bool,
+}
+
+fn apply_overrides(mut s: Scenario, common: &CommonArgs) -> Result<Scenario> {
+    if common.quick {
+        s = s.quick()?;
+    }
+    if let Some(b) = &common.backend {
+        s.backends = vec![b.clone()];
+    }
+    if let Some(seed) = common.seed {
+        s.seeds.base = seed;
+    }
+    s.validate(Path::new(&format!("scenario {}", s.name)))?;
+    Ok(s)
+}
+
+pub fn reproduce(args: &ReproduceArgs) -> Result<()> {
+    let names: Vec<&str> = match args.experiment.as_str() {
+        "all" => BUILTIN_NAMES.to_vec(),
+        n if BUILTIN_NAMES.contains(&n) => vec![n],
+        n => bail!(
+            "unknown experiment '{n}' (expected one of {}, all)",
+            BUILTIN_NAMES.join(", ")
+        ),
+    };
+    let shard = Shard::parse(&args.common.shard).context("--shard")?;
+    let start = Instant::now();
+    let mut outcomes = Vec::new();
+    for name in &names {
+        let scenario = apply_overrides(Scenario::builtin(name)?, &args.common)?;
+        let t = Instant::now();
+        let o = run_scenario(
+            &scenario,
+            &args.common.out,
+            shard,
+            args.common.jobs,
+            args.common.quick,
+        )?;
+        eprintln!(
+            "{name}: done in {:.1} s -> {}",
+            t.elapsed().as_secs_f64(),
+            o.dir.display()
+        );
+        outcomes.push(o);
+    }
+    if args.experiment == "all" {
+        let md = claims::top_summary(&outcomes, args.common.quick, start.elapsed().as_secs_f64());
+        fastslow_io::write_atomic(args.common.out.join("summary.md"), md.as_bytes())?;
+        fastslow_io::write_atomic(args.common.out.join("REPRODUCTION.md"), md.as_bytes())?;
+        eprintln!(
+            "all: {:.1} s; summary in {}",
+            start.elapsed().as_secs_f64(),
+            args.common.out.join("summary.md").display()
+        );
+    }
+    Ok(())
+}
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(l) = &args.learner {
+        scenario.learners = l.clone();
+    }
+    if let Some(p) = &args.propagator {
+        scenario.propagators = p.clone();
+    }
+    let scenario = apply_overrides(scenario, &args.common)?;
+    let shard = Shard::parse(&args.common.shard).context("--shard")?;
+    let o = run_scenario(
+        &scenario,
+        &args.common.out,
+        shard,
+        args.common.jobs,
+        args.common.quick,
+    )?;
+    let summary = std::fs::read_to_string(o.dir.join("summary.md")).unwrap_or_default();
+    println!("{summary}");
+    Ok(())
+}
+
+pub fn merge(args: &MergeArgs) -> Result<()> {
+    let merged = output::merge(&args.dirs, &args.out)?;
+    let mut outcomes = Vec::new();
+    for m in &merged {
+        // Every unit file is now in out/<name>/units: running the scenario resumes them all,
+        // recomputing nothing, and redraws the tables, figures and summary.
+        let o = run_scenario(
+            &m.manifest.scenario,
+            &args.out,
+            Shard::ALL,
+            args.jobs,
+            m.manifest.quick,
+        )?;
+        eprintln!(
+            "merged {} ({} units) -> {}",
+            m.name,
+            m.units,
+            o.dir.display()
+        );
+        outcomes.push(o);
+    }
+    if merged.len() > 1 {
+        let quick = merged.iter().any(|m| m.manifest.quick);
+        let md = claims::top_summary(&outcomes, quick, 0.0);
+        fastslow_io::write_atomic(args.out.join("summary.md"), md.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Runs this shard's units of one scenario into `out/<name>/` and writes its table, figures,
+/// summary and manifest.
+pub fn run_scenario(
+    scenario: &Scenario,
+    out: &Path,
+    shard: Shard,
+    jobs: usize,
+    quick: bool,
+) -> Result<Outcome> {
+    if jobs == 0 {
+        bail!("--jobs: must be at least 1");
+    }
+    let dir = out.join(&scenario.name);
+    let all_units = scenario.units();
+    let units: Vec<UnitSpec> = shard.select(all_units.iter().cloned());
+    let complete = units.len() == all_units.len();
+    let manifest = Manifest::new(scenario, quick, shard);
+    match scenario.kind {
+        Kind::Predictive => {
+            let o = reproduce_predictive(scenario, &units, quick, shard, jobs, &dir)?;
+            let results: Vec<Vec<PredictiveRun>> = predictive_results(&dir, &units)?;
+            let claims = if complete {
+                claims::fig4(&results)
+            } else {
+                Vec::new()
+            };
+            // Rewrite the summary with the claims on top (same table and figure).
+            let notes = claims::notes(&claims, complete, &manifest);
+            output::write_experiment(&dir, &o.table, o.figure.as_slice(), &manifest, &notes)?;
+            Ok(Outcome {
+                name: scenario.name.clone(),
+                dir,
+                claims,
+                complete,
+            })
+        }
+        Kind::ClosedLoop | Kind::Timing => {
+            let outcomes = run_units(&units, jobs, &dir, |u: &UnitSpec| {
+                drive::run_closed_loop_unit(scenario, u)
+            })?;
+            let results: Vec<(String, ClosedLoopUnit)> =
+                outcomes.into_iter().map(|o| (o.id, o.result)).collect();
+            let table = tables::closed_loop_table(&results)?;
+            let unit_results: Vec<ClosedLoopUnit> =
+                results.iter().map(|(_, u)| u.clone()).collect();
+            let mut figures: Vec<FigureFiles> = Vec::new();
+            let mut claims = Vec::new();
+            if complete && !unit_results.is_empty() {
+                match (scenario.kind, scenario.name.as_str()) {
+                    (Kind::Timing, _) => claims = claims::timing(&unit_results),
+                    (_, "fig7") => {
+                        figures.push(fig7_paths(
+                            &dir,
+                            "fig7",
+                            &fig7_data(scenario, &unit_results[0])?,
+                        )?);
+                        claims = claims::fig7(&unit_results[0]);
+                    }
+                    (_, "fig6") => {
+                        figures.push(fig6_rms_per_run(
+                            &dir,
+                            "fig6",
+                            &fig6_data(scenario, &unit_results)?,
+                        )?);
+                        claims = claims::fig56(scenario, &unit_results);
+                    }
+                    _ => {
+                        figures.push(fig5_lateral_error(
+                            &dir,
+                            "fig5",
+                            &fig5_data(scenario, &unit_results)?,
+                        )?);
+                        if scenario.disturbance.is_some() {
+                            figures.push(fig6_rms_per_run(
+                                &dir,
+                                "fig6",
+                                &fig6_data(scenario, &unit_results)?,
+                            )?);
+                        }
+                        claims = claims::fig56(scenario, &unit_results);
+                    }
+                }
+            }
+            let notes = claims::notes(&claims, complete, &manifest);
+            output::write_experiment(&dir, &table, &figures, &manifest, &notes)?;
+            Ok(Outcome {
+                name: scenario.name.clone(),
+                dir,
+                claims,
+                complete,
+            })
+        }
+    }
+}
+
+fn predictive_results(dir: &Path, units: &[UnitSpec]) -> Result<Vec<Vec<PredictiveRun>>> {
+    units
+        .iter()
+        .map(|u| {
+            fastslow_experiments::harness::read_unit::<Vec<PredictiveRun>>(dir, &u.id)
+                .with_context(|| format!("{}: unit {} has no readable result", dir.display(), u.id))
+        })
+        .collect()
+}

@@ -1,0 +1,192 @@
+//! The closed loop of `closed_loop` and `timing` scenarios: a learner inside the tube MPC on the
+//! simulated Grizzly, run after run (Figs. 5-7, Sec. VI-A).
+//!
+//! Each control step, in this order:
+//! 1. measure the robot (localisation noise; the controller never sees the true state);
+//! 2. give the learner the previous transition (command applied at $k-1$, measured $v$, $\omega$
+//!    at $k-1$ and $k$) — a learner never sees the future;
+//! 3. ask the learner for the model of the upcoming section: from the current vertex, as many
+//!    vertices as the horizon covers at the desired speed;
+//! 4. solve the MPC with that model and apply its command to the plant.
+//!
+//! One learner persists over the unit's runs (`start_run` / `finish_run` around each), so the
+//! long-term learners see the earlier runs. A learner error does not stop the run: the step uses
+//! the static prior's model instead and the event is counted (`learner_fallbacks`), a documented
+//! safe fallback; the MPC has its own (see `fastslow_mpc`).
+
+use std::time::Instant;
+
+use fastslow_dynamics::{DT, RobotModel};
+use fastslow_learn::{ActuatorSample, LearnerConfig, ModelQuery, learner_by_name};
+use fastslow_mpc::{MpcConfig, MpcController};
+use fastslow_sim::{Configuration, Course, Disturbance, Plant, PlantConfig};
+
+use crate::closed_loop::{ClosedLoopRun, ClosedLoopUnit};
+use crate::error::{ExperimentError, Result};
+use crate::scenario::{Kind, Scenario, UnitSpec};
+
+/// Longest a closed-loop run may take before it counts as not finished (s).
+pub const MAX_RUN_TIME: f64 = 400.0;
+
+fn failed(what: &str, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Run {
+        what: what.to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// The MPC configuration of a scenario: the paper's (VI-A) with the scenario's desired speed,
+/// backend, propagator and weight overrides.
+pub fn mpc_config(scenario: &Scenario, unit: &UnitSpec) -> MpcConfig {
+    let mut c = MpcConfig::paper();
+    c.desired_speed = scenario.desired_speed;
+    c.backend = unit.backend.clone();
+    c.propagator = unit.propagator.clone();
+    c.propagator_seed = unit.seed;
+    c.horizon = scenario.horizon_steps();
+    let w = &scenario.weights;
+    let set = |dst: &mut f64, v: Option<f64>| {
+        if let Some(v) = v {
+            *dst = v;
+        }
+    };
+    set(&mut c.weights.lag, w.lag);
+    set(&mut c.weights.contouring, w.contouring);
+    set(&mut c.weights.heading, w.heading);
+    set(&mut c.weights.speed, w.speed);
+    set(&mut c.weights.turn_rate, w.turn_rate);
+    set(&mut c.weights.v_cmd, w.v_cmd);
+    set(&mut c.weights.omega_cmd, w.omega_cmd);
+    set(&mut c.weights.progress, w.progress);
+    set(&mut c.weights.v_cmd_rate, w.v_cmd_rate);
+    set(&mut c.weights.omega_cmd_rate, w.omega_cmd_rate);
+    set(&mut c.weights.progress_rate, w.progress_rate);
+    c
+}
+
+/// Runs one unit (a learner's run sequence with one propagator and backend) in closed loop.
+/// A `timing` scenario stops each run after `timing_steps` control steps.
+///
+/// # Errors
+/// [`ExperimentError::ScenarioInvalid`] for a predictive scenario, [`ExperimentError::Run`]
+/// when the course, plant, controller or learner cannot be set up, or the plant rejects a
+/// command (never expected: commands are clamped by the controller).
+pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<ClosedLoopUnit> {
+    if scenario.kind == Kind::Predictive {
+        return Err(ExperimentError::ScenarioInvalid {
+            file: format!("scenarios/{}.toml", scenario.name).into(),
+            field: "kind".into(),
+            message: "the closed-loop driver needs kind = \"closed_loop\" or \"timing\"".into(),
+        });
+    }
+    let course = Course::by_name(&scenario.course).map_err(|e| failed("course", e))?;
+    let configs = scenario.configuration_per_run()?;
+    let cfg = LearnerConfig::default();
+    let static_model = learner_by_name("static", &cfg)
+        .and_then(|mut l| {
+            l.model(&ModelQuery {
+                vertex: None,
+                upcoming: 0,
+            })
+        })
+        .map_err(|e| failed("static prior", e))?;
+    let mut learner = learner_by_name(&unit.learner, &cfg).map_err(|e| failed("learner", e))?;
+    let mpc_cfg = mpc_config(scenario, unit);
+    let mut mpc = MpcController::new(mpc_cfg.clone(), course.path().clone())
+        .map_err(|e| failed("controller", e))?;
+    // Vertices the horizon covers at the desired speed (the upcoming section of Sec. IV-B).
+    let spacing = course.path().mean_spacing();
+    let upcoming = ((scenario.desired_speed * mpc_cfg.horizon as f64 * DT) / spacing).ceil() as u32;
+    let max_steps = match scenario.kind {
+        Kind::Timing => scenario.timing_steps as usize,
+        _ => (MAX_RUN_TIME / DT) as usize,
+    };
+    let mut runs = Vec::with_capacity(configs.len());
+    for (i, config) in configs.iter().enumerate() {
+        let run = i as u32 + 1;
+        let configuration: Configuration =
+            config.parse().map_err(|e| failed("configuration", e))?;
+        let plant_cfg = PlantConfig {
+            configuration,
+            disturbance: scenario.disturbance.map(|d| Disturbance {
+                omega_factor: d.factor,
+                from_vertex: d.from_vertex as usize,
+            }),
+            seed: scenario.plant_seed(unit.replicate, run),
+            ..PlantConfig::default()
+        };
+        let mut plant = Plant::new(&course, plant_cfg).map_err(|e| failed("plant", e))?;
+        mpc.reset();
+        learner.start_run();
+        let mut rec = ClosedLoopRun {
+            run,
+            config: config.clone(),
+            ..ClosedLoopRun::default()
+        };
+        let mut previous: Option<(fastslow_dynamics::State, fastslow_dynamics::Input, u32)> = None;
+        let mut learner_fallbacks = 0usize;
+        for _ in 0..max_steps {
+            if plant.finished() {
+                break;
+            }
+            let t0 = Instant::now();
+            let m = plant.measure();
+            let vertex = plant.current_vertex() as u32;
+            if let Some((pm, pu, pv)) = previous {
+                let sample = ActuatorSample::from_measurements(
+                    Some(pv),
+                    pu[0],
+                    pm[3],
+                    m[3],
+                    pu[1],
+                    pm[4],
+                    m[4],
+                    DT,
+                );
+                if learner.observe(&sample).is_err() {
+                    learner_fallbacks += 1;
+                }
+            }
+            let model: RobotModel = match learner.model(&ModelQuery {
+                vertex: Some(vertex),
+                upcoming,
+            }) {
+                Ok(model) if model.v.is_valid() && model.omega.is_valid() => model,
+                _ => {
+                    learner_fallbacks += 1;
+                    static_model
+                }
+            };
+            let out = mpc
+                .step(&m, &model)
+                .map_err(|e| failed("controller step", e))?;
+            let step_time = t0.elapsed().as_secs_f64();
+            plant
+                .step(out.command)
+                .map_err(|e| failed("plant step", e))?;
+            previous = Some((m, out.command, vertex));
+            let s = plant.true_state();
+            rec.vertex.push(plant.current_vertex() as u32);
+            rec.lateral_error.push(plant.lateral_error());
+            rec.x.push(s[0]);
+            rec.y.push(s[1]);
+            rec.speed.push(s[3]);
+            rec.step_time.push(step_time);
+            rec.slack_steps += usize::from(out.slack_used > 1e-6);
+            rec.fallbacks += usize::from(out.fallback);
+            *rec.qp_status
+                .entry(out.status.name().to_string())
+                .or_default() += 1;
+        }
+        rec.fallbacks += learner_fallbacks;
+        rec.finished = plant.finished();
+        learner.finish_run();
+        runs.push(rec);
+    }
+    Ok(ClosedLoopUnit {
+        learner: unit.learner.clone(),
+        propagator: unit.propagator.clone(),
+        backend: unit.backend.clone(),
+        runs,
+    })
+}
