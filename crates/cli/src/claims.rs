@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 
 use fastslow_experiments::Manifest;
 use fastslow_experiments::Scenario;
+use fastslow_experiments::aggregate::percentile;
 use fastslow_experiments::closed_loop::ClosedLoopUnit;
 use fastslow_experiments::predictive::PredictiveRun;
 
@@ -52,18 +53,11 @@ fn f3(x: f64) -> String {
     fastslow_io::format_number(x)
 }
 
-fn median(mut xs: Vec<f64>) -> f64 {
+/// Median of the finite values (NaN when there are none), numpy's interpolation convention.
+pub fn median(mut xs: Vec<f64>) -> f64 {
     xs.retain(|x| x.is_finite());
-    if xs.is_empty() {
-        return f64::NAN;
-    }
     xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
+    percentile(&xs, 0.5)
 }
 
 fn mean(xs: &[f64]) -> f64 {
@@ -368,13 +362,9 @@ pub fn timing(units: &[ClosedLoopUnit]) -> Vec<Claim> {
             .iter()
             .flat_map(|r| r.step_time.iter().map(|t| t * 1e3))
             .collect();
-        let m = median(times.clone());
         let mut sorted = times;
         sorted.sort_by(f64::total_cmp);
-        let p99 = sorted
-            .get(((sorted.len() as f64 * 0.99) as usize).min(sorted.len().saturating_sub(1)))
-            .copied()
-            .unwrap_or(f64::NAN);
+        let (m, p99) = (percentile(&sorted, 0.5), percentile(&sorted, 0.99));
         worst = worst.max(m);
         rows.push(format!(
             "{}/{}/{} {} ms (p99 {})",

@@ -9,6 +9,8 @@ use fastslow_io::{Log, Table};
 use fastslow_learn::{Axis, Block, LEARNER_NAMES, LearnerConfig, RunMetrics, evaluate_sequence};
 use rayon::prelude::*;
 
+use crate::claims::median;
+
 /// Arguments of `fastslow eval`.
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
@@ -297,20 +299,6 @@ fn figure_data(
         spans,
         rmse_unit: unit.to_string(),
     })
-}
-
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.retain(|x| x.is_finite());
-    if xs.is_empty() {
-        return f64::NAN;
-    }
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
 }
 
 /// Per group (config/terrain, or all runs) and learner: the median over runs of the per-run
