@@ -236,6 +236,14 @@ fn metrics_table(results: &[(String, Vec<RunMetrics>)], seq: &Sequence) -> Resul
         .with_column("mrmsz_q75", f(|r| r.mrmsz.q75))?
         .with_column("mean_accepted_runs", f(|r| r.mean_accepted))?;
     for (name, per_run) in &seq.labels {
+        // A label that shares a metric column's name (e.g. a closed-loop log's `learner`) is
+        // kept under a prefixed name rather than dropped.
+        let name = if t.column(name).is_some() {
+            format!("log_{name}")
+        } else {
+            name.clone()
+        };
+        let name = &name;
         let col: Vec<String> = rows
             .iter()
             .map(|r| per_run.get(&r.run).cloned().unwrap_or_default())

@@ -156,9 +156,91 @@ pub fn run(args: &RunArgs) -> Result<()> {
         args.common.jobs,
         args.common.quick,
     )?;
+    if scenario.kind != Kind::Predictive {
+        for u in shard.select(scenario.units()) {
+            let unit: ClosedLoopUnit = fastslow_experiments::harness::read_unit(&o.dir, &u.id)
+                .with_context(|| {
+                    format!("{}: unit {} has no readable result", o.dir.display(), u.id)
+                })?;
+            let path = o.dir.join("steps").join(format!("{}.parquet", u.id));
+            step_log(&unit)?.write(&path)?;
+            eprintln!("per-step log: {}", path.display());
+        }
+    }
     let summary = std::fs::read_to_string(o.dir.join("summary.md")).unwrap_or_default();
     println!("{summary}");
     Ok(())
+}
+/// A unit's per-step closed-loop log in the log format of SPEC §6 (measured state and commands,
+/// `vertex`, `x`, `y`, `theta`) plus the controller's view as extra columns (true lateral error,
+/// predicted σ of the contouring error, slack, step time, fallback) and labels (`config`,
+/// `learner`, `qp_status`).
+fn step_log(unit: &ClosedLoopUnit) -> Result<fastslow_io::Log> {
+    use std::collections::BTreeMap;
+    let mut c = fastslow_io::LogColumns {
+        run: Vec::new(),
+        t: Vec::new(),
+        v_cmd: Vec::new(),
+        omega_cmd: Vec::new(),
+        v: Vec::new(),
+        omega: Vec::new(),
+        segment: None,
+        vertex: Some(Vec::new()),
+        x: Some(Vec::new()),
+        y: Some(Vec::new()),
+        theta: Some(Vec::new()),
+        labels: BTreeMap::new(),
+        extras: BTreeMap::new(),
+    };
+    let (mut vertex, mut x, mut y, mut theta) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for r in &unit.runs {
+        let s = &r.steps;
+        let n = s.t.len();
+        if n != r.vertex.len() {
+            bail!(
+                "run {}: the per-step log is missing (a result file from an older version?)",
+                r.run
+            );
+        }
+        c.run.extend(std::iter::repeat_n(i64::from(r.run), n));
+        c.t.extend(&s.t);
+        c.v_cmd.extend(&s.v_cmd);
+        c.omega_cmd.extend(&s.omega_cmd);
+        c.v.extend(&s.v);
+        c.omega.extend(&s.omega);
+        vertex.extend(r.vertex.iter().map(|&v| i64::from(v)));
+        x.extend(&s.x);
+        y.extend(&s.y);
+        theta.extend(&s.theta);
+        let mut extra = |name: &str, values: &mut dyn Iterator<Item = f64>| {
+            c.extras.entry(name.into()).or_default().extend(values)
+        };
+        extra("lateral_error_m", &mut r.lateral_error.iter().copied());
+        extra("sigma_ec_m", &mut s.sigma_ec.iter().copied());
+        extra("slack_m", &mut s.slack.iter().copied());
+        extra("step_time_ms", &mut r.step_time.iter().map(|t| t * 1e3));
+        extra(
+            "fallback",
+            &mut s.fallback.iter().map(|&f| f64::from(u8::from(f))),
+        );
+        c.labels
+            .entry("qp_status".into())
+            .or_default()
+            .extend(s.qp_status.iter().cloned());
+        c.labels
+            .entry("config".into())
+            .or_default()
+            .extend(std::iter::repeat_n(r.config.clone(), n));
+        c.labels
+            .entry("learner".into())
+            .or_default()
+            .extend(std::iter::repeat_n(unit.learner.clone(), n));
+    }
+    c.vertex = Some(vertex);
+    c.x = Some(x);
+    c.y = Some(y);
+    c.theta = Some(theta);
+    Ok(fastslow_io::Log::from_columns(c)?)
 }
 
 pub fn merge(args: &MergeArgs) -> Result<()> {

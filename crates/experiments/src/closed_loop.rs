@@ -43,6 +43,40 @@ pub struct ClosedLoopRun {
     pub qp_status: BTreeMap<String, usize>,
     /// Whether the robot reached the end of the path.
     pub finished: bool,
+    /// The per-step log of the run (what the controller saw and did); empty in records written
+    /// before it existed.
+    #[serde(default)]
+    pub steps: StepLog,
+}
+
+/// Per-step log of a closed-loop run, one entry per control step in every vector: the log format
+/// of SPEC §6 (measured state, commands) plus the controller's view.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepLog {
+    /// Time since the start of the run (s).
+    pub t: Vec<f64>,
+    /// Commanded speed (m/s).
+    pub v_cmd: Vec<f64>,
+    /// Commanded turn rate (rad/s).
+    pub omega_cmd: Vec<f64>,
+    /// Measured x, y (m), heading (rad), speed (m/s), turn rate (rad/s).
+    pub x: Vec<f64>,
+    /// See `x`.
+    pub y: Vec<f64>,
+    /// See `x`.
+    pub theta: Vec<f64>,
+    /// See `x`.
+    pub v: Vec<f64>,
+    /// See `x`.
+    pub omega: Vec<f64>,
+    /// Predicted σ of the contouring error one step ahead (m).
+    pub sigma_ec: Vec<f64>,
+    /// Largest contouring slack of the plan (m).
+    pub slack: Vec<f64>,
+    /// Status of the step's last QP solve.
+    pub qp_status: Vec<String>,
+    /// Whether the step fell back to the shifted previous plan.
+    pub fallback: Vec<bool>,
 }
 
 /// One unit's closed-loop runs: a learner's sequence with one propagator and backend.

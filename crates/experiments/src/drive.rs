@@ -177,6 +177,19 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
             *rec.qp_status
                 .entry(out.status.name().to_string())
                 .or_default() += 1;
+            let l = &mut rec.steps;
+            l.t.push(plant.time() - DT);
+            l.v_cmd.push(out.command[0]);
+            l.omega_cmd.push(out.command[1]);
+            l.x.push(m[0]);
+            l.y.push(m[1]);
+            l.theta.push(m[2]);
+            l.v.push(m[3]);
+            l.omega.push(m[4]);
+            l.sigma_ec.push(out.sigma_ec);
+            l.slack.push(out.slack_used);
+            l.qp_status.push(out.status.name().to_string());
+            l.fallback.push(out.fallback);
         }
         rec.fallbacks += learner_fallbacks;
         rec.finished = plant.finished();
