@@ -415,7 +415,8 @@ pub fn notes(claims: &[Claim], complete: bool, manifest: &Manifest) -> String {
 }
 
 /// REPRODUCTION.md / the top-level summary of `reproduce all`.
-pub fn top_summary(outcomes: &[Outcome], quick: bool, seconds: f64) -> String {
+/// Figure links are `link_prefix` + `<experiment>/<figure>.png`.
+pub fn top_summary(outcomes: &[Outcome], quick: bool, seconds: f64, link_prefix: &str) -> String {
     let mut md =
         String::from("# Reproduction of \"Learn Fast, Forget Slow\" on the simulated Grizzly\n\n");
     md.push_str(
@@ -437,7 +438,7 @@ pub fn top_summary(outcomes: &[Outcome], quick: bool, seconds: f64) -> String {
         let figs: Vec<String> = ["fig4", "fig5", "fig6", "fig7"]
             .iter()
             .filter(|f| o.dir.join(format!("{f}.png")).is_file())
-            .map(|f| format!("[{f}]({}/{f}.png)", o.name))
+            .map(|f| format!("[{f}]({link_prefix}{}/{f}.png)", o.name))
             .collect();
         if o.claims.is_empty() {
             md.push_str(&format!(

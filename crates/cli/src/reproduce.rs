@@ -127,8 +127,12 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<()> {
         outcomes.push(o);
     }
     if args.experiment == "all" {
-        let md = claims::top_summary(&outcomes, args.common.quick, start.elapsed().as_secs_f64());
+        let secs = start.elapsed().as_secs_f64();
+        let md = claims::top_summary(&outcomes, args.common.quick, secs, "");
         fastslow_io::write_atomic(args.common.out.join("summary.md"), md.as_bytes())?;
+        // The same text with links from the repository root, to be copied to REPRODUCTION.md.
+        let prefix = format!("{}/", args.common.out.display());
+        let md = claims::top_summary(&outcomes, args.common.quick, secs, &prefix);
         fastslow_io::write_atomic(args.common.out.join("REPRODUCTION.md"), md.as_bytes())?;
         eprintln!(
             "all: {:.1} s; summary in {}",
@@ -266,7 +270,7 @@ pub fn merge(args: &MergeArgs) -> Result<()> {
     }
     if merged.len() > 1 {
         let quick = merged.iter().any(|m| m.manifest.quick);
-        let md = claims::top_summary(&outcomes, quick, 0.0);
+        let md = claims::top_summary(&outcomes, quick, 0.0, "");
         fastslow_io::write_atomic(args.out.join("summary.md"), md.as_bytes())?;
     }
     Ok(())
