@@ -183,6 +183,13 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             })
             .collect::<Result<Vec<_>>>()
     })?;
+    if results.iter().all(|(_, m)| m.is_empty()) {
+        let longest = seq.blocks.iter().map(Block::len).max().unwrap_or(0) as f64 * seq.dt;
+        bail!(
+            "--horizon {} s: no prediction window fits, the longest contiguous block (run/segment) lasts {longest:.2} s; give a shorter --horizon",
+            args.horizon
+        );
+    }
     let table = metrics_table(&results, &seq)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("--out {}: cannot create it", args.out.display()))?;
