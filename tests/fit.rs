@@ -1,27 +1,11 @@
 //! End-to-end tests of `fastslow fit`: its JSON matches an independent computation of (8)-(11)
 //! written here with plain 2×2 arithmetic, and bad input gives one clear error line.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use std::path::PathBuf;
 
-fn fastslow(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_fastslow"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .unwrap()
-}
-
-/// A scratch directory unique to this test process and name.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fastslow-fit-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{fastslow, repo};
 
 /// Eqs. (8)-(11) for d = 2 written out by hand: Λ0 = V0⁻¹ by the 2×2 adjugate formula,
 /// Λ_N = Λ0 + Σ l x xᵀ, w_N = Λ_N⁻¹ (Λ0 w0 + Σ l x y), a_N = a0 + Σl/2,
@@ -279,4 +263,8 @@ fn bad_input_gives_one_clear_error_line() {
     ]);
     assert!(e.contains("--prior"), "{e}");
     std::fs::remove_dir_all(&d).ok();
+}
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("fit", name)
 }

@@ -2,29 +2,19 @@
 //! schemas, finiteness, the files each experiment writes, the direction of each claim of the
 //! paper, and that a sharded-then-merged sweep gives the same table as an unsharded one.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use fastslow_io::{Column, Table};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fastslow-repro-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("repro", name)
 }
 
+/// Runs `fastslow ARGS` and asserts it succeeds.
 fn fastslow(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_fastslow"))
-        .args(args)
-        .current_dir(repo())
-        .env("CI", "true")
-        .output()
-        .unwrap();
+    let o = common::fastslow(args);
     assert!(
         o.status.success(),
         "fastslow {args:?} failed: {}",

@@ -1,25 +1,10 @@
 //! End-to-end tests of `fastslow simulate`: determinism and the committed Fig. 4 log.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use std::path::PathBuf;
 
-fn fastslow(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_fastslow"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fastslow-sim-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{fastslow, repo};
 
 #[test]
 fn same_seed_gives_a_byte_identical_log_and_another_seed_does_not() {
@@ -132,4 +117,8 @@ fn bad_settings_are_one_line_errors() {
         let e = String::from_utf8_lossy(&o.stderr);
         assert_eq!(e.trim().lines().count(), 1, "{e}");
     }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("sim", name)
 }

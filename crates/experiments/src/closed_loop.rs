@@ -43,6 +43,9 @@ pub struct ClosedLoopRun {
     pub qp_status: BTreeMap<String, usize>,
     /// Whether the robot reached the end of the path.
     pub finished: bool,
+    /// Steps whose learner failed (observe or model), so the static prior's model was used.
+    #[serde(default)]
+    pub learner_fallbacks: usize,
     /// The per-step log of the run (what the controller saw and did); empty in records written
     /// before it existed.
     #[serde(default)]

@@ -191,7 +191,7 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
             l.qp_status.push(out.status.name().to_string());
             l.fallback.push(out.fallback);
         }
-        rec.fallbacks += learner_fallbacks;
+        rec.learner_fallbacks = learner_fallbacks;
         rec.finished = plant.finished();
         learner.finish_run();
         runs.push(rec);
