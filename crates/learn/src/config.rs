@@ -33,16 +33,49 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::LearnError;
 
+/// Serde form of a 2-vector: `[a, b]`.
+mod serde_vector2 {
+    use nalgebra::Vector2;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Vector2<f64>, s: S) -> Result<S::Ok, S::Error> {
+        [v[0], v[1]].serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vector2<f64>, D::Error> {
+        let [a, b] = <[f64; 2]>::deserialize(d)?;
+        Ok(Vector2::new(a, b))
+    }
+}
+
+/// Serde form of a 2×2 matrix: rows, `[[a, b], [c, d]]`.
+mod serde_matrix2 {
+    use nalgebra::Matrix2;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(m: &Matrix2<f64>, s: S) -> Result<S::Ok, S::Error> {
+        [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]].serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Matrix2<f64>, D::Error> {
+        let [[a, b], [c, e]] = <[[f64; 2]; 2]>::deserialize(d)?;
+        Ok(Matrix2::new(a, b, c, e))
+    }
+}
+
 /// The static prior of one actuator, turned into a NIG by
 /// [`fastslow_blr::Nig::from_strength`] with strength [`LearnerConfig::n0`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PriorConfig {
     /// Nominal weights $\mathbf w_0$.
+    #[serde(with = "serde_vector2")]
     pub w0: Vector2<f64>,
     /// Prior noise variance $\sigma_0^2 = b_0/a_0$ of the rate $y$.
     pub noise_var: f64,
     /// Second moment $E[\mathbf x\mathbf x^T]$ of typical regressors: the prior's precision is
     /// that of $N_0$ such points, $V_0^{-1} = N_0 E[\mathbf x\mathbf x^T]$.
+    #[serde(with = "serde_matrix2")]
     pub second_moment: Matrix2<f64>,
 }
 
@@ -65,7 +98,8 @@ pub struct PriorConfig {
 ///   × 0.7, × 1.2) and on sand or gravel at these rates and through transients;
 /// - `noise_var` equal to the static prior's noise variance (0.04 and 0.1), so GP and BLR
 ///   start from the same noise level.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GpHyper {
     /// ARD length scales $\ell$ of the two inputs $[u^{cmd}, \text{state}]$.
     pub length_scales: [f64; 2],
@@ -76,7 +110,8 @@ pub struct GpHyper {
 }
 
 /// Everything the learners of this crate need; see the module docs for the table of defaults.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LearnerConfig {
     /// Static prior of the translational actuator.
     pub prior_v: PriorConfig,

@@ -26,7 +26,8 @@ use crate::error::MpcError;
 ///
 /// Rates are differences of consecutive inputs (not divided by $dt$); the first one is taken
 /// against the last applied command.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MpcWeights {
     /// Lag error weight.
     pub lag: f64,
@@ -128,7 +129,8 @@ impl MpcWeights {
 /// The paper gives no limits; the defaults are the simulated Grizzly's command-interface limits
 /// (`fastslow_sim::ActuatorLimits::default()`), so the controller plans within what the plant
 /// accepts.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Limits {
     /// Speed command magnitude limit (m/s).
     pub v_max: f64,
@@ -176,7 +178,8 @@ impl Limits {
 
 /// Gains of the ancillary feedback (32): $v^{cmd} + K_v e^v$ and $\omega^{cmd} + K_\theta
 /// e^\theta$, with $e$ the deviation of the state from the predicted mean. Paper: both $-5$.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TubeGains {
     /// $K_v$ (per second: m/s of command per m/s of speed error).
     pub k_v: f64,
@@ -218,7 +221,8 @@ impl Default for TubeGains {
 /// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP only) |
 /// | `initial_cov_diag` | zeros | covariance of the measured state (localisation) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MpcConfig {
     /// Prediction horizon $N$ (steps).
     pub horizon: usize,

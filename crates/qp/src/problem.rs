@@ -172,7 +172,8 @@ pub struct QpSolution {
 }
 
 /// Settings common to all backends.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct QpSettings {
     /// Absolute tolerance.
     pub eps_abs: f64,

@@ -174,7 +174,14 @@ impl Configuration {
     /// speed-dependent yaw gain loss is applied by [`DriveParams::omega_gain_at`]). The
     /// turn-rate command factor is **not** folded in: see [`Configuration::steer_factor`].
     pub fn params(self, terrain: Terrain) -> DriveParams {
-        let n = DriveParams::NOMINAL;
+        self.params_from(&DriveParams::NOMINAL, terrain)
+    }
+
+    /// As [`Configuration::params`], for a robot whose nominal parameters (on concrete, unloaded)
+    /// are `nominal` instead of [`DriveParams::NOMINAL`]: the load and terrain factors multiply
+    /// its gains and time constants; the process noise is the terrain's.
+    pub fn params_from(self, nominal: &DriveParams, terrain: Terrain) -> DriveParams {
+        let n = *nominal;
         let t = terrain.factors();
         let (lg_v, lt_v, lg_w, lt_w) = if self.is_loaded() {
             (
@@ -227,6 +234,21 @@ impl FromStr for Configuration {
     }
 }
 
+impl serde::Serialize for Configuration {
+    /// As its canonical [`name`](Configuration::name).
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Configuration {
+    /// From any spelling [`FromStr`] accepts.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// Multipliers of the load (six gravel bags, about 150 kg at the rear) on the nominal parameters.
 pub const LOADED: TerrainFactors = TerrainFactors {
     v_gain: 0.97,
@@ -242,7 +264,8 @@ pub const LOADED: TerrainFactors = TerrainFactors {
 pub const YAW_GAIN_LOSS_PER_SPEED: f64 = 0.04;
 
 /// First-order actuator parameters: $\dot y = (K u - y)/\tau$ for $y \in \{v, \omega\}$.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DriveParams {
     /// Speed gain $K_v$.
     pub v_gain: f64,
@@ -307,7 +330,8 @@ impl DriveParams {
 }
 
 /// Limits of the robot's command interface, enforced by the plant on every command.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ActuatorLimits {
     /// $|v^{cmd}| \le$ this, m/s.
     pub v_max: f64,
@@ -369,7 +393,8 @@ impl ActuatorLimits {
 
 /// Standard deviations of the measurement noise (a stereo visual teach-and-repeat system for
 /// the pose, wheel odometry and a gyro for the rates).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MeasurementNoise {
     /// Stationary std of each position coordinate, m.
     pub position: f64,

@@ -33,7 +33,8 @@ use crate::error::SimError;
 use crate::params::{ActuatorLimits, Configuration, DriveParams, MeasurementNoise, Terrain};
 
 /// A repeatable disturbance on the turn-rate commands from a vertex on (the paper's ice patch).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Disturbance {
     /// First vertex at which the factor applies.
     pub from_vertex: usize,
@@ -62,7 +63,8 @@ impl Disturbance {
 }
 
 /// Everything that defines a plant besides its course.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PlantConfig {
     /// Operating configuration.
     pub configuration: Configuration,
@@ -80,6 +82,10 @@ pub struct PlantConfig {
     pub limits: ActuatorLimits,
     /// Seed of every random draw.
     pub seed: u64,
+    /// The robot's own actuator parameters (unloaded, on concrete), which the configuration and
+    /// the terrain then modify ([`Configuration::params_from`]); [`DriveParams::NOMINAL`] by
+    /// default.
+    pub nominal: DriveParams,
 }
 
 impl Default for PlantConfig {
@@ -94,6 +100,7 @@ impl Default for PlantConfig {
             latency: false,
             limits: ActuatorLimits::default(),
             seed: 0,
+            nominal: DriveParams::NOMINAL,
         }
     }
 }
@@ -133,6 +140,23 @@ impl PlantConfig {
         if let Some(d) = self.disturbance {
             non_negative("disturbance.omega_factor", d.omega_factor)?;
         }
+        let n = &self.nominal;
+        for (name, value) in [
+            ("nominal.v_gain", n.v_gain),
+            ("nominal.v_tau", n.v_tau),
+            ("nominal.omega_gain", n.omega_gain),
+            ("nominal.omega_tau", n.omega_tau),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SimError::InvalidSetting {
+                    name,
+                    value,
+                    reason: "must be positive and finite",
+                });
+            }
+        }
+        non_negative("nominal.sigma_v", n.sigma_v)?;
+        non_negative("nominal.sigma_omega", n.sigma_omega)?;
         Ok(())
     }
 }
@@ -280,7 +304,9 @@ impl Plant {
 
     /// The true actuator parameters under the robot now (oracle for tests and reports).
     pub fn true_params(&self) -> DriveParams {
-        self.config.configuration.params(self.current_terrain())
+        self.config
+            .configuration
+            .params_from(&self.config.nominal, self.current_terrain())
     }
 
     /// Apply `cmd` for one period [`DT`] (see the [module docs](self) for the order of effects).
@@ -308,7 +334,7 @@ impl Plant {
         let configuration = self.config.configuration;
         let omega_factor = configuration.steer_factor()
             * self.config.disturbance.map_or(1.0, |d| d.factor_at(vertex));
-        let p = configuration.params(terrain);
+        let p = configuration.params_from(&self.config.nominal, terrain);
 
         let (x, y, theta, v, omega) = (
             self.state[0],
