@@ -43,6 +43,7 @@ pub mod output;
 pub mod plot;
 pub mod predictive;
 pub mod scenario;
+pub mod stats;
 pub mod tables;
 
 pub use error::{ExperimentError, Result};
