@@ -9,7 +9,7 @@ use fastslow_io::{Log, Table};
 use fastslow_learn::{Axis, Block, LEARNER_NAMES, LearnerConfig, RunMetrics, evaluate_sequence};
 use rayon::prelude::*;
 
-use crate::claims::median;
+use fastslow_experiments::aggregate::median;
 
 /// Arguments of `fastslow eval`.
 #[derive(clap::Args, Debug)]

@@ -4,7 +4,6 @@
 //! Every failure is one clear line on stderr naming the file, column or flag, and a non-zero
 //! exit status.
 
-mod claims;
 mod eval;
 mod fit;
 mod reproduce;
@@ -32,6 +31,8 @@ enum Command {
     Run(reproduce::RunArgs),
     /// Merge the result folders of a sharded sweep into the same tables and figures.
     Merge(reproduce::MergeArgs),
+    /// Recompute the tables, claims and figures of a results folder without rerunning anything.
+    Report(reproduce::ReportArgs),
     /// Drive the simulated Grizzly with the baseline follower and write a log (CSV or Parquet).
     Simulate(simulate::SimulateArgs),
 }
@@ -44,6 +45,7 @@ fn main() {
         Command::Reproduce(args) => reproduce::reproduce(&args),
         Command::Run(args) => reproduce::run(&args),
         Command::Merge(args) => reproduce::merge(&args),
+        Command::Report(args) => reproduce::report_dir(&args),
         Command::Simulate(args) => simulate::run(&args),
     };
     if let Err(e) = result {

@@ -1,22 +1,21 @@
-//! `fastslow reproduce`, `fastslow run` and `fastslow merge`: the paper's experiments on the
-//! simulated Grizzly, a user's scenario, and the union of a sharded sweep.
+//! `fastslow reproduce`, `fastslow run`, `fastslow merge` and `fastslow report`: the paper's
+//! experiments on the simulated Grizzly, a user's scenario, the union of a sharded sweep, and the
+//! tables, claims and figures of a results folder recomputed without rerunning anything.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use fastslow_experiments::closed_loop::{ClosedLoopUnit, fig5_data, fig6_data, fig7_data};
-use fastslow_experiments::plot::{FigureFiles, fig5_lateral_error, fig6_rms_per_run, fig7_paths};
-use fastslow_experiments::predictive::{PredictiveRun, reproduce_predictive};
-use fastslow_experiments::scenario::{BUILTIN_NAMES, Kind};
-use fastslow_experiments::{Manifest, Scenario, Shard, UnitSpec, drive, output, run_units, tables};
-
-use crate::claims;
+use fastslow_experiments::closed_loop::ClosedLoopUnit;
+use fastslow_experiments::report::{Finished, report, run_experiment, top_summary};
+use fastslow_experiments::scenario::{ABLATION_NAMES, BUILTIN_NAMES, Kind, Overrides};
+use fastslow_experiments::{Manifest, Scenario, Shard, output};
 
 /// Arguments of `fastslow reproduce`.
 #[derive(clap::Args, Debug)]
 pub struct ReproduceArgs {
-    /// Experiment: fig4, fig5, fig6, fig7, timing, or all.
+    /// Experiment: fig4, fig5, fig6, fig7, timing, all (the paper's), or ablations (the shipped
+    /// ablation sweeps; not part of all), or one ablation scenario by name.
     #[arg(default_value = "all")]
     experiment: String,
     #[command(flatten)]
@@ -44,15 +43,18 @@ pub struct CommonArgs {
     /// Output folder; each experiment goes to OUT/<name>/.
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// Reduced runs and learners (for tests and a first look; not the paper's experiment).
+    /// Reduced runs, replicates and learners (for tests and a first look; not the paper's experiment).
     #[arg(long)]
     quick: bool,
-    /// QP backend instead of the scenario's: clarabel or osqp.
-    #[arg(long)]
-    backend: Option<String>,
-    /// Parallel work units (threads).
+    /// QP backend(s) instead of the scenario's, comma separated.
+    #[arg(long, value_delimiter = ',')]
+    backend: Option<Vec<String>>,
+    /// Parallel work units (threads); at most the number of cores unless --oversubscribe.
     #[arg(long, default_value_t = 2)]
     jobs: usize,
+    /// Allow --jobs above the number of cores.
+    #[arg(long)]
+    oversubscribe: bool,
     /// Base seed instead of the scenario's.
     #[arg(long)]
     seed: Option<u64>,
@@ -70,111 +72,179 @@ pub struct MergeArgs {
     /// Where the merged experiments go.
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// Parallel threads for redrawing (nothing is recomputed).
-    #[arg(long, default_value_t = 2)]
-    jobs: usize,
+    /// Replace results already in --out.
+    #[arg(long)]
+    force: bool,
 }
 
-/// What one experiment produced, for the top-level summary.
-pub struct Outcome {
-    pub name: String,
-    pub dir: PathBuf,
-    pub claims: Vec<claims::Claim>,
-    pub complete: bool,
+/// Arguments of `fastslow report`.
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// A results folder: one experiment's (it holds manifest.json) or a folder of them (a --out).
+    dir: PathBuf,
 }
 
-fn apply_overrides(mut s: Scenario, common: &CommonArgs) -> Result<Scenario> {
-    if common.quick {
-        s = s.quick()?;
+/// Most memory the unit results of one invocation may be estimated to need.
+const MEMORY_LIMIT_BYTES: u64 = 8 << 30;
+
+impl CommonArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            learners: None,
+            propagators: None,
+            backends: self.backend.clone(),
+            seed: self.seed,
+            quick: self.quick,
+        }
     }
-    if let Some(b) = &common.backend {
-        s.backends = vec![b.clone()];
+
+    /// `--jobs`, checked against the machine.
+    fn jobs(&self) -> Result<usize> {
+        if self.jobs == 0 {
+            bail!("--jobs: must be at least 1");
+        }
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if self.jobs > cores && !self.oversubscribe {
+            bail!(
+                "--jobs {}: this machine has {cores} cores; more threads than cores only slow the units down (pass --oversubscribe to insist)",
+                self.jobs
+            );
+        }
+        Ok(self.jobs)
     }
-    if let Some(seed) = common.seed {
-        s.seeds.base = seed;
+}
+
+/// Creates `out` and checks it can be written, before any unit runs.
+fn ensure_writable(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("--out {}: cannot create the folder", out.display()))?;
+    let probe = out.join(format!(".fastslow-write-test.{}", std::process::id()));
+    std::fs::write(&probe, b"ok")
+        .with_context(|| format!("--out {}: cannot write into the folder", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Checks the resources of the scenarios before anything runs.
+fn check_resources(scenarios: &[Scenario], shard: Shard) -> Result<()> {
+    let mut bytes: u64 = 0;
+    for s in scenarios {
+        let units = shard.select(s.units()).len();
+        bytes = bytes.saturating_add(s.memory_estimate(units));
     }
-    s.validate(Path::new(&format!("scenario {}", s.name)))?;
-    Ok(s)
+    if bytes > MEMORY_LIMIT_BYTES {
+        bail!(
+            "the unit results would need about {:.1} GiB of memory (limit {} GiB): fewer runs, replicates, settings or timing steps, or split the work with --shard",
+            bytes as f64 / (1u64 << 30) as f64,
+            MEMORY_LIMIT_BYTES >> 30
+        );
+    }
+    Ok(())
+}
+
+/// Runs `scenarios` into `out` and reports each on stderr.
+fn run_all(scenarios: &[Scenario], common: &CommonArgs) -> Result<Vec<Finished>> {
+    let shard = Shard::parse(&common.shard).context("--shard")?;
+    let jobs = common.jobs()?;
+    check_resources(scenarios, shard)?;
+    ensure_writable(&common.out)?;
+    let mut finished = Vec::new();
+    for scenario in scenarios {
+        let t = Instant::now();
+        let f = run_experiment(scenario, &common.out, shard, jobs)?;
+        eprintln!(
+            "{}: {} units ({} computed, {} resumed) in {:.1} s -> {}",
+            f.name,
+            f.units,
+            f.computed,
+            f.units - f.computed,
+            t.elapsed().as_secs_f64(),
+            f.dir.display()
+        );
+        finished.push(f);
+    }
+    Ok(finished)
+}
+
+/// Fails when a run spent most of its steps on the fallback plan (the summary lists them).
+fn check_flagged(finished: &[Finished]) -> Result<()> {
+    let flagged: Vec<&String> = finished.iter().flat_map(|f| f.flagged.iter()).collect();
+    if let Some(first) = flagged.first() {
+        bail!(
+            "{} run(s) spent most control steps on the fallback plan (the controller failed to solve): {first}{}; see the summary",
+            flagged.len(),
+            if flagged.len() > 1 { ", …" } else { "" }
+        );
+    }
+    Ok(())
+}
+
+fn write_top_summary(out: &Path, finished: &[Finished], quick: bool, secs: f64) -> Result<()> {
+    let md = top_summary(finished, quick, secs, "");
+    fastslow_io::write_atomic(out.join("summary.md"), md.as_bytes())?;
+    // The same text with links from the repository root, to be copied to REPRODUCTION.md.
+    let prefix = format!("{}/", out.display());
+    let md = top_summary(finished, quick, secs, &prefix);
+    fastslow_io::write_atomic(out.join("REPRODUCTION.md"), md.as_bytes())?;
+    Ok(())
 }
 
 pub fn reproduce(args: &ReproduceArgs) -> Result<()> {
     let names: Vec<&str> = match args.experiment.as_str() {
         "all" => BUILTIN_NAMES.to_vec(),
-        n if BUILTIN_NAMES.contains(&n) => vec![n],
+        "ablations" => ABLATION_NAMES.to_vec(),
+        n if BUILTIN_NAMES.contains(&n) || ABLATION_NAMES.contains(&n) => vec![n],
         n => bail!(
-            "unknown experiment '{n}' (expected one of {}, all)",
-            BUILTIN_NAMES.join(", ")
+            "unknown experiment '{n}' (expected one of {}, all, ablations, or one of {})",
+            BUILTIN_NAMES.join(", "),
+            ABLATION_NAMES.join(", ")
         ),
     };
-    let shard = Shard::parse(&args.common.shard).context("--shard")?;
     let start = Instant::now();
-    let mut outcomes = Vec::new();
-    for name in &names {
-        let scenario = apply_overrides(Scenario::builtin(name)?, &args.common)?;
-        let t = Instant::now();
-        let o = run_scenario(
-            &scenario,
-            &args.common.out,
-            shard,
-            args.common.jobs,
-            args.common.quick,
-        )?;
-        eprintln!(
-            "{name}: done in {:.1} s -> {}",
-            t.elapsed().as_secs_f64(),
-            o.dir.display()
-        );
-        outcomes.push(o);
-    }
-    if args.experiment == "all" {
+    let overrides = args.common.overrides();
+    let scenarios: Vec<Scenario> = names
+        .iter()
+        .map(|n| Scenario::builtin(n)?.with_overrides(&overrides))
+        .collect::<fastslow_experiments::Result<_>>()?;
+    let finished = run_all(&scenarios, &args.common)?;
+    if names.len() > 1 {
         let secs = start.elapsed().as_secs_f64();
-        let md = claims::top_summary(&outcomes, args.common.quick, secs, "");
-        fastslow_io::write_atomic(args.common.out.join("summary.md"), md.as_bytes())?;
-        // The same text with links from the repository root, to be copied to REPRODUCTION.md.
-        let prefix = format!("{}/", args.common.out.display());
-        let md = claims::top_summary(&outcomes, args.common.quick, secs, &prefix);
-        fastslow_io::write_atomic(args.common.out.join("REPRODUCTION.md"), md.as_bytes())?;
+        write_top_summary(&args.common.out, &finished, args.common.quick, secs)?;
         eprintln!(
-            "all: {:.1} s; summary in {}",
-            start.elapsed().as_secs_f64(),
+            "{}: {secs:.1} s; summary in {}",
+            args.experiment,
             args.common.out.join("summary.md").display()
         );
     }
-    Ok(())
+    check_flagged(&finished)
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
-    let mut scenario = Scenario::load(&args.scenario)?;
-    if let Some(l) = &args.learner {
-        scenario.learners = l.clone();
-    }
-    if let Some(p) = &args.propagator {
-        scenario.propagators = p.clone();
-    }
-    let scenario = apply_overrides(scenario, &args.common)?;
-    let shard = Shard::parse(&args.common.shard).context("--shard")?;
-    let o = run_scenario(
-        &scenario,
-        &args.common.out,
-        shard,
-        args.common.jobs,
-        args.common.quick,
-    )?;
+    let overrides = Overrides {
+        learners: args.learner.clone(),
+        propagators: args.propagator.clone(),
+        ..args.common.overrides()
+    };
+    let scenario = Scenario::load(&args.scenario)?.with_overrides(&overrides)?;
+    let finished = run_all(std::slice::from_ref(&scenario), &args.common)?;
+    let f = &finished[0];
     if scenario.kind != Kind::Predictive {
-        for u in shard.select(scenario.units()) {
-            let unit: ClosedLoopUnit = fastslow_experiments::harness::read_unit(&o.dir, &u.id)
-                .with_context(|| {
-                    format!("{}: unit {} has no readable result", o.dir.display(), u.id)
-                })?;
-            let path = o.dir.join("steps").join(format!("{}.parquet", u.id));
+        for u in Shard::parse(&args.common.shard)?.select(scenario.units()) {
+            let unit: ClosedLoopUnit =
+                fastslow_experiments::harness::read_unit(&f.dir, &u.id, &u.fingerprint)
+                    .with_context(|| {
+                        format!("{}: unit {} has no readable result", f.dir.display(), u.id)
+                    })?;
+            let path = f.dir.join("steps").join(format!("{}.parquet", u.id));
             step_log(&unit)?.write(&path)?;
-            eprintln!("per-step log: {}", path.display());
         }
+        eprintln!("per-step logs: {}", f.dir.join("steps").display());
     }
-    let summary = std::fs::read_to_string(o.dir.join("summary.md")).unwrap_or_default();
+    let summary = std::fs::read_to_string(f.dir.join("summary.md")).unwrap_or_default();
     println!("{summary}");
-    Ok(())
+    check_flagged(&finished)
 }
+
 /// A unit's per-step closed-loop log in the log format of SPEC §6 (measured state and commands,
 /// `vertex`, `x`, `y`, `theta`) plus the controller's view as extra columns (true lateral error,
 /// predicted σ of the contouring error, slack, step time, fallback) and labels (`config`,
@@ -248,135 +318,58 @@ fn step_log(unit: &ClosedLoopUnit) -> Result<fastslow_io::Log> {
 }
 
 pub fn merge(args: &MergeArgs) -> Result<()> {
-    let merged = output::merge(&args.dirs, &args.out)?;
-    let mut outcomes = Vec::new();
+    ensure_writable(&args.out)?;
+    let merged = output::merge(&args.dirs, &args.out, args.force)?;
+    let mut finished = Vec::new();
     for m in &merged {
-        // Every unit file is now in out/<name>/units: running the scenario resumes them all,
-        // recomputing nothing, and redraws the tables, figures and summary.
-        let o = run_scenario(
-            &m.manifest.scenario,
-            &args.out,
-            Shard::ALL,
-            args.jobs,
-            m.manifest.quick,
-        )?;
+        let f = report(&m.dir)?;
         eprintln!(
             "merged {} ({} units) -> {}",
             m.name,
             m.units,
-            o.dir.display()
+            f.dir.display()
         );
-        outcomes.push(o);
+        finished.push(f);
     }
     if merged.len() > 1 {
         let quick = merged.iter().any(|m| m.manifest.quick);
-        let md = claims::top_summary(&outcomes, quick, 0.0, "");
-        fastslow_io::write_atomic(args.out.join("summary.md"), md.as_bytes())?;
+        write_top_summary(&args.out, &finished, quick, 0.0)?;
     }
     Ok(())
 }
 
-/// Runs this shard's units of one scenario into `out/<name>/` and writes its table, figures,
-/// summary and manifest.
-pub fn run_scenario(
-    scenario: &Scenario,
-    out: &Path,
-    shard: Shard,
-    jobs: usize,
-    quick: bool,
-) -> Result<Outcome> {
-    if jobs == 0 {
-        bail!("--jobs: must be at least 1");
+pub fn report_dir(args: &ReportArgs) -> Result<()> {
+    let dirs: Vec<PathBuf> = if Manifest::path(&args.dir).is_file() {
+        vec![args.dir.clone()]
+    } else {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(&args.dir)
+            .with_context(|| format!("cannot read {}", args.dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| Manifest::path(p).is_file())
+            .collect();
+        v.sort();
+        v
+    };
+    if dirs.is_empty() {
+        bail!(
+            "{} holds no results (no manifest.json in it or its subfolders)",
+            args.dir.display()
+        );
     }
-    let dir = out.join(&scenario.name);
-    let all_units = scenario.units();
-    let units: Vec<UnitSpec> = shard.select(all_units.iter().cloned());
-    let complete = units.len() == all_units.len();
-    let manifest = Manifest::new(scenario, quick, shard);
-    match scenario.kind {
-        Kind::Predictive => {
-            let o = reproduce_predictive(scenario, &units, quick, shard, jobs, &dir)?;
-            let results: Vec<Vec<PredictiveRun>> = predictive_results(&dir, &units)?;
-            let claims = if complete {
-                claims::fig4(&results)
-            } else {
-                Vec::new()
-            };
-            // Rewrite the summary with the claims on top (same table and figure).
-            let notes = claims::notes(&claims, complete, &manifest);
-            output::write_experiment(&dir, &o.table, o.figure.as_slice(), &manifest, &notes)?;
-            Ok(Outcome {
-                name: scenario.name.clone(),
-                dir,
-                claims,
-                complete,
-            })
-        }
-        Kind::ClosedLoop | Kind::Timing => {
-            let outcomes = run_units(&units, jobs, &dir, |u: &UnitSpec| {
-                drive::run_closed_loop_unit(scenario, u)
-            })?;
-            let results: Vec<(String, ClosedLoopUnit)> =
-                outcomes.into_iter().map(|o| (o.id, o.result)).collect();
-            let table = tables::closed_loop_table(&results)?;
-            let unit_results: Vec<ClosedLoopUnit> =
-                results.iter().map(|(_, u)| u.clone()).collect();
-            let mut figures: Vec<FigureFiles> = Vec::new();
-            let mut claims = Vec::new();
-            if complete && !unit_results.is_empty() {
-                match (scenario.kind, scenario.name.as_str()) {
-                    (Kind::Timing, _) => claims = claims::timing(&unit_results),
-                    (_, "fig7") => {
-                        figures.push(fig7_paths(
-                            &dir,
-                            "fig7",
-                            &fig7_data(scenario, &unit_results[0])?,
-                        )?);
-                        claims = claims::fig7(&unit_results[0]);
-                    }
-                    (_, "fig6") => {
-                        figures.push(fig6_rms_per_run(
-                            &dir,
-                            "fig6",
-                            &fig6_data(scenario, &unit_results)?,
-                        )?);
-                        claims = claims::fig56(scenario, &unit_results);
-                    }
-                    _ => {
-                        figures.push(fig5_lateral_error(
-                            &dir,
-                            "fig5",
-                            &fig5_data(scenario, &unit_results)?,
-                        )?);
-                        if scenario.disturbance.is_some() {
-                            figures.push(fig6_rms_per_run(
-                                &dir,
-                                "fig6",
-                                &fig6_data(scenario, &unit_results)?,
-                            )?);
-                        }
-                        claims = claims::fig56(scenario, &unit_results);
-                    }
-                }
-            }
-            let notes = claims::notes(&claims, complete, &manifest);
-            output::write_experiment(&dir, &table, &figures, &manifest, &notes)?;
-            Ok(Outcome {
-                name: scenario.name.clone(),
-                dir,
-                claims,
-                complete,
-            })
-        }
+    let mut finished = Vec::new();
+    for d in &dirs {
+        let f = report(d)?;
+        eprintln!(
+            "{}: {} units -> {}",
+            f.name,
+            f.units,
+            f.dir.join("summary.md").display()
+        );
+        finished.push(f);
     }
-}
-
-fn predictive_results(dir: &Path, units: &[UnitSpec]) -> Result<Vec<Vec<PredictiveRun>>> {
-    units
-        .iter()
-        .map(|u| {
-            fastslow_experiments::harness::read_unit::<Vec<PredictiveRun>>(dir, &u.id)
-                .with_context(|| format!("{}: unit {} has no readable result", dir.display(), u.id))
-        })
-        .collect()
+    if dirs.len() > 1 {
+        let quick = finished.iter().any(|f| f.scenario.is_quick());
+        write_top_summary(&args.dir, &finished, quick, 0.0)?;
+    }
+    Ok(())
 }

@@ -30,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..PlantConfig::default()
         };
         let mut plant = Plant::new(&course, cfg)?;
-        let log = simulate_run(&mut plant, &PurePursuit::new(s.desired_speed), run, 600.0)?;
+        let log = simulate_run(&mut plant, &PurePursuit::new(s.desired_speed()), run, 600.0)?;
         let mut r = ClosedLoopRun {
             run,
             config: "nominal".into(),

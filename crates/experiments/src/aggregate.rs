@@ -103,6 +103,13 @@ pub fn rms(xs: &[f64]) -> Result<f64> {
     Ok((xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64).sqrt())
 }
 
+/// Median of the finite values (NaN when there are none), numpy's interpolation convention.
+pub fn median(mut xs: Vec<f64>) -> f64 {
+    xs.retain(|x| x.is_finite());
+    xs.sort_by(f64::total_cmp);
+    percentile(&xs, 0.5)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -229,10 +229,11 @@ pub fn fig5_data(scenario: &Scenario, units: &[ClosedLoopUnit]) -> Result<Fig5Da
     Ok(Fig5Data {
         title: format!(
             "Lateral error along the path, mean ± 1 std over {} runs ({} m/s)",
-            scenario.runs, scenario.desired_speed
+            scenario.runs,
+            scenario.desired_speed()
         ),
         series,
-        disturbance: scenario.disturbance.map(|d| Disturbance {
+        disturbance: scenario.disturbance().map(|d| Disturbance {
             vertex: d.from_vertex,
             label: format!(
                 "turn-rate commands × {} from vertex {}",
@@ -262,7 +263,7 @@ pub fn fig6_data(scenario: &Scenario, units: &[ClosedLoopUnit]) -> Result<Fig6Da
             points,
         });
     }
-    let what = match scenario.disturbance {
+    let what = match scenario.disturbance() {
         Some(d) => format!(", turn rate × {} from vertex {}", d.factor, d.from_vertex),
         None => String::new(),
     };
@@ -304,7 +305,7 @@ pub fn fig7_data(scenario: &Scenario, unit: &ClosedLoopUnit) -> Result<Fig7Data>
             unit.runs.len(),
             course.path().length(),
             scenario.course,
-            scenario.desired_speed,
+            scenario.desired_speed(),
             unit.learner
         ),
         reference,

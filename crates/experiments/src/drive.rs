@@ -17,8 +17,8 @@
 use std::time::Instant;
 
 use fastslow_dynamics::{DT, RobotModel};
-use fastslow_learn::{ActuatorSample, LearnerConfig, ModelQuery, learner_by_name};
-use fastslow_mpc::{MpcConfig, MpcController};
+use fastslow_learn::{ActuatorSample, ModelQuery, learner_by_name};
+use fastslow_mpc::MpcController;
 use fastslow_sim::{Configuration, Course, Disturbance, Plant, PlantConfig};
 
 use crate::closed_loop::{ClosedLoopRun, ClosedLoopUnit};
@@ -33,35 +33,6 @@ fn failed(what: &str, e: impl std::fmt::Display) -> ExperimentError {
         what: what.to_string(),
         message: e.to_string(),
     }
-}
-
-/// The MPC configuration of a scenario: the paper's (VI-A) with the scenario's desired speed,
-/// backend, propagator and weight overrides.
-pub fn mpc_config(scenario: &Scenario, unit: &UnitSpec) -> MpcConfig {
-    let mut c = MpcConfig::paper();
-    c.desired_speed = scenario.desired_speed;
-    c.backend = unit.backend.clone();
-    c.propagator = unit.propagator.clone();
-    c.propagator_seed = unit.seed;
-    c.horizon = scenario.horizon_steps();
-    let w = &scenario.weights;
-    let set = |dst: &mut f64, v: Option<f64>| {
-        if let Some(v) = v {
-            *dst = v;
-        }
-    };
-    set(&mut c.weights.lag, w.lag);
-    set(&mut c.weights.contouring, w.contouring);
-    set(&mut c.weights.heading, w.heading);
-    set(&mut c.weights.speed, w.speed);
-    set(&mut c.weights.turn_rate, w.turn_rate);
-    set(&mut c.weights.v_cmd, w.v_cmd);
-    set(&mut c.weights.omega_cmd, w.omega_cmd);
-    set(&mut c.weights.progress, w.progress);
-    set(&mut c.weights.v_cmd_rate, w.v_cmd_rate);
-    set(&mut c.weights.omega_cmd_rate, w.omega_cmd_rate);
-    set(&mut c.weights.progress_rate, w.progress_rate);
-    c
 }
 
 /// Runs one unit (a learner's run sequence with one propagator and backend) in closed loop.
@@ -81,7 +52,8 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
     }
     let course = Course::by_name(&scenario.course).map_err(|e| failed("course", e))?;
     let configs = scenario.configuration_per_run()?;
-    let cfg = LearnerConfig::default();
+    let setting = scenario.setting(unit);
+    let cfg = setting.learner;
     let static_model = learner_by_name("static", &cfg)
         .and_then(|mut l| {
             l.model(&ModelQuery {
@@ -91,12 +63,12 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
         })
         .map_err(|e| failed("static prior", e))?;
     let mut learner = learner_by_name(&unit.learner, &cfg).map_err(|e| failed("learner", e))?;
-    let mpc_cfg = mpc_config(scenario, unit);
+    let mpc_cfg = scenario.mpc_config(unit);
     let mut mpc = MpcController::new(mpc_cfg.clone(), course.path().clone())
         .map_err(|e| failed("controller", e))?;
     // Vertices the horizon covers at the desired speed (the upcoming section of Sec. IV-B).
     let spacing = course.path().mean_spacing();
-    let upcoming = ((scenario.desired_speed * mpc_cfg.horizon as f64 * DT) / spacing).ceil() as u32;
+    let upcoming = ((setting.desired_speed * mpc_cfg.horizon as f64 * DT) / spacing).ceil() as u32;
     let max_steps = match scenario.kind {
         Kind::Timing => scenario.timing_steps as usize,
         _ => (MAX_RUN_TIME / DT) as usize,
@@ -108,12 +80,12 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
             config.parse().map_err(|e| failed("configuration", e))?;
         let plant_cfg = PlantConfig {
             configuration,
-            disturbance: scenario.disturbance.map(|d| Disturbance {
+            disturbance: setting.disturbance.map(|d| Disturbance {
                 omega_factor: d.factor,
                 from_vertex: d.from_vertex as usize,
             }),
             seed: scenario.plant_seed(unit.replicate, run),
-            ..PlantConfig::default()
+            ..setting.plant
         };
         let mut plant = Plant::new(&course, plant_cfg).map_err(|e| failed("plant", e))?;
         mpc.reset();

@@ -24,11 +24,16 @@ use serde::{Deserialize, Serialize};
 use crate::atomic::write_atomic;
 use crate::error::{ExperimentError, Result};
 
-/// Something the harness can run: it only needs a stable, unique, file-name-safe id.
+/// Something the harness can run: a stable, unique, file-name-safe id and a fingerprint of
+/// what determines its result.
 pub trait WorkUnit: Sync {
     /// Unique id within a sweep; names the unit's result file, so it must be stable across
     /// restarts and machines and contain no path separator.
     fn id(&self) -> &str;
+
+    /// Fingerprint of everything that determines the unit's result (settings, seeds, version):
+    /// a result file is reused only when its recorded fingerprint equals this one.
+    fn fingerprint(&self) -> &str;
 }
 
 /// `--shard K/N`: this process runs the units whose 0-based index `i` has `i mod N == K - 1`.
@@ -137,13 +142,32 @@ pub fn shard_plan(
         .collect()
 }
 
-/// What a result file holds: the unit id (checked on resume) and the result.
+/// What a result file holds: the unit id and fingerprint (both checked on resume) and the
+/// result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UnitRecord<R> {
     /// Id of the unit that produced the result.
     pub unit: String,
+    /// [`WorkUnit::fingerprint`] of the unit that produced it (empty in files written before
+    /// fingerprints existed, which therefore never match).
+    #[serde(default)]
+    pub fingerprint: String,
     /// The result.
     pub result: R,
+}
+
+/// What a unit's result file says about a unit.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stored<R> {
+    /// No readable file: the unit has not run.
+    Missing,
+    /// A file for this id made under other settings (or by another version): stale.
+    Stale {
+        /// The fingerprint recorded in the file.
+        found: String,
+    },
+    /// The unit's own result.
+    Fresh(R),
 }
 
 /// One unit's result as returned by [`run_units`].
@@ -162,12 +186,32 @@ pub fn unit_path(out_dir: &Path, id: &str) -> PathBuf {
     out_dir.join("units").join(format!("{id}.json"))
 }
 
-/// Reads a finished unit's result; `None` when the file is missing, unreadable, does not parse
-/// as `R` or belongs to another unit (all of which mean: run it again).
-pub fn read_unit<R: DeserializeOwned>(out_dir: &Path, id: &str) -> Option<R> {
-    let text = std::fs::read_to_string(unit_path(out_dir, id)).ok()?;
-    let rec: UnitRecord<R> = serde_json::from_str(&text).ok()?;
-    (rec.unit == id).then_some(rec.result)
+/// Reads a finished unit's result when it was made by exactly this unit (same id and
+/// fingerprint); `None` when the file is missing, unreadable, does not parse as `R`, belongs to
+/// another unit or is stale (all of which mean: run it again).
+pub fn read_unit<R: DeserializeOwned>(out_dir: &Path, id: &str, fingerprint: &str) -> Option<R> {
+    match stored_unit(out_dir, id, fingerprint) {
+        Stored::Fresh(r) => Some(r),
+        _ => None,
+    }
+}
+
+/// What `out_dir` holds for the unit `id` with `fingerprint` (see [`Stored`]).
+pub fn stored_unit<R: DeserializeOwned>(out_dir: &Path, id: &str, fingerprint: &str) -> Stored<R> {
+    let Ok(text) = std::fs::read_to_string(unit_path(out_dir, id)) else {
+        return Stored::Missing;
+    };
+    let Ok(rec) = serde_json::from_str::<UnitRecord<R>>(&text) else {
+        return Stored::Stale {
+            found: "unreadable".into(),
+        };
+    };
+    if rec.unit != id || rec.fingerprint != fingerprint {
+        return Stored::Stale {
+            found: rec.fingerprint,
+        };
+    }
+    Stored::Fresh(rec.result)
 }
 
 /// Runs `units` on a pool of `jobs` threads (`0` = one per core), writing each result to
@@ -195,6 +239,52 @@ where
     E: Display,
     F: Fn(&U) -> std::result::Result<R, E> + Sync,
 {
+    run_units_cached(units, jobs, out_dir, None, f)
+}
+
+/// Path of the result with `fingerprint` in a fingerprint cache folder.
+pub fn cache_path(cache_dir: &Path, fingerprint: &str) -> PathBuf {
+    cache_dir.join(format!("{fingerprint}.json"))
+}
+
+/// As [`run_units`], with a cache of results by fingerprint shared by the experiments of one
+/// output folder: a unit whose fingerprint is in `cache` takes that result instead of
+/// computing it (the fingerprint covers everything that determines a result and not the unit's
+/// name, so two scenarios that drive the same runs — `fig5` and `fig6` — compute them once), and
+/// every computed result is added to the cache (a hard link to the unit file where possible).
+///
+/// # Errors
+/// As [`run_units`].
+pub fn run_units_cached<U, R, E, F>(
+    units: &[U],
+    jobs: usize,
+    out_dir: &Path,
+    cache: Option<&Path>,
+    f: F,
+) -> Result<Vec<UnitOutcome<R>>>
+where
+    U: WorkUnit,
+    R: Serialize + DeserializeOwned + Send,
+    E: Display,
+    F: Fn(&U) -> std::result::Result<R, E> + Sync,
+{
+    let from_cache = |u: &U| -> Option<R> {
+        let dir = cache?;
+        let text = std::fs::read_to_string(cache_path(dir, u.fingerprint())).ok()?;
+        let rec: UnitRecord<R> = serde_json::from_str(&text).ok()?;
+        (rec.fingerprint == u.fingerprint()).then_some(rec.result)
+    };
+    let to_cache = |u: &U| {
+        if let Some(dir) = cache
+            && std::fs::create_dir_all(dir).is_ok()
+        {
+            let target = cache_path(dir, u.fingerprint());
+            let _ = std::fs::remove_file(&target);
+            if std::fs::hard_link(unit_path(out_dir, u.id()), &target).is_err() {
+                let _ = std::fs::copy(unit_path(out_dir, u.id()), &target);
+            }
+        }
+    };
     let mut seen = HashSet::new();
     for u in units {
         let id = u.id();
@@ -218,26 +308,45 @@ where
             message: e.to_string(),
         })?;
 
-    let progress = progress_bar(units.len() as u64);
+    let progress = Progress::new(units.len());
     let resumed_count = AtomicUsize::new(0);
     let results: Vec<Result<UnitOutcome<R>>> = pool.install(|| {
         units
             .par_iter()
             .map(|u| {
                 let id = u.id();
-                let out = if let Some(result) = read_unit::<R>(out_dir, id) {
+                let stored = stored_unit::<R>(out_dir, id, u.fingerprint());
+                if let Stored::Stale { found } = &stored {
+                    progress.println(&format!(
+                        "unit {id}: the result in {} was made under other settings or by another version (fingerprint {} ≠ {}); recomputing it",
+                        unit_path(out_dir, id).display(),
+                        if found.is_empty() { "none" } else { found },
+                        u.fingerprint()
+                    ));
+                }
+                let out = if let Stored::Fresh(result) = stored {
                     resumed_count.fetch_add(1, Ordering::Relaxed);
                     Ok(UnitOutcome {
                         id: id.to_string(),
                         result,
                         resumed: true,
                     })
+                } else if let Some(result) = from_cache(u) {
+                    resumed_count.fetch_add(1, Ordering::Relaxed);
+                    write_unit(out_dir, id, u.fingerprint(), &result).map(|()| UnitOutcome {
+                        id: id.to_string(),
+                        result,
+                        resumed: true,
+                    })
                 } else {
                     match f(u) {
-                        Ok(result) => write_unit(out_dir, id, &result).map(|()| UnitOutcome {
-                            id: id.to_string(),
-                            result,
-                            resumed: false,
+                        Ok(result) => write_unit(out_dir, id, u.fingerprint(), &result).map(|()| {
+                            to_cache(u);
+                            UnitOutcome {
+                                id: id.to_string(),
+                                result,
+                                resumed: false,
+                            }
                         }),
                         Err(e) => Err(ExperimentError::Unit {
                             unit: id.to_string(),
@@ -245,12 +354,12 @@ where
                         }),
                     }
                 };
-                progress.inc(1);
+                progress.inc();
                 out
             })
             .collect()
     });
-    progress.finish_and_clear();
+    progress.finish();
 
     let mut ok = Vec::with_capacity(results.len());
     let mut failed: Vec<ExperimentError> = Vec::new();
@@ -282,10 +391,11 @@ where
 }
 
 /// Writes one unit's result record atomically.
-fn write_unit<R: Serialize>(out_dir: &Path, id: &str, result: &R) -> Result<()> {
+fn write_unit<R: Serialize>(out_dir: &Path, id: &str, fingerprint: &str, result: &R) -> Result<()> {
     let path = unit_path(out_dir, id);
     let rec = UnitRecord {
         unit: id.to_string(),
+        fingerprint: fingerprint.to_string(),
         result,
     };
     let text = serde_json::to_string_pretty(&rec).map_err(|e| ExperimentError::Json {
@@ -300,18 +410,72 @@ pub fn progress_enabled() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("CI").is_none()
 }
 
-/// A unit progress bar on standard error, or a hidden one (see [`progress_enabled`]).
-fn progress_bar(len: u64) -> indicatif::ProgressBar {
-    if !progress_enabled() {
-        return indicatif::ProgressBar::hidden();
+/// Progress of a sweep on standard error: a bar on a terminal ([`progress_enabled`]), otherwise
+/// a line at most every [`PROGRESS_PERIOD_S`] seconds (and at the end), so long runs in batch
+/// logs show signs of life without flooding them.
+struct Progress {
+    bar: indicatif::ProgressBar,
+    total: usize,
+    done: AtomicUsize,
+    start: std::time::Instant,
+    last_line: std::sync::Mutex<std::time::Instant>,
+}
+
+/// Seconds between two progress lines when standard error is not a terminal.
+pub const PROGRESS_PERIOD_S: f64 = 30.0;
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        let bar = if progress_enabled() {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} units, eta {eta}",
+            ) {
+                bar.set_style(style.progress_chars("=> "));
+            }
+            bar
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        let now = std::time::Instant::now();
+        Progress {
+            bar,
+            total,
+            done: AtomicUsize::new(0),
+            start: now,
+            last_line: std::sync::Mutex::new(now),
+        }
     }
-    let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:40}] {pos}/{len} units, eta {eta}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
+
+    fn println(&self, line: &str) {
+        if self.bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.bar.println(line);
+        }
     }
-    bar
+
+    fn inc(&self) {
+        self.bar.inc(1);
+        let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        if self.bar.is_hidden() && done < self.total {
+            let Ok(mut last) = self.last_line.lock() else {
+                return;
+            };
+            if last.elapsed().as_secs_f64() >= PROGRESS_PERIOD_S {
+                *last = std::time::Instant::now();
+                eprintln!(
+                    "progress: {done}/{} units after {:.0} s",
+                    self.total,
+                    self.start.elapsed().as_secs_f64()
+                );
+            }
+        }
+    }
+
+    fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
 }
 
 #[cfg(test)]

@@ -34,6 +34,7 @@
 
 pub mod aggregate;
 pub mod atomic;
+pub mod claims;
 pub mod closed_loop;
 pub mod drive;
 mod error;
@@ -42,8 +43,10 @@ pub mod manifest;
 pub mod output;
 pub mod plot;
 pub mod predictive;
+pub mod report;
 pub mod scenario;
 pub mod stats;
+pub mod sweep;
 pub mod tables;
 
 pub use error::{ExperimentError, Result};

@@ -8,24 +8,48 @@ use serde::{Deserialize, Serialize};
 use crate::atomic::write_atomic;
 use crate::error::{ExperimentError, Result};
 use crate::harness::Shard;
-use crate::scenario::Scenario;
+use crate::scenario::{Origin, Overrides, Scenario, UnitSpec};
+
+/// One unit of a result folder, as the manifest lists it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ManifestUnit {
+    /// The unit's seed.
+    pub seed: u64,
+    /// Its fingerprint ([`Scenario::fingerprint`]).
+    pub fingerprint: String,
+}
 
 /// Contents of `OUT/<name>/manifest.json`.
 ///
 /// It holds no time stamp on purpose: the same command on the same revision writes the same
-/// manifest, so result folders can be compared byte for byte.
+/// manifest, so result folders can be compared byte for byte. It lists the units **actually in
+/// the folder's table**, each with its fingerprint, so a folder cannot claim settings its
+/// results were not made with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
-    /// The scenario exactly as run (after `--quick` reductions).
-    pub scenario: Scenario,
+    /// Scenario name.
+    pub name: String,
+    /// Its description.
+    pub description: String,
+    /// Where the scenario came from.
+    pub origin: Origin,
+    /// Command-line overrides applied to it.
+    pub overrides: Overrides,
+    /// The command that reproduces the folder ([`Scenario::reproduce_command`]).
+    pub reproduce: String,
+    /// The scenario document exactly as run (after overrides and `--quick`); rebuild the
+    /// scenario with [`Manifest::scenario`].
+    pub document: toml::Table,
     /// Whether `--quick` reductions were applied.
     pub quick: bool,
     /// The shard this process ran (`"K/N"`), `"1/1"` for a whole sweep.
     pub shard: String,
     /// Base seed of the scenario.
     pub base_seed: u64,
-    /// Seed of every unit of the scenario (all shards), by unit id.
-    pub unit_seeds: BTreeMap<String, u64>,
+    /// Swept keys (the table has one column per key).
+    pub swept: Vec<String>,
+    /// The units whose results the table holds, by id.
+    pub units: BTreeMap<String, ManifestUnit>,
     /// QP backends used.
     pub backends: Vec<String>,
     /// Uncertainty propagators used.
@@ -37,23 +61,53 @@ pub struct Manifest {
 }
 
 impl Manifest {
-    /// The manifest of running `scenario` (already reduced if `quick`) on `shard`.
-    pub fn new(scenario: &Scenario, quick: bool, shard: Shard) -> Manifest {
+    /// The manifest of running `units` of `scenario` (already reduced if quick) on `shard`.
+    pub fn new(scenario: &Scenario, shard: Shard, units: &[UnitSpec]) -> Manifest {
         Manifest {
-            scenario: scenario.clone(),
-            quick,
+            name: scenario.name.clone(),
+            description: scenario.description.clone(),
+            origin: scenario.origin.clone(),
+            overrides: scenario.overrides.clone(),
+            reproduce: scenario.reproduce_command(),
+            document: scenario.document.clone(),
+            quick: scenario.is_quick(),
             shard: shard.to_string(),
             base_seed: scenario.seeds.base,
-            unit_seeds: scenario
-                .units()
-                .into_iter()
-                .map(|u| (u.id, u.seed))
+            swept: scenario
+                .sweep
+                .keys()
+                .iter()
+                .map(|k| k.to_string())
+                .collect(),
+            units: units
+                .iter()
+                .map(|u| {
+                    (
+                        u.id.clone(),
+                        ManifestUnit {
+                            seed: u.seed,
+                            fingerprint: u.fingerprint.clone(),
+                        },
+                    )
+                })
                 .collect(),
             backends: scenario.backends.clone(),
             propagators: scenario.propagators.clone(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
             git_revision: git_revision(),
         }
+    }
+
+    /// The scenario this manifest records, checked again from its document.
+    ///
+    /// # Errors
+    /// As [`Scenario::from_document`] (a manifest from another version may no longer check).
+    pub fn scenario(&self) -> Result<Scenario> {
+        Scenario::from_document(
+            self.document.clone(),
+            self.origin.clone(),
+            self.overrides.clone(),
+        )
     }
 
     /// Path of the manifest in a result folder.
@@ -115,11 +169,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn manifest_round_trips_and_lists_every_unit_seed() {
+    fn manifest_round_trips_and_lists_its_units() {
         let s = Scenario::builtin("timing").unwrap();
-        let m = Manifest::new(&s, false, Shard::parse("2/3").unwrap());
+        let units = s.units();
+        let mine = Shard::parse("2/3").unwrap().select(units.iter().cloned());
+        let m = Manifest::new(&s, Shard::parse("2/3").unwrap(), &mine);
         assert_eq!(m.shard, "2/3");
-        assert_eq!(m.unit_seeds.len(), 4 * 2 * 2);
+        assert_eq!(m.units.len(), mine.len());
+        assert!(m.units.len() < units.len());
         assert_eq!(m.crate_version, env!("CARGO_PKG_VERSION"));
         if let Some(rev) = &m.git_revision {
             assert_eq!(rev.len(), 40);
@@ -127,6 +184,8 @@ mod tests {
         let dir = crate::testutil::scratch_dir("manifest");
         let path = m.write(&dir).unwrap();
         assert!(path.ends_with("manifest.json"));
-        assert_eq!(Manifest::read(&dir).unwrap(), m);
+        let back = Manifest::read(&dir).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.scenario().unwrap(), s);
     }
 }

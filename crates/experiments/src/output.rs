@@ -87,8 +87,7 @@ pub fn summary_markdown(
     manifest: &Manifest,
     notes: &str,
 ) -> String {
-    let s = &manifest.scenario;
-    let mut md = format!("# {}: {}\n\n", s.name, s.description);
+    let mut md = format!("# {}: {}\n\n", manifest.name, manifest.description);
     if manifest.quick {
         md.push_str(
             "> **Quick mode**: reduced runs/learners (`--quick`); not the full experiment.\n\n",
@@ -113,9 +112,8 @@ pub fn summary_markdown(
     }
     md.push_str(&table.to_markdown());
     md.push_str(&format!(
-        "\nReproduce: `fastslow reproduce {}{}` (base seed {}; crate {}, revision {}).\n",
-        s.name,
-        if manifest.quick { " --quick" } else { "" },
+        "\nReproduce: `{}` (base seed {}; crate {}, revision {}).\n",
+        manifest.reproduce,
         manifest.base_seed,
         manifest.crate_version,
         manifest.git_revision.as_deref().unwrap_or("unknown"),
@@ -142,17 +140,22 @@ pub struct MergedExperiment {
 ///
 /// Each of `dirs` is either one experiment's folder (it holds `manifest.json`) or a folder of
 /// experiment folders (a shard's `--out`). For every experiment found: the manifests must agree
-/// (same scenario and `--quick`), unit files are copied into `out/<name>/units/` (the same unit
-/// twice must have identical content), the `table.parquet` parts are stacked and ordered by unit,
-/// every unit listed in the manifest must be present, and `table.parquet`, `table.csv` and
-/// `manifest.json` are written to `out/<name>/`. The caller then redraws figures and writes the
-/// summary from the returned tables.
+/// (same scenario document and overrides), every unit file must carry the fingerprint the
+/// scenario gives that unit (the same unit twice must have identical content), every unit of the
+/// scenario must be present, and the `table.parquet` parts are stacked and ordered by unit.
+/// Everything is read and checked **before anything is written**, so a refused merge leaves
+/// `out` as it was. Then unit files, `table.parquet`, `table.csv` and `manifest.json` are written
+/// to `out/<name>/`; the caller redraws figures and summaries (see `crate::report`).
+///
+/// `out/<name>` must not already hold results unless `force` is set (a merge must not silently
+/// replace a finished folder).
 ///
 /// # Errors
-/// [`ExperimentError::Merge`] for no experiment found, disagreeing manifests, conflicting unit
-/// files or missing units (naming them); [`ExperimentError::Table`] / [`ExperimentError::Io`] /
-/// [`ExperimentError::Json`] when a file cannot be read or written.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<MergedExperiment>> {
+/// [`ExperimentError::Merge`] for no experiment found, disagreeing manifests, stale, conflicting
+/// or missing units (naming them), or a non-empty target without `force`;
+/// [`ExperimentError::Table`] / [`ExperimentError::Io`] / [`ExperimentError::Json`] when a file
+/// cannot be read or written.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Vec<MergedExperiment>> {
     let merge_err = |message: String| ExperimentError::Merge { message };
     // name -> part folders
     let mut parts: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
@@ -178,11 +181,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<MergedExperiment>> {
         }
         for f in found {
             let m = Manifest::read(&f)?;
-            parts.entry(m.scenario.name.clone()).or_default().push(f);
+            parts.entry(m.name.clone()).or_default().push(f);
         }
     }
 
-    let mut merged = Vec::new();
+    // Pass 1: read and check everything.
+    struct Plan {
+        name: String,
+        dir: PathBuf,
+        manifest: Manifest,
+        table: Table,
+        files: BTreeMap<String, Vec<u8>>,
+    }
+    let mut plans = Vec::new();
     for (name, folders) in parts {
         let manifests: Vec<Manifest> = folders
             .iter()
@@ -190,19 +201,28 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<MergedExperiment>> {
             .collect::<Result<_>>()?;
         let first = &manifests[0];
         for (m, f) in manifests.iter().zip(&folders).skip(1) {
-            if m.scenario != first.scenario || m.quick != first.quick {
+            if m.document != first.document || m.overrides != first.overrides {
                 return Err(merge_err(format!(
-                    "`{}` and `{}` ran different versions of scenario `{name}` (scenario or --quick differ)",
+                    "`{}` and `{}` ran different versions of scenario `{name}` (scenario, flags or --quick differ)",
                     folders[0].display(),
                     f.display()
                 )));
             }
         }
+        let scenario = first.scenario()?;
+        let expected: HashMap<String, crate::scenario::UnitSpec> = scenario
+            .units()
+            .into_iter()
+            .map(|u| (u.id.clone(), u))
+            .collect();
         let dir = out.join(&name);
-        let units_dir = dir.join("units");
-        std::fs::create_dir_all(&units_dir)
-            .map_err(|e| ExperimentError::io("cannot create directory", &units_dir, e))?;
-        let mut copied: HashMap<String, Vec<u8>> = HashMap::new();
+        if !force && Manifest::path(&dir).is_file() && !folders.iter().any(|f| same_dir(f, &dir)) {
+            return Err(merge_err(format!(
+                "`{}` already holds results; merge into an empty folder or pass --force to replace them",
+                dir.display()
+            )));
+        }
+        let mut files: BTreeMap<String, Vec<u8>> = BTreeMap::new();
         let mut tables = Vec::new();
         for f in &folders {
             let src = f.join("units");
@@ -218,9 +238,21 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<MergedExperiment>> {
                     if file.starts_with('.') {
                         continue;
                     }
+                    let Some(unit) = expected.get(id) else {
+                        continue; // a unit of another version of the scenario: not ours
+                    };
                     let bytes = std::fs::read(e.path())
                         .map_err(|err| ExperimentError::io("cannot read", e.path(), err))?;
-                    match copied.get(id) {
+                    if let crate::harness::Stored::Stale { found } =
+                        crate::harness::stored_unit::<serde_json::Value>(f, id, &unit.fingerprint)
+                    {
+                        return Err(merge_err(format!(
+                            "unit `{id}` in `{}` was made under other settings (fingerprint {found}, the scenario gives {}); rerun that shard",
+                            e.path().display(),
+                            unit.fingerprint
+                        )));
+                    }
+                    match files.get(id) {
                         Some(prev) if *prev != bytes => {
                             return Err(merge_err(format!(
                                 "unit `{id}` of `{name}` has different results in two shards (`{}` differs)",
@@ -229,8 +261,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<MergedExperiment>> {
                         }
                         Some(_) => {}
                         None => {
-                            write_atomic(&units_dir.join(&file), &bytes)?;
-                            copied.insert(id.to_string(), bytes);
+                            files.insert(id.to_string(), bytes);
                         }
                     }
                 }
@@ -243,35 +274,61 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<MergedExperiment>> {
                 }
             }
         }
-        let missing: Vec<&str> = first
-            .unit_seeds
+        let mut missing: Vec<&str> = expected
             .keys()
-            .filter(|id| !copied.contains_key(id.as_str()))
+            .filter(|id| !files.contains_key(id.as_str()))
             .map(String::as_str)
             .collect();
+        missing.sort_unstable();
         if !missing.is_empty() {
             return Err(merge_err(format!(
                 "experiment `{name}` is incomplete: {} of {} units missing ({}); merge every shard, or rerun the missing ones",
                 missing.len(),
-                first.unit_seeds.len(),
+                expected.len(),
                 missing.join(", ")
             )));
         }
-        let table = order_by_unit(Table::vstack(&tables)?, &first.scenario)?;
-        let mut manifest = first.clone();
-        manifest.shard = Shard::ALL.to_string();
-        table.write_parquet(dir.join("table.parquet"))?;
-        table.write_csv(dir.join("table.csv"))?;
-        manifest.write(&dir)?;
-        merged.push(MergedExperiment {
+        let table = order_by_unit(Table::vstack(&tables)?, &scenario)?;
+        let mut manifest = Manifest::new(&scenario, Shard::ALL, &scenario.units());
+        manifest.git_revision = first.git_revision.clone();
+        plans.push(Plan {
             name,
             dir,
             manifest,
             table,
-            units: copied.len(),
+            files,
+        });
+    }
+
+    // Pass 2: write.
+    let mut merged = Vec::new();
+    for p in plans {
+        let units_dir = p.dir.join("units");
+        std::fs::create_dir_all(&units_dir)
+            .map_err(|e| ExperimentError::io("cannot create directory", &units_dir, e))?;
+        for (id, bytes) in &p.files {
+            write_atomic(&units_dir.join(format!("{id}.json")), bytes)?;
+        }
+        p.table.write_parquet(p.dir.join("table.parquet"))?;
+        p.table.write_csv(p.dir.join("table.csv"))?;
+        p.manifest.write(&p.dir)?;
+        merged.push(MergedExperiment {
+            name: p.name,
+            dir: p.dir,
+            manifest: p.manifest,
+            table: p.table,
+            units: p.files.len(),
         });
     }
     Ok(merged)
+}
+
+/// Whether two paths name the same existing folder.
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
 }
 
 /// Reorders rows by the position of their [`UNIT_COLUMN`] value in the scenario's unit list

@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 
-use fastslow_learn::{Block, LearnerConfig, RunMetrics, evaluate_sequence};
+use fastslow_learn::{Block, RunMetrics, evaluate_sequence};
 use fastslow_sim::{Configuration, Course, PlantConfig, PurePursuit, simulate_runs};
 use serde::{Deserialize, Serialize};
 
@@ -50,6 +50,7 @@ pub struct PredictiveRun {
 /// `predictive`.
 pub fn simulate_blocks(
     scenario: &Scenario,
+    setting: &crate::scenario::Setting,
     replicate: u32,
 ) -> Result<(Vec<Block>, BTreeMap<i64, String>)> {
     if scenario.kind != Kind::Predictive {
@@ -68,13 +69,13 @@ pub fn simulate_blocks(
     let base = PlantConfig {
         seed: scenario.replicate_seed(replicate),
         disturbance: None,
-        ..PlantConfig::default()
+        ..setting.plant
     };
     let samples = simulate_runs(
         &course,
         &configurations,
         &base,
-        &PurePursuit::new(scenario.desired_speed),
+        &PurePursuit::new(setting.desired_speed),
         MAX_RUN_TIME,
     )?;
     let mut blocks: Vec<Block> = Vec::new();
@@ -108,7 +109,8 @@ pub fn simulate_blocks(
 /// # Errors
 /// As [`simulate_blocks`], and [`ExperimentError::Learn`] from the evaluation.
 pub fn run_predictive_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Vec<PredictiveRun>> {
-    let (blocks, config) = simulate_blocks(scenario, unit.replicate)?;
+    let setting = scenario.setting(unit);
+    let (blocks, config) = simulate_blocks(scenario, setting, unit.replicate)?;
     let axis = match scenario.axis {
         Axis::V => fastslow_learn::Axis::V,
         Axis::Omega => fastslow_learn::Axis::Omega,
@@ -116,9 +118,9 @@ pub fn run_predictive_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Vec<P
     let metrics = evaluate_sequence(
         &blocks,
         &unit.learner,
-        &LearnerConfig::default(),
+        &setting.learner,
         axis,
-        scenario.horizon_steps(),
+        setting.horizon_steps(),
         fastslow_dynamics::DT,
     )?;
     Ok(metrics
@@ -133,105 +135,6 @@ pub fn run_predictive_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Vec<P
             mean_accepted: m.mean_accepted,
         })
         .collect())
-}
-
-/// Runs `units` of a predictive scenario with [`run_units`](crate::run_units) into `dir` (resume,
-/// atomic unit files, `jobs` threads).
-///
-/// # Errors
-/// As [`run_units`](crate::run_units).
-pub fn run_predictive(
-    scenario: &Scenario,
-    units: &[UnitSpec],
-    jobs: usize,
-    dir: &std::path::Path,
-) -> Result<Vec<crate::UnitOutcome<Vec<PredictiveRun>>>> {
-    crate::run_units(units, jobs, dir, |u: &UnitSpec| {
-        run_predictive_unit(scenario, u)
-    })
-}
-
-/// What [`reproduce_predictive`] wrote.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PredictiveOutput {
-    /// The results table (see [`predictive_table`](crate::tables::predictive_table)).
-    pub table: fastslow_io::Table,
-    /// The figure, when this process holds every unit of the scenario (unsharded or merged).
-    pub figure: Option<crate::plot::FigureFiles>,
-    /// The table, summary and manifest files.
-    pub files: crate::output::ExperimentFiles,
-    /// Units computed now (the rest were resumed from their files).
-    pub computed: usize,
-}
-
-/// Runs this shard's `units` of a predictive scenario into `dir` (resumable) and writes the
-/// experiment's table, summary and manifest; the Fig. 4 figure is drawn when `units` are all the
-/// scenario's units (otherwise after [`merge`](crate::output::merge), with [`finish_predictive`]).
-///
-/// # Errors
-/// As [`run_predictive`], [`finish_predictive`].
-pub fn reproduce_predictive(
-    scenario: &Scenario,
-    units: &[UnitSpec],
-    quick: bool,
-    shard: crate::Shard,
-    jobs: usize,
-    dir: &std::path::Path,
-) -> Result<PredictiveOutput> {
-    let outcomes = run_predictive(scenario, units, jobs, dir)?;
-    let computed = outcomes.iter().filter(|o| !o.resumed).count();
-    let results: Vec<(String, Vec<PredictiveRun>)> =
-        outcomes.into_iter().map(|o| (o.id, o.result)).collect();
-    let manifest = crate::Manifest::new(scenario, quick, shard);
-    let complete = units.len() == scenario.units().len();
-    let (table, figure, files) = finish_predictive(scenario, dir, &results, &manifest, complete)?;
-    Ok(PredictiveOutput {
-        table,
-        figure,
-        files,
-        computed,
-    })
-}
-
-/// Writes the table, (when `draw`) the Fig. 4 figure, the summary and the manifest of a
-/// predictive experiment from its units' results.
-///
-/// # Errors
-/// As [`fig4_data`], [`fig4_prediction`](crate::plot::fig4_prediction) and
-/// [`write_experiment`](crate::output::write_experiment).
-#[allow(clippy::type_complexity)]
-pub fn finish_predictive(
-    scenario: &Scenario,
-    dir: &std::path::Path,
-    results: &[(String, Vec<PredictiveRun>)],
-    manifest: &crate::Manifest,
-    draw: bool,
-) -> Result<(
-    fastslow_io::Table,
-    Option<crate::plot::FigureFiles>,
-    crate::output::ExperimentFiles,
-)> {
-    let table = crate::tables::predictive_table(results)?;
-    let figure = if draw {
-        let per_learner: Vec<Vec<PredictiveRun>> = results.iter().map(|(_, r)| r.clone()).collect();
-        Some(crate::plot::fig4_prediction(
-            dir,
-            &scenario.name,
-            &fig4_data(scenario, &per_learner)?,
-        )?)
-    } else {
-        None
-    };
-    let notes = if draw {
-        String::new()
-    } else {
-        format!(
-            "Shard {} of a sharded sweep: merge every shard with `fastslow merge` for the figure.",
-            manifest.shard
-        )
-    };
-    let files = crate::output::write_experiment(dir, &table, figure.as_slice(), manifest, &notes)?;
-    Ok((table, figure, files))
 }
 
 /// Display name of a configuration for figures: `loaded-understeer` → `Loaded & Understeer`.
@@ -279,7 +182,8 @@ pub fn fig4_data(scenario: &Scenario, results: &[Vec<PredictiveRun>]) -> Result<
     Ok(Fig4Data {
         title: format!(
             "Multi-step prediction of the {what} ({} s horizon), {} runs",
-            scenario.horizon_s, scenario.runs
+            scenario.horizon_s(),
+            scenario.runs
         ),
         rmse: series(|r| r.mrmse),
         rmsz: series(|r| r.mrmsz),
@@ -335,18 +239,11 @@ mod tests {
     fn sharded_quick_fig4_merges_into_the_unsharded_result() {
         let s = Scenario::builtin("fig4").unwrap().quick().unwrap();
         let root = crate::testutil::scratch_dir("fig4-e2e");
-        let whole = reproduce_predictive(
-            &s,
-            &s.units(),
-            true,
-            crate::Shard::ALL,
-            2,
-            &root.join("whole/fig4"),
-        )
-        .unwrap();
-        assert!(whole.figure.is_some());
-        assert_eq!(whole.computed, 2);
-        let md = std::fs::read_to_string(&whole.files.summary).unwrap();
+        let whole =
+            crate::report::run_experiment(&s, &root.join("whole"), crate::Shard::ALL, 2).unwrap();
+        assert_eq!(whole.computed, s.units().len());
+        assert!(whole.dir.join("fig4.png").is_file());
+        let md = std::fs::read_to_string(whole.dir.join("summary.md")).unwrap();
         assert!(
             md.contains("![fig4](fig4.png)") && md.contains("Quick mode"),
             "{md}"
@@ -355,38 +252,29 @@ mod tests {
         for k in 1..=2 {
             let shard = crate::Shard { index: k, count: 2 };
             let dir = root.join(format!("shards/{k}"));
-            let part = reproduce_predictive(
-                &s,
-                &shard.select(s.units()),
-                true,
-                shard,
-                1,
-                &dir.join("fig4"),
-            )
-            .unwrap();
-            assert!(part.figure.is_none());
+            let part = crate::report::run_experiment(&s, &dir, shard, 1).unwrap();
+            assert!(!part.complete);
+            assert!(!part.dir.join("fig4.png").exists());
             dirs.push(dir);
         }
-        let merged = crate::output::merge(&dirs, &root.join("merged")).unwrap();
-        assert_eq!(merged[0].table, whole.table);
+        let merged = crate::output::merge(&dirs, &root.join("merged"), false).unwrap();
+        let table = |d: &std::path::Path| {
+            fastslow_io::Table::read_parquet(d.join("table.parquet")).unwrap()
+        };
+        assert_eq!(merged[0].table, table(&whole.dir));
         // Rerunning a finished sweep computes nothing.
-        let again = reproduce_predictive(
-            &s,
-            &s.units(),
-            true,
-            crate::Shard::ALL,
-            2,
-            &root.join("whole/fig4"),
-        )
-        .unwrap();
+        let again =
+            crate::report::run_experiment(&s, &root.join("whole"), crate::Shard::ALL, 2).unwrap();
         assert_eq!(again.computed, 0);
-        assert_eq!(again.table, whole.table);
+        assert_eq!(table(&again.dir), table(&whole.dir));
     }
 
     #[test]
     fn closed_loop_scenarios_are_refused() {
         let s = Scenario::builtin("fig5").unwrap();
-        let e = simulate_blocks(&s, 0).unwrap_err().to_string();
+        let e = simulate_blocks(&s, s.base_setting(), 0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("kind"), "{e}");
     }
 }

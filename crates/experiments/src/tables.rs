@@ -5,36 +5,105 @@
 
 use fastslow_io::Table;
 
+use fastslow_io::Column;
+
 use crate::closed_loop::ClosedLoopUnit;
 use crate::error::Result;
 use crate::output::UNIT_COLUMN;
 use crate::predictive::PredictiveRun;
+use crate::scenario::{Scenario, UnitSpec, value_text};
+
+/// The columns that say which unit a row belongs to, after [`UNIT_COLUMN`] and `learner`: one
+/// per swept key, named by the dotted key and typed by its values (integers, floats, else
+/// text), then `replicate` and `seed` (the replicate's base seed, as text: seeds are 64-bit
+/// unsigned). `units[r]` is the unit of row `r`.
+pub fn unit_columns(scenario: &Scenario, units: &[&UnitSpec]) -> Vec<(String, Column)> {
+    let mut cols = Vec::new();
+    for key in scenario.sweep.keys() {
+        let values: Vec<&toml::Value> = units
+            .iter()
+            .map(|u| {
+                scenario
+                    .setting(u)
+                    .assignment
+                    .iter()
+                    .find(|(k, _)| k == key)
+                    .map(|(_, v)| v)
+                    .unwrap_or(&toml::Value::Boolean(false))
+            })
+            .collect();
+        let col = if values.iter().all(|v| v.is_integer()) {
+            Column::I64(values.iter().map(|v| v.as_integer().unwrap_or(0)).collect())
+        } else if values.iter().all(|v| v.is_integer() || v.is_float()) {
+            Column::F64(
+                values
+                    .iter()
+                    .map(|v| {
+                        v.as_float()
+                            .or(v.as_integer().map(|i| i as f64))
+                            .unwrap_or(f64::NAN)
+                    })
+                    .collect(),
+            )
+        } else {
+            Column::Str(values.iter().map(|v| value_text(v)).collect())
+        };
+        cols.push((key.to_string(), col));
+    }
+    cols.push((
+        "replicate".into(),
+        Column::I64(units.iter().map(|u| i64::from(u.replicate)).collect()),
+    ));
+    cols.push((
+        "seed".into(),
+        Column::Str(
+            units
+                .iter()
+                .map(|u| scenario.replicate_seed(u.replicate).to_string())
+                .collect(),
+        ),
+    ));
+    cols
+}
+
+fn with_unit_columns(mut t: Table, scenario: &Scenario, units: &[&UnitSpec]) -> Result<Table> {
+    for (name, col) in unit_columns(scenario, units) {
+        t.push_column(&name, col)?;
+    }
+    Ok(t)
+}
 
 /// The `predictive` (Fig. 4) table: per unit and run, the M-RMSE and M-RMSZ quartiles.
 ///
-/// Columns: `unit`, `learner`, `run`, `config`, `n_windows`, `mrmse_q25`, `mrmse_median`,
-/// `mrmse_q75`, `mrmsz_q25`, `mrmsz_median`, `mrmsz_q75`, `mean_accepted`.
+/// Columns: `unit`, `learner`, the [`unit_columns`], `run`, `config`, `n_windows`,
+/// `mrmse_q25`, `mrmse_median`, `mrmse_q75`, `mrmsz_q25`, `mrmsz_median`, `mrmsz_q75`,
+/// `mean_accepted`.
 ///
 /// # Errors
 /// [`ExperimentError::Table`](crate::ExperimentError::Table) if the columns cannot be built
 /// (never for consistent input).
-pub fn predictive_table(units: &[(String, Vec<PredictiveRun>)]) -> Result<Table> {
-    let rows: Vec<(&str, &PredictiveRun)> = units
+pub fn predictive_table(
+    scenario: &Scenario,
+    units: &[(UnitSpec, Vec<PredictiveRun>)],
+) -> Result<Table> {
+    let rows: Vec<(&UnitSpec, &PredictiveRun)> = units
         .iter()
-        .flat_map(|(id, runs)| runs.iter().map(move |r| (id.as_str(), r)))
+        .flat_map(|(u, runs)| runs.iter().map(move |r| (u, r)))
         .collect();
     let f = |g: fn(&PredictiveRun) -> f64| rows.iter().map(|(_, r)| g(r)).collect::<Vec<f64>>();
-    Ok(Table::new()
+    let head = Table::new()
         .with_column(
             UNIT_COLUMN,
-            rows.iter().map(|(u, _)| u.to_string()).collect::<Vec<_>>(),
+            rows.iter().map(|(u, _)| u.id.clone()).collect::<Vec<_>>(),
         )?
         .with_column(
             "learner",
             rows.iter()
                 .map(|(_, r)| r.learner.clone())
                 .collect::<Vec<_>>(),
-        )?
+        )?;
+    let units_of_rows: Vec<&UnitSpec> = rows.iter().map(|(u, _)| *u).collect();
+    Ok(with_unit_columns(head, scenario, &units_of_rows)?
         .with_column(
             "run",
             rows.iter()
@@ -64,17 +133,21 @@ pub fn predictive_table(units: &[(String, Vec<PredictiveRun>)]) -> Result<Table>
 
 /// The `closed_loop` / `timing` table: per unit and run, the [`RunSummary`](crate::closed_loop::RunSummary).
 ///
-/// Columns: `unit`, `learner`, `propagator`, `backend`, `run`, `config`, `rms_lateral_m`,
+/// Columns: `unit`, `learner`, `propagator`, `backend`, the [`unit_columns`], `run`, `config`,
+/// `rms_lateral_m`,
 /// `max_lateral_m`, `mean_speed_mps`, `top_speed_mps`, `step_ms_median`, `step_ms_p99`,
 /// `slack_steps`, `fallbacks`, `steps`, `finished` (0/1).
 ///
 /// # Errors
 /// As [`ClosedLoopUnit::summaries`].
-pub fn closed_loop_table(units: &[(String, ClosedLoopUnit)]) -> Result<Table> {
+pub fn closed_loop_table(
+    scenario: &Scenario,
+    units: &[(UnitSpec, ClosedLoopUnit)],
+) -> Result<Table> {
     let mut rows = Vec::new();
-    for (id, u) in units {
+    for (spec, u) in units {
         for s in u.summaries()? {
-            rows.push((id.as_str(), s));
+            rows.push((spec, s));
         }
     }
     let s = |g: fn(&crate::closed_loop::RunSummary) -> String| {
@@ -86,14 +159,16 @@ pub fn closed_loop_table(units: &[(String, ClosedLoopUnit)]) -> Result<Table> {
     let i = |g: fn(&crate::closed_loop::RunSummary) -> i64| {
         rows.iter().map(|(_, r)| g(r)).collect::<Vec<i64>>()
     };
-    Ok(Table::new()
+    let head = Table::new()
         .with_column(
             UNIT_COLUMN,
-            rows.iter().map(|(u, _)| u.to_string()).collect::<Vec<_>>(),
+            rows.iter().map(|(u, _)| u.id.clone()).collect::<Vec<_>>(),
         )?
         .with_column("learner", s(|r| r.learner.clone()))?
         .with_column("propagator", s(|r| r.propagator.clone()))?
-        .with_column("backend", s(|r| r.backend.clone()))?
+        .with_column("backend", s(|r| r.backend.clone()))?;
+    let units_of_rows: Vec<&UnitSpec> = rows.iter().map(|(u, _)| *u).collect();
+    Ok(with_unit_columns(head, scenario, &units_of_rows)?
         .with_column("run", i(|r| i64::from(r.run)))?
         .with_column("config", s(|r| r.config.clone()))?
         .with_column("rms_lateral_m", f(|r| r.rms_lateral))?

@@ -17,6 +17,7 @@
 
 mod atomic;
 mod error;
+mod group;
 mod log;
 mod numeric;
 mod raw;

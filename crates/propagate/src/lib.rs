@@ -68,6 +68,9 @@ pub use sigma_point::{SIGMA_POINTS, STACKED_DIM, SigmaPoint, SigmaPointParams};
 /// Number of samples of the Monte Carlo propagator made by [`propagator_by_name`].
 pub const DEFAULT_MC_SAMPLES: usize = 1000;
 
+/// The names [`propagator_by_name`] accepts.
+pub const PROPAGATOR_NAMES: [&str; 4] = ["ekf", "ekf-no-cross", "sigma-point", "monte-carlo"];
+
 /// A propagator chosen by name, for configuration files and command-line flags: `ekf`,
 /// `ekf-no-cross` (the literal (22), an ablation), `sigma-point`, or `monte-carlo`
 /// ([`DEFAULT_MC_SAMPLES`] samples seeded by `seed`; `seed` is unused by the others).

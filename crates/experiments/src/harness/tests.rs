@@ -9,6 +9,56 @@ impl WorkUnit for U {
     fn id(&self) -> &str {
         &self.0
     }
+    fn fingerprint(&self) -> &str {
+        "fp"
+    }
+}
+
+/// A unit whose fingerprint is chosen by the test (the settings it stands for).
+struct F(String, String);
+impl WorkUnit for F {
+    fn id(&self) -> &str {
+        &self.0
+    }
+    fn fingerprint(&self) -> &str {
+        &self.1
+    }
+}
+
+#[test]
+fn a_result_made_under_other_settings_is_recomputed() {
+    let dir = scratch_dir("stale");
+    let calls = AtomicUsize::new(0);
+    let f = |u: &F| -> std::result::Result<String, String> {
+        calls.fetch_add(1, Ordering::SeqCst);
+        Ok(format!("{} under {}", u.0, u.1))
+    };
+    let under = |fp: &str| -> Vec<F> { (0..3).map(|i| F(format!("u{i}"), fp.into())).collect() };
+    let first = run_units(&under("quick"), 2, &dir, f).unwrap();
+    assert!(first.iter().all(|o| !o.resumed));
+    // Same ids, other settings: nothing may be reused.
+    let second = run_units(&under("full"), 2, &dir, f).unwrap();
+    assert!(
+        second.iter().all(|o| !o.resumed),
+        "stale results were reused"
+    );
+    assert!(second.iter().all(|o| o.result.ends_with("under full")));
+    assert_eq!(calls.load(Ordering::SeqCst), 6);
+    // The same settings again: everything is reused.
+    let third = run_units(&under("full"), 2, &dir, f).unwrap();
+    assert!(third.iter().all(|o| o.resumed));
+    assert_eq!(calls.load(Ordering::SeqCst), 6);
+    assert_eq!(read_unit::<String>(&dir, "u1", "quick"), None);
+    assert_eq!(
+        read_unit::<String>(&dir, "u1", "full").as_deref(),
+        Some("u1 under full")
+    );
+    // A file from before fingerprints existed (no field) is stale too.
+    std::fs::write(unit_path(&dir, "u2"), r#"{"unit":"u2","result":"old"}"#).unwrap();
+    assert!(matches!(
+        stored_unit::<String>(&dir, "u2", "full"),
+        Stored::Stale { .. }
+    ));
 }
 
 fn units(n: usize) -> Vec<U> {
@@ -85,7 +135,7 @@ fn run_units_returns_results_in_unit_order_and_writes_files() {
     assert_eq!(got, want);
     for u in &us {
         assert_eq!(
-            read_unit::<usize>(&dir, &u.0),
+            read_unit::<usize>(&dir, &u.0, "fp"),
             Some(u.0[1..].parse::<usize>().unwrap() * 10)
         );
     }
@@ -151,7 +201,7 @@ fn a_result_file_of_another_unit_is_not_trusted() {
             .replace("u000", "other"),
     )
     .unwrap();
-    assert_eq!(read_unit::<u32>(&dir, "u001"), None);
+    assert_eq!(read_unit::<u32>(&dir, "u001", "fp"), None);
 }
 
 #[test]

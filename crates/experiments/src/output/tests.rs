@@ -37,7 +37,7 @@ fn run_shard(s: &Scenario, shard: Shard, root: &Path) {
         |u: &UnitSpec| -> std::result::Result<u64, String> { Ok(u.seed) },
     )
     .unwrap();
-    let m = Manifest::new(s, true, shard);
+    let m = Manifest::new(s, shard, &mine);
     write_experiment(&dir, &table_of(&mine), &[], &m, "").unwrap();
 }
 
@@ -57,7 +57,7 @@ fn merged_shards_equal_the_unsharded_run() {
         );
     }
     let out = root.join("merged");
-    let merged = merge(&shard_dirs, &out).unwrap();
+    let merged = merge(&shard_dirs, &out, false).unwrap();
     assert_eq!(merged.len(), 1);
     let m = &merged[0];
     assert_eq!(m.name, "timing");
@@ -74,13 +74,13 @@ fn merged_shards_equal_the_unsharded_run() {
     // Every unit file was copied and reads back.
     for u in s.units() {
         assert_eq!(
-            crate::harness::read_unit::<u64>(&m.dir, &u.id),
+            crate::harness::read_unit::<u64>(&m.dir, &u.id, &u.fingerprint),
             Some(u.seed)
         );
     }
     // Merging experiment folders directly (not shard roots) gives the same.
     let direct: Vec<PathBuf> = shard_dirs.iter().map(|d| d.join("timing")).collect();
-    let again = merge(&direct, &root.join("merged2")).unwrap();
+    let again = merge(&direct, &root.join("merged2"), false).unwrap();
     assert_eq!(again[0].table, m.table);
 }
 
@@ -90,7 +90,7 @@ fn a_missing_shard_is_named() {
     let root = scratch_dir("merge-missing");
     let dirs: Vec<PathBuf> = (1..=2).map(|k| root.join(format!("s{k}"))).collect();
     run_shard(&s, Shard { index: 1, count: 2 }, &dirs[0]);
-    let e = merge(&dirs[..1], &root.join("out"))
+    let e = merge(&dirs[..1], &root.join("out"), false)
         .unwrap_err()
         .to_string();
     let second = Shard { index: 2, count: 2 }.select(s.units());
@@ -104,13 +104,13 @@ fn conflicting_units_and_scenarios_are_refused() {
     let (a, b) = (root.join("a"), root.join("b"));
     run_shard(&s, Shard::ALL, &a);
     run_shard(&s, Shard::ALL, &b);
-    let id = &s.units()[0].id;
+    let (id, fp) = (&s.units()[0].id, &s.units()[0].fingerprint);
     std::fs::write(
         crate::harness::unit_path(&b.join("timing"), id),
-        format!("{{\"unit\":\"{id}\",\"result\":1}}"),
+        format!("{{\"unit\":\"{id}\",\"fingerprint\":\"{fp}\",\"result\":1}}"),
     )
     .unwrap();
-    let e = merge(&[a.clone(), b.clone()], &root.join("out"))
+    let e = merge(&[a.clone(), b.clone()], &root.join("out"), false)
         .unwrap_err()
         .to_string();
     assert!(
@@ -118,17 +118,44 @@ fn conflicting_units_and_scenarios_are_refused() {
         "{e}"
     );
 
-    let mut other = s.clone();
-    other.desired_speed = 1.0;
+    let other = s
+        .with_overrides(&crate::scenario::Overrides {
+            seed: Some(99),
+            ..s.overrides.clone()
+        })
+        .unwrap();
     let c = root.join("c");
     run_shard(&other, Shard::ALL, &c);
-    let e = merge(&[a, c], &root.join("out2")).unwrap_err().to_string();
+    let e = merge(&[a.clone(), c], &root.join("out2"), false)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("different versions of scenario `timing`"), "{e}");
 
     let empty = root.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let e = merge(&[empty], &root.join("out3")).unwrap_err().to_string();
+    let e = merge(&[empty], &root.join("out3"), false)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("no experiment results"), "{e}");
+
+    // A stale unit (made under other settings) is refused, and nothing is written.
+    std::fs::write(
+        crate::harness::unit_path(&b.join("timing"), id),
+        format!("{{\"unit\":\"{id}\",\"fingerprint\":\"0\",\"result\":1}}"),
+    )
+    .unwrap();
+    let out4 = root.join("out4");
+    let e = merge(&[b], &out4, false).unwrap_err().to_string();
+    assert!(e.contains("other settings"), "{e}");
+    assert!(!out4.join("timing").exists(), "a refused merge wrote files");
+    // A merge over a folder that holds results needs `force`.
+    let out5 = root.join("out5");
+    merge(std::slice::from_ref(&a), &out5, false).unwrap();
+    let e = merge(std::slice::from_ref(&a), &out5, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--force"), "{e}");
+    merge(&[a], &out5, true).unwrap();
 }
 
 #[test]
@@ -137,7 +164,7 @@ fn summary_embeds_figures_and_the_table() {
     let dir = scratch_dir("summary");
     let figs =
         crate::plot::fig6_rms_per_run(&dir, "fig6", &crate::plot::tests::fig6_data()).unwrap();
-    let m = Manifest::new(&s, false, Shard::ALL);
+    let m = Manifest::new(&s, Shard::ALL, &s.units());
     let files = write_experiment(
         &dir,
         &table_of(&s.units()),

@@ -17,11 +17,15 @@ mod fig5;
 mod fig6;
 mod fig7;
 mod style;
+mod sweep;
+mod timing;
 
 pub use fig4::{ConfigSpan, Fig4Data, Fig4Series, RunQuartiles, fig4_prediction};
 pub use fig5::{Disturbance, Fig5Data, Fig5Series, VertexStat, fig5_lateral_error};
 pub use fig6::{Fig6Data, Fig6Series, fig6_rms_per_run};
 pub use fig7::{Fig7Data, PathPoint, Traverse, fig7_paths};
+pub use sweep::{SweepData, SweepPoint, SweepSeries, sweep_figure};
+pub use timing::{TimingData, TimingSeries, timing_figure};
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
