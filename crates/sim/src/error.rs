@@ -48,6 +48,21 @@ pub enum SimError {
         /// The valid range.
         reason: &'static str,
     },
+    /// A field of one entry of a list setting (`patches`, `payload_changes`, `faults`) is out
+    /// of range.
+    #[error("invalid setting {list}[{index}].{field} = {value}: {reason}")]
+    InvalidEntry {
+        /// Name of the list (e.g. `patches`).
+        list: &'static str,
+        /// Index of the entry in the list (0-based).
+        index: usize,
+        /// Name of the field (e.g. `omega_factor`).
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The valid range.
+        reason: &'static str,
+    },
     /// A command with a NaN or infinite component was sent to the plant.
     #[error("command is not finite: v_cmd = {v_cmd}, omega_cmd = {omega_cmd}")]
     NonFiniteCommand {

@@ -140,6 +140,8 @@
 
 pub mod course;
 pub mod error;
+pub mod events;
+pub mod faults;
 pub mod follower;
 pub mod params;
 pub mod plant;
@@ -148,6 +150,8 @@ pub mod svg;
 
 pub use course::{Course, TerrainPatch};
 pub use error::SimError;
+pub use events::{DisturbancePatch, PayloadChange};
+pub use faults::{Fault, FaultFlags, Measurement};
 pub use follower::PurePursuit;
 pub use params::{
     ActuatorLimits, Configuration, DriveParams, LOADED, MeasurementNoise, Terrain, TerrainFactors,

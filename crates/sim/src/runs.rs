@@ -103,7 +103,6 @@ pub fn simulate_run(
     plant.reset_to_start();
     let mut follower = follower.clone();
     follower.reset();
-    let config = plant.config().configuration.name().to_string();
     let mut tracker = VertexTracker::default();
     let max_steps = (max_time / fastslow_dynamics::DT).ceil() as usize;
     let mut samples = Vec::with_capacity(max_steps.min(100_000));
@@ -117,6 +116,8 @@ pub fn simulate_run(
         let vertex = tracker.update(path, &nalgebra::Vector2::new(m[0], m[1]));
         let cmd = follower.command(path, &m);
         let terrain = plant.current_terrain().name().to_string();
+        // The configuration in force now: a payload change relabels the rest of the run.
+        let config = plant.configuration().name().to_string();
         samples.push(SimSample {
             run,
             t: plant.time(),
@@ -128,7 +129,7 @@ pub fn simulate_run(
             x: m[0],
             y: m[1],
             theta: m[2],
-            config: config.clone(),
+            config,
             terrain,
         });
         plant.step(cmd)?;
@@ -167,7 +168,7 @@ pub fn simulate_runs(
         let cfg = PlantConfig {
             configuration,
             seed: run_seed(base.seed, run),
-            ..*base
+            ..base.clone()
         };
         let mut plant = Plant::new(course, cfg)?;
         let log = simulate_run(&mut plant, follower, run, max_time)?;

@@ -32,7 +32,10 @@ fn same_seed_same_samples_bit_for_bit() {
     let b = simulate_runs(&course, &configs, &base, &follower, 200.0).unwrap();
     assert_eq!(a, b);
     assert_eq!(bits(&a), bits(&b));
-    let other = PlantConfig { seed: 43, ..base };
+    let other = PlantConfig {
+        seed: 43,
+        ..base.clone()
+    };
     let c = simulate_runs(&course, &configs, &other, &follower, 200.0).unwrap();
     assert_ne!(bits(&a), bits(&c));
     // Runs are 1-based and labelled.
@@ -161,7 +164,7 @@ fn latency_delays_by_one_step() {
         measurement_noise_scale: 0.0,
         ..PlantConfig::default()
     };
-    let mut direct = Plant::new(&course, quiet).unwrap();
+    let mut direct = Plant::new(&course, quiet.clone()).unwrap();
     let mut delayed = Plant::new(
         &course,
         PlantConfig {
