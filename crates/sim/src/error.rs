@@ -63,6 +63,20 @@ pub enum SimError {
         /// The valid range.
         reason: &'static str,
     },
+    /// A first-order fit ([`crate::identify::fit_first_order`]) failed.
+    #[error("identification failed: {reason}")]
+    Identification {
+        /// Why.
+        reason: &'static str,
+    },
+    /// A line of a DRIVE log could not be read ([`crate::robot::identify_drive_log`]).
+    #[error("DRIVE log line {line}: {reason}")]
+    BadLog {
+        /// 1-based line number (1 = the header).
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A command with a NaN or infinite component was sent to the plant.
     #[error("command is not finite: v_cmd = {v_cmd}, omega_cmd = {omega_cmd}")]
     NonFiniteCommand {

@@ -143,8 +143,10 @@ pub mod error;
 pub mod events;
 pub mod faults;
 pub mod follower;
+pub mod identify;
 pub mod params;
 pub mod plant;
+pub mod robot;
 pub mod runs;
 pub mod svg;
 
@@ -158,5 +160,6 @@ pub use params::{
     YAW_GAIN_LOSS_PER_SPEED,
 };
 pub use plant::{Disturbance, Plant, PlantConfig, StepInfo};
+pub use robot::{Robot, WARTHOG, WARTHOG_LIMITS, WARTHOG_TURN_RATE_NOISE, warthog_params};
 pub use runs::{RunLog, SimSample, fig4_sequence, run_seed, simulate_run, simulate_runs};
 pub use svg::course_svg;

@@ -53,6 +53,7 @@ use crate::error::SimError;
 use crate::events::{DisturbancePatch, MAX_PATCHES, PayloadChange, draw_offset, event_rng};
 use crate::faults::{Fault, FaultFlags, Measurement};
 use crate::params::{ActuatorLimits, Configuration, DriveParams, MeasurementNoise, Terrain};
+use crate::robot::Robot;
 
 /// Stream kinds of [`event_rng`].
 const PATCH_STREAM: u64 = 0;
@@ -111,6 +112,9 @@ pub struct PlantConfig {
     /// random time; `[[plant.payload_changes]]` in a scenario.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub payload_changes: Vec<PayloadChange>,
+    /// The robot: the Grizzly (default) or the Warthog identified from the DRIVE logs
+    /// ([`Robot`]); `robot = "warthog"` in a scenario.
+    pub robot: Robot,
     /// Scheduled sensor and actuator faults; `[[plant.faults]]` in a scenario.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<Fault>,
@@ -128,7 +132,8 @@ pub struct PlantConfig {
     pub seed: u64,
     /// The robot's own actuator parameters (unloaded, on concrete), which the configuration and
     /// the terrain then modify ([`Configuration::params_from`]); [`DriveParams::NOMINAL`] by
-    /// default.
+    /// default. For the Grizzly only: with `robot = warthog` it must stay at its default (the
+    /// Warthog's parameters are its identified table, [`crate::WARTHOG`]).
     pub nominal: DriveParams,
 }
 
@@ -141,6 +146,7 @@ impl Default for PlantConfig {
             patches: Vec::new(),
             payload_changes: Vec::new(),
             faults: Vec::new(),
+            robot: Robot::Grizzly,
             process_noise_scale: 1.0,
             measurement_noise_scale: 1.0,
             measurement_noise: MeasurementNoise::default(),
@@ -221,7 +227,29 @@ impl PlantConfig {
         }
         non_negative("nominal.sigma_v", n.sigma_v)?;
         non_negative("nominal.sigma_omega", n.sigma_omega)?;
+        if self.robot == Robot::Warthog && self.nominal != DriveParams::NOMINAL {
+            return Err(SimError::InvalidSetting {
+                name: "nominal",
+                value: self.nominal.omega_gain,
+                reason: "sets the Grizzly's parameters; the warthog uses its identified table \
+                         (leave `nominal` out)",
+            });
+        }
         Ok(())
+    }
+
+    /// The Warthog ([`Robot::Warthog`]) with its command limits ([`crate::WARTHOG_LIMITS`])
+    /// and gyro noise ([`crate::WARTHOG_TURN_RATE_NOISE`]); everything else default.
+    pub fn warthog() -> Self {
+        Self {
+            robot: Robot::Warthog,
+            limits: crate::robot::WARTHOG_LIMITS,
+            measurement_noise: MeasurementNoise {
+                turn_rate: crate::robot::WARTHOG_TURN_RATE_NOISE,
+                ..MeasurementNoise::default()
+            },
+            ..Self::default()
+        }
     }
 
     /// Every patch in force: [`PlantConfig::patches`] in order, then the legacy
@@ -506,8 +534,11 @@ impl Plant {
     /// The true actuator parameters under the robot now (oracle for tests and reports).
     /// Patches are not included (see [`StepInfo`] for what they did).
     pub fn true_params(&self) -> DriveParams {
-        self.configuration()
-            .params_from(&self.config.nominal, self.current_terrain())
+        self.config.robot.params(
+            self.configuration(),
+            &self.config.nominal,
+            self.current_terrain(),
+        )
     }
 
     /// Apply `cmd` for one period [`DT`] (see the [module docs](self) for the order of effects).
@@ -576,7 +607,10 @@ impl Plant {
             }
         }
         let omega_factor = configuration.steer_factor() * w_factor;
-        let mut p = configuration.params_from(&self.config.nominal, terrain);
+        let mut p = self
+            .config
+            .robot
+            .params(configuration, &self.config.nominal, terrain);
         p.v_gain *= v_gain;
         p.omega_gain *= w_gain;
         p.v_tau *= v_tau;
