@@ -7,11 +7,22 @@
 //! stereo-VT&R-like localisation noise, an optional one-step command latency, and the paper's
 //! repeatable "ice patch" disturbance. The controller never sees the configuration or the
 //! terrain. Everything random is drawn from one seeded `StdRng`: same seed, same run, bit for
-//! bit.
+//! bit. Beyond the paper: location-dependent **disturbance patches** (repeatable or moving from
+//! run to run) and **payload changes** ([`events`]), scheduled sensor and actuator **faults**
+//! ([`faults`]), and a second, harder **robot**, a Warthog identified from real data
+//! ([`robot`], `docs/warthog.md`). Their randomness has streams of its own, so with none of them
+//! set the plant is bit-identical to the paper's (a test pins it).
 //!
-//! - [`Plant`] (built from a [`Course`] and a [`PlantConfig`]): `reset_to_start`, `measure`,
-//!   `step`, `true_state`, `current_vertex`, `finished`; see [`plant`] for the order of effects
-//!   in a step.
+//! - [`Plant`] (built from a [`Course`] and a [`PlantConfig`]): `reset_to_start`, `measure`
+//!   (and `measurement`, which tells a missing or stale measurement apart), `step` (returning a
+//!   [`StepInfo`]: applied command, factors, active patches, configuration and faults),
+//!   `true_state`, `current_vertex`, `finished`; see [`plant`] for the order of effects in a
+//!   step.
+//! - [`DisturbancePatch`], [`PayloadChange`], [`Fault`]: the lists `patches`,
+//!   `payload_changes`, `faults` of [`PlantConfig`], with their TOML forms in [`events`] and
+//!   [`faults`]; [`Robot`] (`grizzly`, `warthog`) and [`PlantConfig::warthog`].
+//! - [`identify::fit_first_order`]: the first-order least-squares fit used to identify the
+//!   Warthog (and to check the simulated one gives its table back).
 //! - [`Course`]: [`Course::fig4`], [`Course::circle`], [`Course::offroad`] (pictures below).
 //! - [`PurePursuit`]: a baseline follower that uses only measurements, and [`simulate_runs`],
 //!   which turns runs into log records ([`SimSample`]); [`fig4_sequence`] is the paper's Fig. 4
@@ -86,8 +97,9 @@
 //!   inertia is small relative to the available differential torque).
 //! - **Terrain.** The Warthog data in `shared/datasets/drive-warthog/` (a 470 kg skid-steer)
 //!   shows time constants of 0.2–2 s and a steady-state $\omega/\omega^{cmd}$ of only
-//!   0.15–0.5 on loose ground; the Grizzly's tighter yaw loop and our "nominal = concrete"
-//!   reference put its yaw gains at 0.85 (concrete) down to 0.55 (sand) and 0.43 (ice), with
+//!   0.15–0.5 on loose ground (a first-order fit of the whole logs, `docs/warthog.md`, finds
+//!   gains of 0.41–0.56 and yaw time constants of 1.3–3.9 s: the simulated Warthog uses those);
+//!   the Grizzly's tighter yaw loop and our "nominal = concrete" reference put its yaw gains at 0.85 (concrete) down to 0.55 (sand) and 0.43 (ice), with
 //!   loose ground also slowing the response (sand bulldozing: $\tau$ × 1.4–1.6). Loose,
 //!   uneven ground (gravel most of all) adds the most process noise; ice is smooth but
 //!   slippery. Over all configurations and terrains the effective time constants span
@@ -133,6 +145,20 @@
 //!
 //! The pictures are committed under `crates/sim/docs/` and regenerated with
 //! `cargo run -p fastslow-sim --example course_svgs` (a test checks they are current).
+//!
+//! ## Disturbances, faults, robots (second stage)
+//! | what | setting (`[plant]` in a scenario) | repeatable? | reported in |
+//! |---|---|---|---|
+//! | factors on commands, gains, time constants over vertices `[from, to)` | `[[plant.patches]]` | yes | [`StepInfo::patches`], `v_factor`, `omega_factor` |
+//! | the same patch moved by up to ±`shift` vertices per run | `[[plant.patches]]` with `shift` | no (seeded per run) | [`Plant::patch_ranges`] |
+//! | configuration change (payload dropped / added) at `at_s` | `[[plant.payload_changes]]` | yes | [`StepInfo::configuration`], `payload_change` |
+//! | the same at a time uniform in `[at_s, latest_s]` | with `latest_s` | no (seeded per run) | [`Plant::payload_change_times`] |
+//! | NaN / missing (optionally intermittent) measurement, dropout, localisation jump | `[[plant.faults]]`, `kind = …` | yes | [`StepInfo::faults`], [`Plant::measurement`] |
+//! | stuck or saturated actuator | `[[plant.faults]]` | yes | [`StepInfo::faults`], [`StepInfo::applied`] |
+//! | the Warthog instead of the Grizzly | `robot = "warthog"` | — | [`Plant::true_params`] |
+//!
+//! The legacy [`Disturbance`] (`disturbance = { from_vertex, omega_factor }`) still works: it is
+//! one open-ended patch, applied after the list.
 //!
 //! ## Log records
 //! [`SimSample`] rows are 1-based in `run` (run 1 is the paper's run 1), one per 0.1 s, with the

@@ -388,3 +388,46 @@ fn bad_fault_settings_are_errors_naming_the_field() {
         "v_max"
     );
 }
+
+/// Closed loop: the follower, fed the jumped pose, steers the robot off the path during a 1 m
+/// localisation jump and brings it back after the jump ends; the robot finishes the course.
+#[test]
+fn follower_recovers_from_a_localisation_jump() {
+    let course = Course::circle();
+    let cfg = PlantConfig {
+        faults: vec![Fault::LocalisationJump {
+            at_s: 10.0,
+            duration_s: 2.0,
+            dx: 1.0,
+            dy: 0.0,
+            dtheta: 0.0,
+        }],
+        seed: 4,
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(&course, cfg).unwrap();
+    let mut follower = fastslow_sim::PurePursuit::new(2.0);
+    let (mut before, mut during, mut late) = (0.0_f64, 0.0_f64, 0.0_f64);
+    while !plant.finished() && plant.time() < 200.0 {
+        let c = follower.command(course.path(), &plant.measure());
+        plant.step(c).unwrap();
+        assert!(plant.true_state().iter().all(|x| x.is_finite()));
+        let e = plant.lateral_error().abs();
+        let t = plant.time();
+        if (5.0..10.0).contains(&t) {
+            // After the start-up transient.
+            before = before.max(e);
+        } else if t < 15.0 {
+            during = during.max(e);
+        } else if t > 22.0 {
+            late = late.max(e);
+        }
+    }
+    eprintln!("max |e_c|: before {before:.3}, jump {during:.3}, after {late:.3}");
+    assert!(plant.finished());
+    assert!(during > 3.0 * before, "the jump must throw the robot off");
+    assert!(
+        late < 0.5 * during,
+        "the robot comes back once the pose is right"
+    );
+}
