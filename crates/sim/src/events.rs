@@ -257,8 +257,8 @@ pub(crate) fn check_time(
     }
 }
 
-/// A time in seconds as a number of control periods (nearest; the time is validated, so the
-/// conversion cannot overflow).
+/// A time in seconds as a number of control periods (nearest; `as` saturates, so an
+/// unvalidated time cannot overflow: NaN gives 0, +∞ gives `u64::MAX`).
 pub(crate) fn seconds_to_steps(t: f64) -> u64 {
     (t / DT).round() as u64
 }

@@ -164,11 +164,12 @@ impl Fault {
     }
 
     /// The control steps $k$ it acts on: $[k_0, k_0 + n)$ with $k_0$ = `at_s`/dt and
-    /// $n$ = `duration_s`/dt, both rounded (at least one step).
+    /// $n$ = `duration_s`/dt, both rounded (at least one step; saturating at `u64::MAX`).
     pub fn steps(&self) -> std::ops::Range<u64> {
         let (at, duration) = self.window_s();
         let k0 = seconds_to_steps(at);
-        k0..k0 + seconds_to_steps(duration).max(1)
+        // Saturating: an unvalidated (huge or infinite) time must not overflow.
+        k0..k0.saturating_add(seconds_to_steps(duration).max(1))
     }
 
     /// Whether it acts on the measurement (rather than on the actuators).

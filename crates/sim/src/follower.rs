@@ -118,8 +118,13 @@ impl PurePursuit {
     }
 
     /// The command for measurement `meas` (call once per period [`DT`]); within the magnitude
-    /// and rate limits of [`PurePursuit::limits`].
+    /// and rate limits of [`PurePursuit::limits`]. A measurement with a non-finite field (a
+    /// `nan-measurement` fault) changes nothing: the previous command is sent again, so one bad
+    /// measurement cannot poison the follower's progress, integral or gain estimate.
     pub fn command(&mut self, path: &Path, meas: &State) -> Input {
+        if !meas.iter().all(|x| x.is_finite()) {
+            return self.last;
+        }
         let p = Vector2::new(meas[0], meas[1]);
         let (theta, v) = (meas[2], meas[3]);
         self.progress = path.project(&p, self.progress).max(self.progress);

@@ -431,3 +431,56 @@ fn follower_recovers_from_a_localisation_jump() {
         "the robot comes back once the pose is right"
     );
 }
+
+/// A logged follower run through NaN and missing measurements: the follower holds its last
+/// command on a NaN measurement (so the run does not fail with a non-finite command), every
+/// command stays finite, and the run finishes.
+#[test]
+fn follower_run_survives_nan_and_missing_measurements() {
+    let course = Course::circle();
+    let cfg = PlantConfig {
+        faults: vec![
+            Fault::NanMeasurement {
+                at_s: 5.0,
+                duration_s: 1.0,
+                probability: 1.0,
+            },
+            Fault::MissingMeasurement {
+                at_s: 8.0,
+                duration_s: 1.0,
+                probability: 1.0,
+            },
+        ],
+        seed: 6,
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(&course, cfg).unwrap();
+    let log =
+        fastslow_sim::simulate_run(&mut plant, &fastslow_sim::PurePursuit::new(2.0), 1, 200.0)
+            .unwrap();
+    assert!(log.finished);
+    assert!(
+        log.samples
+            .iter()
+            .all(|s| s.v_cmd.is_finite() && s.omega_cmd.is_finite())
+    );
+    // The NaN measurements are logged as delivered, with the command held across them.
+    let nan: Vec<_> = log.samples.iter().filter(|s| s.x.is_nan()).collect();
+    assert_eq!(nan.len(), 10);
+    assert!(nan.windows(2).all(|w| w[0].v_cmd == w[1].v_cmd));
+}
+
+/// `Fault::steps` of unvalidated times does not overflow (no panic on bad input).
+#[test]
+fn fault_steps_saturate() {
+    let f = Fault::Dropout {
+        at_s: f64::INFINITY,
+        duration_s: 1e300,
+    };
+    assert_eq!(f.steps(), u64::MAX..u64::MAX);
+    let f = Fault::ActuatorStuck {
+        at_s: 0.26,
+        duration_s: 0.01,
+    };
+    assert_eq!(f.steps(), 3..4, "rounded to the nearest step, at least one");
+}
