@@ -113,7 +113,9 @@ pub struct PlantConfig {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub payload_changes: Vec<PayloadChange>,
     /// The robot: the Grizzly (default) or the Warthog identified from the DRIVE logs
-    /// ([`Robot`]); `robot = "warthog"` in a scenario.
+    /// ([`Robot`]); `robot = "warthog"` in a scenario. Not serialised when it is the Grizzly,
+    /// so the serialised default configuration is what it was before robots existed.
+    #[serde(skip_serializing_if = "Robot::is_grizzly")]
     pub robot: Robot,
     /// Scheduled sensor and actuator faults; `[[plant.faults]]` in a scenario.
     #[serde(skip_serializing_if = "Vec::is_empty")]

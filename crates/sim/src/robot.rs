@@ -32,6 +32,11 @@ pub enum Robot {
 }
 
 impl Robot {
+    /// Whether this is the Grizzly (the default robot).
+    pub fn is_grizzly(&self) -> bool {
+        *self == Robot::Grizzly
+    }
+
     /// Lower-case name (`grizzly`, `warthog`).
     pub fn name(self) -> &'static str {
         match self {

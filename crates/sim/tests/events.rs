@@ -433,6 +433,15 @@ fn scenario_toml_forms_parse() {
     assert!(Plant::new(&Course::circle(), p.clone()).is_ok());
     let back: PlantConfig = toml::from_str(&toml::to_string(p).unwrap()).unwrap();
     assert_eq!(&back, p);
+    // The default serialises to the fields that existed before patches, faults and robots.
+    let default = toml::to_string(&PlantConfig::default()).unwrap();
+    for new in ["patches", "payload_changes", "faults", "robot"] {
+        assert!(!default.contains(new), "{default}");
+    }
+    let warthog = PlantConfig::warthog();
+    let text = toml::to_string(&warthog).unwrap();
+    assert!(text.contains("robot = \"warthog\""), "{text}");
+    assert_eq!(toml::from_str::<PlantConfig>(&text).unwrap(), warthog);
 
     let bad = [
         "[plant]\nlatncy = true",
