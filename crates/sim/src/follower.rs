@@ -36,6 +36,12 @@ pub struct PurePursuit {
     pub yaw_gain_rate: f64,
     /// Integral gain on the contouring error, rad/s per m·s.
     pub integral_gain: f64,
+    /// Time constant of the lag the yaw-gain adaptation assumes for the actuator, s.
+    pub yaw_lag: f64,
+    /// Feedback gain on the measured turn-rate error, (rad/s) per (rad/s): adds
+    /// $k (\omega^{des} - \omega)$ to the turn-rate command, which speeds up a slow yaw
+    /// response (0 = none, the default; 8 in [`PurePursuit::for_slow_yaw`]).
+    pub yaw_rate_gain: f64,
     /// Command limits the follower respects.
     pub limits: ActuatorLimits,
     progress: f64,
@@ -58,12 +64,33 @@ impl PurePursuit {
             yaw_gain: 0.8,
             yaw_gain_rate: 0.02,
             integral_gain: 0.1,
+            yaw_lag: 0.4,
+            yaw_rate_gain: 0.0,
             limits: ActuatorLimits::default(),
             progress: 0.0,
             integral: 0.0,
             last: Input::zeros(),
             gain: 0.8,
             filtered: 0.0,
+        }
+    }
+
+    /// A follower for a robot with a slow, weak yaw response such as the simulated Warthog
+    /// ([`crate::Robot::Warthog`]: $K_\omega$ 0.4–0.6, $\tau_\omega$ 1.3–3.9 s), within
+    /// `limits` (e.g. [`crate::WARTHOG_LIMITS`]): initial yaw gain 0.45, adaptation lag 2 s and
+    /// a turn-rate feedback gain of 8, the rest as [`PurePursuit::new`]. Without the feedback
+    /// the pure-pursuit loop around a 3 s yaw lag oscillates and loses the path. On the
+    /// simulated Warthog it follows every course at 1 m/s, `fig4` at 1.5 m/s and `offroad` at
+    /// 2 m/s with an RMS lateral error below 0.2 m (tested); faster (the circle at 1.5 m/s, fig4
+    /// at 2 m/s) some seeds lose the path.
+    pub fn for_slow_yaw(speed: f64, limits: ActuatorLimits) -> Self {
+        Self {
+            yaw_gain: 0.45,
+            gain: 0.45,
+            yaw_lag: 2.0,
+            yaw_rate_gain: 8.0,
+            limits,
+            ..Self::new(speed)
         }
     }
 
@@ -78,6 +105,7 @@ impl PurePursuit {
             ("follower.lookahead_min", self.lookahead_min),
             ("follower.lateral_accel", self.lateral_accel),
             ("follower.yaw_gain", self.yaw_gain),
+            ("follower.yaw_lag", self.yaw_lag),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(SimError::InvalidSetting {
@@ -91,6 +119,7 @@ impl PurePursuit {
             ("follower.lookahead_time", self.lookahead_time),
             ("follower.integral_gain", self.integral_gain),
             ("follower.yaw_gain_rate", self.yaw_gain_rate),
+            ("follower.yaw_rate_gain", self.yaw_rate_gain),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(SimError::InvalidSetting {
@@ -148,8 +177,9 @@ impl PurePursuit {
             .min(self.limits.v_max);
 
         // Yaw-gain adaptation: compare the measured turn rate with the previous commands passed
-        // through a 0.4 s lag (roughly the actuator's), normalised LMS on the ratio.
-        self.filtered += DT / 0.4 * (self.last[1] - self.filtered);
+        // through a lag of `yaw_lag` (0.4 s, roughly the Grizzly's actuator), normalised LMS on
+        // the ratio.
+        self.filtered += DT / self.yaw_lag * (self.last[1] - self.filtered);
         let uf = self.filtered;
         if uf.abs() > 0.05 {
             let err = meas[4] - self.gain * uf;
@@ -159,7 +189,12 @@ impl PurePursuit {
 
         // Leaky integral of −e_c (turn left when right of the path), bounded.
         self.integral = (0.995 * self.integral - DT * lc.e_c).clamp(-5.0, 5.0);
-        let omega = (kappa * v.max(0.3) + self.integral_gain * self.integral) / self.gain;
+        let omega_des = kappa * v.max(0.3) + self.integral_gain * self.integral;
+        let mut omega = omega_des / self.gain;
+        if self.yaw_rate_gain > 0.0 {
+            // Inner turn-rate loop (skipped at 0 so the default follower is bit-identical).
+            omega += self.yaw_rate_gain * (omega_des - meas[4]);
+        }
         // Respect the rate limits itself, so the logged command is the one applied.
         self.last = self.limits.apply(Input::new(v_cmd, omega), self.last, DT);
         self.last

@@ -204,3 +204,40 @@ fn bad_drive_logs_are_errors() {
         Err(SimError::Identification { .. })
     ));
 }
+
+/// The baseline follower for a slow yaw response drives the simulated Warthog around every
+/// course at 1 m/s, `fig4` at 1.5 m/s and `offroad` at 2 m/s (three seeds each), where the
+/// Grizzly's follower loses the path. (Faster — the circle at 1.5, fig4 at 2 m/s — some seeds
+/// lose it: RMS 0.7–2.4 m.)
+#[test]
+fn slow_yaw_follower_drives_the_warthog() {
+    use fastslow_sim::{PurePursuit, WARTHOG_LIMITS, simulate_run};
+    for name in Course::NAMES {
+        let course = Course::by_name(name).unwrap();
+        let speeds: &[f64] = match name {
+            "circle" => &[1.0],
+            "fig4" => &[1.0, 1.5],
+            _ => &[1.0, 1.5, 2.0],
+        };
+        for (&speed, seed) in speeds.iter().flat_map(|s| [(s, 3), (s, 4), (s, 5)]) {
+            let cfg = PlantConfig {
+                seed,
+                ..PlantConfig::warthog()
+            };
+            let mut plant = Plant::new(&course, cfg).unwrap();
+            let follower = PurePursuit::for_slow_yaw(speed, WARTHOG_LIMITS);
+            let log = simulate_run(&mut plant, &follower, 1, 600.0).unwrap();
+            let what = format!(
+                "{name} at {speed}, seed {seed}: finished {}, RMS {:.3}, max {:.3}",
+                log.finished, log.rms_lateral_error, log.max_lateral_error
+            );
+            assert!(log.finished && log.rms_lateral_error < 0.2, "{what}");
+            assert!(log.max_lateral_error < 0.6, "{what}");
+        }
+    }
+    // The Grizzly's follower does lose it (so the test above is about the follower).
+    let course = Course::circle();
+    let mut plant = Plant::new(&course, PlantConfig::warthog()).unwrap();
+    let log = simulate_run(&mut plant, &PurePursuit::new(1.5), 1, 600.0).unwrap();
+    assert!(!log.finished || log.rms_lateral_error > 1.0);
+}
