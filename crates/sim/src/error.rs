@@ -48,6 +48,35 @@ pub enum SimError {
         /// The valid range.
         reason: &'static str,
     },
+    /// A field of one entry of a list setting (`patches`, `payload_changes`, `faults`) is out
+    /// of range.
+    #[error("invalid setting {list}[{index}].{field} = {value}: {reason}")]
+    InvalidEntry {
+        /// Name of the list (e.g. `patches`).
+        list: &'static str,
+        /// Index of the entry in the list (0-based).
+        index: usize,
+        /// Name of the field (e.g. `omega_factor`).
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The valid range.
+        reason: &'static str,
+    },
+    /// A first-order fit ([`crate::identify::fit_first_order`]) failed.
+    #[error("identification failed: {reason}")]
+    Identification {
+        /// Why.
+        reason: &'static str,
+    },
+    /// A line of a DRIVE log could not be read ([`crate::robot::identify_drive_log`]).
+    #[error("DRIVE log line {line}: {reason}")]
+    BadLog {
+        /// 1-based line number (1 = the header).
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A command with a NaN or infinite component was sent to the plant.
     #[error("command is not finite: v_cmd = {v_cmd}, omega_cmd = {omega_cmd}")]
     NonFiniteCommand {
