@@ -85,7 +85,7 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
                 from_vertex: d.from_vertex as usize,
             }),
             seed: scenario.plant_seed(unit.replicate, run),
-            ..setting.plant
+            ..setting.plant.clone()
         };
         let mut plant = Plant::new(&course, plant_cfg).map_err(|e| failed("plant", e))?;
         mpc.reset();

@@ -69,7 +69,7 @@ pub fn simulate_blocks(
     let base = PlantConfig {
         seed: scenario.replicate_seed(replicate),
         disturbance: None,
-        ..setting.plant
+        ..setting.plant.clone()
     };
     let samples = simulate_runs(
         &course,
