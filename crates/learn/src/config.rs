@@ -18,6 +18,10 @@
 //! | `min_local_points` | 10 | a past run with fewer points in $\mathcal D_i^-$ is no candidate | ≥ 1 |
 //! | `gp_v`, `gp_omega` | see [`GpHyper`] | fixed GP hyperparameters per actuator | > 0 |
 //! | `gp_max_points` | 300 | cap on the GP training set (evenly thinned beyond) | 1..=5000 |
+//! | `gp_fit` | `"fixed"` | GP hyperparameters: `fixed` (`gp_v`, `gp_omega`, the paper's) or `ml2` (maximum marginal likelihood, [`GpFit`]) | `fixed`, `ml2` |
+//! | `gp_mean` | `"prior"` | GP mean function: `prior` (the static prior's $\mathbf w_0^T\mathbf x$, the paper's), `zero` or `linear-fit` ([`GpMean`]) | `prior`, `zero`, `linear-fit` |
+//! | `gp_restarts` | 4 | ML-II starts: the hand-set values, then fixed Halton points of the bounds | 1..=64 |
+//! | `gp_fit_max_points` | 200 | cap on the ML-II fitting set (evenly thinned beyond; O(n³) per iteration) | 10..=5000 |
 //!
 //! The defaults of the static prior are a nominal identification of the Grizzly on concrete
 //! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
@@ -109,6 +113,39 @@ pub struct GpHyper {
     pub noise_var: f64,
 }
 
+/// How the GP baseline sets its hyperparameters ([`LearnerConfig::gp_fit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GpFit {
+    /// The hand-set [`GpHyper`] of `gp_v` / `gp_omega` (the paper: the hyperparameters of the
+    /// authors' earlier work, fixed).
+    #[default]
+    Fixed,
+    /// Type-II maximum likelihood: the log marginal likelihood of the previous run's training
+    /// data is maximised over log length scales, log signal and log noise variance within
+    /// data-scaled bounds, from `gp_restarts` deterministic starts ([`crate::gp::ml2`]); the
+    /// hand-set values are kept (and the fallback counted) when fitting fails.
+    Ml2,
+}
+
+/// The GP baseline's mean function ([`LearnerConfig::gp_mean`]); the GP models the residual
+/// $y - m(\mathbf x)$.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GpMean {
+    /// $m(\mathbf x) = \mathbf w_0^T\mathbf x$ with the static prior's nominal weights: the
+    /// paper's reading (a GP learning term on top of the nominal model, Sec. II; Fig. 4).
+    #[default]
+    Prior,
+    /// $m = 0$: the GP models the rate itself.
+    Zero,
+    /// $m(\mathbf x) = \hat{\mathbf w}^T\mathbf x$ with $\hat{\mathbf w}$ the BLR posterior
+    /// mean of the GP's own training data under the static prior's mean and noise level at a
+    /// strength of [`crate::gp::LINEAR_FIT_PRIOR_STRENGTH`] points (essentially least
+    /// squares; the prior only regularises degenerate sets and is the answer without data).
+    LinearFit,
+}
+
 /// Everything the learners of this crate need; see the module docs for the table of defaults.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -138,6 +175,14 @@ pub struct LearnerConfig {
     pub gp_omega: GpHyper,
     /// Cap on the GP training set size.
     pub gp_max_points: usize,
+    /// How the GP's hyperparameters are set.
+    pub gp_fit: GpFit,
+    /// The GP's mean function.
+    pub gp_mean: GpMean,
+    /// Number of ML-II starts (the first is the hand-set hyperparameters).
+    pub gp_restarts: usize,
+    /// Cap on the number of points the ML-II fit uses.
+    pub gp_fit_max_points: usize,
 }
 
 impl Default for LearnerConfig {
@@ -171,6 +216,10 @@ impl Default for LearnerConfig {
                 noise_var: 0.04,
             },
             gp_max_points: 300,
+            gp_fit: GpFit::Fixed,
+            gp_mean: GpMean::Prior,
+            gp_restarts: 4,
+            gp_fit_max_points: 200,
         }
     }
 }
@@ -294,6 +343,18 @@ impl LearnerConfig {
                 format!("must be in 1..=5000, got {}", self.gp_max_points),
             ));
         }
+        if !(1..=64).contains(&self.gp_restarts) {
+            return Err(bad(
+                "gp_restarts",
+                format!("must be in 1..=64, got {}", self.gp_restarts),
+            ));
+        }
+        if !(10..=5000).contains(&self.gp_fit_max_points) {
+            return Err(bad(
+                "gp_fit_max_points",
+                format!("must be in 10..=5000, got {}", self.gp_fit_max_points),
+            ));
+        }
         Ok(())
     }
 
@@ -372,6 +433,28 @@ mod tests {
             c.check(),
             Err(LearnError::InvalidConfig {
                 field: "min_live_points",
+                ..
+            })
+        ));
+        let c = LearnerConfig {
+            gp_restarts: 0,
+            ..Default::default()
+        };
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig {
+                field: "gp_restarts",
+                ..
+            })
+        ));
+        let c = LearnerConfig {
+            gp_fit_max_points: 9,
+            ..Default::default()
+        };
+        assert!(matches!(
+            c.check(),
+            Err(LearnError::InvalidConfig {
+                field: "gp_fit_max_points",
                 ..
             })
         ));

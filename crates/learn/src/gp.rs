@@ -1,11 +1,14 @@
 //! The GP baseline of Fig. 4: exact GP regression of the actuator rate on
-//! $\mathbf x = [u^{cmd}, \text{state}]$ with a squared-exponential ARD kernel and fixed
-//! hyperparameters ([`GpHyper`]), trained on the previous run's data over the upcoming section.
+//! $\mathbf x = [u^{cmd}, \text{state}]$ with a squared-exponential ARD kernel, trained on the
+//! previous run's data over the upcoming section. Hyperparameters are fixed ([`GpHyper`], the
+//! paper's choice) or fitted by ML-II ([`ml2`], [`GpFit::Ml2`]); the mean function is the static
+//! prior's linear model (the paper's), zero, or a linear fit of the GP's own training data
+//! ([`GpMean`]).
 //!
 //! Model: $y = \mathbf w_0^T\mathbf x + f(\mathbf x) + \varepsilon$, $f \sim \mathcal{GP}(0, k)$,
 //! $k(\mathbf x, \mathbf x') = \sigma_f^2\exp(-\tfrac12\sum_d (x_d - x_d')^2/\ell_d^2)$,
-//! $\varepsilon \sim \mathcal N(0, \sigma_n^2)$; the nominal linear mean $\mathbf w_0^T\mathbf x$
-//! (the static prior's) makes the GP fall back to the nominal model away from data. With
+//! $\varepsilon \sim \mathcal N(0, \sigma_n^2)$; the linear mean $\mathbf w_0^T\mathbf x$
+//! (by default the static prior's) is what the GP falls back to away from data. With
 //! $K_y = K + \sigma_n^2 I = LL^T$ (Cholesky) and $\boldsymbol\alpha = K_y^{-1}(\mathbf y -
 //! X\mathbf w_0)$, the predictive of a new *noisy* output is
 //! $\mu(\mathbf x) = \mathbf w_0^T\mathbf x + \mathbf k_*^T\boldsymbol\alpha$,
@@ -15,7 +18,10 @@
 use fastslow_dynamics::{ActuatorModel, RobotModel};
 use nalgebra::{DMatrix, DVector, Vector2};
 
-use crate::config::GpHyper;
+pub mod ml2;
+pub mod optim;
+
+use crate::config::{GpFit, GpHyper, GpMean, PriorConfig};
 use crate::learner::{ActuatorLearner, ActuatorSample, Axis, ModelQuery, Predictor};
 use crate::store::Section;
 use crate::{LearnError, LearnerConfig};
@@ -77,6 +83,16 @@ impl Gp {
             alpha,
             l: chol.unpack(),
         })
+    }
+
+    /// The hyperparameters it was fitted with.
+    pub fn hyper(&self) -> &GpHyper {
+        &self.hyper
+    }
+
+    /// The weights $\mathbf w_0$ of its linear mean function.
+    pub fn mean_weights(&self) -> &Vector2<f64> {
+        &self.mean_w
     }
 
     /// Number of training points.
@@ -143,28 +159,94 @@ struct GpPoint {
     vertex: Option<u32>,
 }
 
+/// Strength (effective points) of the static prior in the [`GpMean::LinearFit`] mean: the
+/// same weak prior as the local models of run selection, so the fit is essentially least
+/// squares on the GP's training data and equals the prior's $\mathbf w_0$ without data.
+pub const LINEAR_FIT_PRIOR_STRENGTH: f64 = 2.0;
+
+/// The [`GpMean::LinearFit`] weights of `points`: the posterior mean of the static prior
+/// `prior` at strength [`LINEAR_FIT_PRIOR_STRENGTH`] given the points (unit weights).
+///
+/// # Errors
+/// [`LearnError::Blr`] for a non-finite point or a prior that is not proper.
+pub fn linear_fit(
+    prior: &PriorConfig,
+    points: &[(Vector2<f64>, f64)],
+) -> Result<Vector2<f64>, LearnError> {
+    let nig = fastslow_blr::Nig::from_strength(
+        prior.w0,
+        prior.noise_var,
+        LINEAR_FIT_PRIOR_STRENGTH,
+        prior.second_moment,
+    )?;
+    let stats = fastslow_blr::SuffStats::from_points(points.iter().map(|(x, y)| (x, *y, 1.0)))?;
+    Ok(*nig.posterior(&stats)?.mean())
+}
+
+/// The mean function's weights for `mean` on `points`.
+fn mean_weights(
+    mean: GpMean,
+    prior: &PriorConfig,
+    points: &[(Vector2<f64>, f64)],
+) -> Result<Vector2<f64>, LearnError> {
+    match mean {
+        GpMean::Prior => Ok(prior.w0),
+        GpMean::Zero => Ok(Vector2::zeros()),
+        GpMean::LinearFit => linear_fit(prior, points),
+    }
+}
+
+/// Counts of the ML-II fits of a [`GpLearner`] (all zero with [`GpFit::Fixed`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GpFitCounts {
+    /// Fits that produced hyperparameters ([`ml2::Ml2Outcome::Fitted`]).
+    pub fitted: usize,
+    /// Fits skipped for too few training points (the hand-set values were used).
+    pub too_few_points: usize,
+    /// Fits that failed (the hand-set values were used).
+    pub fallbacks: usize,
+}
+
 /// The `gp` learner: per actuator an exact GP ([`Gp`]) trained on the *previous* run's points
 /// over the upcoming section (the paper's Fig. 4 baseline), at most `gp_max_points` of them
 /// (evenly thinned in time order when there are more), refitted only when the section changes.
 ///
+/// Mean function ([`GpMean`], `gp_mean`): the static prior's $\mathbf w_0$ (default), zero, or
+/// [`linear_fit`] of the section's training points. Hyperparameters ([`GpFit`], `gp_fit`): the
+/// hand-set `gp_v` / `gp_omega` (default), or ML-II ([`ml2::fit_ml2`]) fitted **once per run**
+/// on all of the previous run's points of that actuator (thinned to `gp_fit_max_points`, the
+/// mean function fitted on the same points) and used for every section of the run: a section
+/// holds a few dozen points, too few to pin down four hyperparameters, and refitting at every
+/// section change would cost O(n³) per iteration hundreds of times per run. Without vertices
+/// the section is the whole run, so the two coincide. A fit that fails or has fewer than
+/// [`ml2::MIN_FIT_POINTS`] points keeps the hand-set values and is counted
+/// ([`GpLearner::fit_counts`]).
+///
 /// For the controller ([`ActuatorLearner::model`]) it returns a local linearisation at the
 /// newest live regressor $\mathbf x_*$: weights $\nabla\mu(\mathbf x_*)$ (exact for the
-/// nominal-mean part, first order for the GP part; the offset $\mu(\mathbf x_*) -
+/// linear-mean part, first order for the GP part; the offset $\mu(\mathbf x_*) -
 /// \nabla\mu^T\mathbf x_*$ is dropped because [`ActuatorModel`] has no offset), no weight
 /// covariance, and noise variance $\sigma^2(\mathbf x_*)$. The multi-step evaluation instead
 /// uses the GP itself ([`ActuatorLearner::predictor`]).
 #[derive(Debug, Clone)]
 pub struct GpLearner {
     hyper: [GpHyper; 2],
-    mean_w: [Vector2<f64>; 2],
+    prior: [PriorConfig; 2],
+    fit: GpFit,
+    mean: GpMean,
+    restarts: usize,
+    fit_max_points: usize,
     max_points: usize,
     prev: [Vec<GpPoint>; 2],
     live: [Vec<GpPoint>; 2],
+    /// The hyperparameters fitted on `prev` (ML-II), once per run.
+    fitted: [Option<ml2::Ml2Fit>; 2],
+    counts: GpFitCounts,
     cache: [Option<(Section, Gp)>; 2],
 }
 
 impl GpLearner {
-    /// A GP learner with the hyperparameters and nominal means of `cfg`.
+    /// A GP learner with the hyperparameters, mean function and nominal means of `cfg`.
     ///
     /// # Errors
     /// The config's [`LearnerConfig::check`] error.
@@ -172,23 +254,77 @@ impl GpLearner {
         cfg.check()?;
         Ok(Self {
             hyper: [cfg.gp_v, cfg.gp_omega],
-            mean_w: [cfg.prior_v.w0, cfg.prior_omega.w0],
+            prior: [cfg.prior_v, cfg.prior_omega],
+            fit: cfg.gp_fit,
+            mean: cfg.gp_mean,
+            restarts: cfg.gp_restarts,
+            fit_max_points: cfg.gp_fit_max_points,
             max_points: cfg.gp_max_points,
             prev: [Vec::new(), Vec::new()],
             live: [Vec::new(), Vec::new()],
+            fitted: [None, None],
+            counts: GpFitCounts::default(),
             cache: [None, None],
         })
+    }
+
+    /// How many ML-II fits succeeded, were skipped or fell back so far.
+    pub fn fit_counts(&self) -> GpFitCounts {
+        self.counts
+    }
+
+    /// The ML-II fit of one actuator for the current run, if one was made.
+    pub fn ml2_fit(&self, axis: Axis) -> Option<&ml2::Ml2Fit> {
+        self.fitted[axis.index()].as_ref()
+    }
+
+    /// The hyperparameters of one actuator for the current run (fitting them first with
+    /// [`GpFit::Ml2`]).
+    ///
+    /// # Errors
+    /// As [`linear_fit`].
+    pub fn hyper(&mut self, axis: Axis) -> Result<GpHyper, LearnError> {
+        let i = axis.index();
+        if self.fit == GpFit::Fixed {
+            return Ok(self.hyper[i]);
+        }
+        if self.fitted[i].is_none() {
+            let all: Vec<(Vector2<f64>, f64)> = self.prev[i].iter().map(|p| (p.x, p.y)).collect();
+            let train = thin(all, self.fit_max_points);
+            let w = mean_weights(self.mean, &self.prior[i], &train)?;
+            let resid: Vec<(Vector2<f64>, f64)> =
+                train.iter().map(|(x, y)| (*x, y - w.dot(x))).collect();
+            let fit = match ml2::Ml2Bounds::for_data(&resid) {
+                Some(b) => ml2::fit_ml2(
+                    &self.hyper[i],
+                    &resid,
+                    &b,
+                    self.restarts,
+                    &ml2::default_settings(),
+                ),
+                // Only for an empty set: the points were checked when observed.
+                None => ml2::Ml2Fit::kept(&self.hyper[i], ml2::Ml2Outcome::TooFewPoints),
+            };
+            match fit.outcome {
+                ml2::Ml2Outcome::Fitted => self.counts.fitted += 1,
+                ml2::Ml2Outcome::TooFewPoints => self.counts.too_few_points += 1,
+                ml2::Ml2Outcome::Failed => self.counts.fallbacks += 1,
+            }
+            self.fitted[i] = Some(fit);
+        }
+        Ok(self.fitted[i].map_or(self.hyper[i], |f| f.hyper))
     }
 
     /// The GP of one actuator for the section of `query` (fitted or from the cache).
     ///
     /// # Errors
-    /// As [`Gp::fit`].
+    /// As [`Gp::fit`] and [`linear_fit`].
     pub fn gp(&mut self, query: &ModelQuery, axis: Axis) -> Result<&Gp, LearnError> {
         let i = axis.index();
         let section = query.section();
         let hit = matches!(&self.cache[i], Some((s, _)) if *s == section);
         if !hit {
+            let hyper = self.hyper(axis)?;
             let prev = &self.prev[i];
             let has_vertices = prev.iter().any(|p| p.vertex.is_some());
             let selected: Vec<(Vector2<f64>, f64)> = match section {
@@ -200,7 +336,8 @@ impl GpLearner {
                 _ => prev.iter().map(|p| (p.x, p.y)).collect(),
             };
             let train = thin(selected, self.max_points);
-            let gp = Gp::fit(&self.hyper[i], self.mean_w[i], &train)?;
+            let w = mean_weights(self.mean, &self.prior[i], &train)?;
+            let gp = Gp::fit(&hyper, w, &train)?;
             self.cache[i] = Some((section, gp));
         }
         match &self.cache[i] {
@@ -269,6 +406,7 @@ impl ActuatorLearner for GpLearner {
         for i in 0..2 {
             self.prev[i] = std::mem::take(&mut self.live[i]);
             self.cache[i] = None;
+            self.fitted[i] = None;
         }
     }
 
@@ -405,5 +543,88 @@ mod tests {
                 .collect::<Vec<_>>(),
             vec![0.0, 2.0, 5.0, 7.0]
         );
+    }
+
+    /// Each mean option on data from an exact linear model far from the prior: `linear-fit`
+    /// recovers the model's weights (up to the 2-point prior's pull), `zero` and `prior` keep
+    /// their weights; ML-II fits once per run (counted) and `fixed` never does.
+    #[test]
+    fn mean_options_and_ml2_in_the_learner() {
+        let w_true = Vector2::new(0.5, -4.0);
+        let mut run = Vec::new();
+        for k in 0..60u32 {
+            let x = Vector2::new((0.3 * k as f64).sin(), 0.4 * (0.17 * k as f64).cos());
+            run.push(ActuatorSample {
+                vertex: Some(k),
+                v: None,
+                omega: Some((x, w_true.dot(&x))),
+            });
+        }
+        let q = ModelQuery {
+            vertex: Some(10),
+            upcoming: 30,
+        };
+        let mut weights = Vec::new();
+        for (fit, mean) in [
+            (GpFit::Fixed, GpMean::Prior),
+            (GpFit::Fixed, GpMean::Zero),
+            (GpFit::Fixed, GpMean::LinearFit),
+            (GpFit::Ml2, GpMean::LinearFit),
+        ] {
+            let cfg = LearnerConfig {
+                gp_fit: fit,
+                gp_mean: mean,
+                ..LearnerConfig::default()
+            };
+            let mut l = GpLearner::new(&cfg).unwrap();
+            l.start_run();
+            for s in &run {
+                l.observe(s).unwrap();
+            }
+            l.finish_run();
+            l.start_run();
+            let gp = l.gp(&q, Axis::Omega).unwrap();
+            assert_eq!(gp.len(), 31);
+            weights.push(*gp.mean_weights());
+            let hyper = *gp.hyper();
+            let counts = l.fit_counts();
+            match fit {
+                GpFit::Fixed => {
+                    assert_eq!(counts, GpFitCounts::default());
+                    assert_eq!(hyper, cfg.gp_omega);
+                }
+                GpFit::Ml2 => {
+                    // ω fitted on 60 points; v has no points (too few, counted).
+                    assert_eq!(counts.fitted, 1);
+                    let f = l.ml2_fit(Axis::Omega).unwrap();
+                    assert!(f.lml >= f.lml_hand_set, "{f:?}");
+                    assert_eq!(hyper, f.hyper);
+                    l.gp(&q, Axis::V).unwrap();
+                    assert_eq!(l.fit_counts().too_few_points, 1);
+                }
+            }
+        }
+        assert_eq!(weights[0], LearnerConfig::default().prior_omega.w0);
+        assert_eq!(weights[1], Vector2::zeros());
+        // Ridge towards w0 with Λ0 = 2 E[xxᵀ], on the 31 section points (unit weights).
+        let p = LearnerConfig::default().prior_omega;
+        let (mut xtx, mut xty) = (
+            p.second_moment * LINEAR_FIT_PRIOR_STRENGTH,
+            Vector2::zeros(),
+        );
+        xty += xtx * p.w0;
+        for s in &run[10..41] {
+            let (x, y) = s.omega.unwrap();
+            xtx += x * x.transpose();
+            xty += x * y;
+        }
+        let ridge = xtx.try_inverse().unwrap() * xty;
+        assert!(
+            (weights[2] - ridge).norm() < 1e-12,
+            "{} vs {ridge}",
+            weights[2]
+        );
+        assert!((weights[2] - w_true).norm() < 0.1, "{}", weights[2]);
+        assert_eq!(weights[2], weights[3]);
     }
 }

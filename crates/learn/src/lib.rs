@@ -42,10 +42,10 @@ pub mod selection;
 mod special;
 pub mod store;
 
-pub use config::{GpHyper, LearnerConfig, PriorConfig};
+pub use config::{GpFit, GpHyper, GpMean, LearnerConfig, PriorConfig};
 pub use error::LearnError;
 pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
-pub use gp::{Gp, GpLearner};
+pub use gp::{Gp, GpFitCounts, GpLearner};
 pub use learner::{
     ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, LEARNER_NAMES, ModelQuery,
     Predictor, learner_by_name,
