@@ -5,7 +5,7 @@
 //! This library holds the shared generators and comparison helpers.
 
 use fastslow_blr::{Nig, SuffStats};
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
@@ -78,4 +78,51 @@ pub fn nig_distance(p: &Nig<2>, q: &Nig<2>) -> f64 {
         }
     }
     d.max(rel(p.a(), q.a())).max(rel(p.b(), q.b()))
+}
+
+/// The batch posterior (8)-(11) written out densely: $X$ ($N\times 2$), $\mathbf y$ and the
+/// weight matrix $L = \mathrm{diag}(l_1..l_N)$ as [`DMatrix`] / [`DVector`], then
+/// $\Lambda_N = \Lambda_0 + X^TLX$, $\mathbf w_N = \Lambda_N^{-1}(\Lambda_0\mathbf w_0 +
+/// X^TL\mathbf y)$ (an LU solve, not the crate's Cholesky), $a_N = a_0 + \mathrm{tr}(L)/2$ and
+/// $b_N$ by (11) as printed in the paper. Independent of [`SuffStats`] and of
+/// [`Nig::posterior`]; `None` if $\Lambda_N$ is singular.
+pub fn dense_posterior(prior: &Nig<2>, data: &[Point]) -> Option<Nig<2>> {
+    let (x, y, l) = dense_data(data);
+    let lam0 = DMatrix::from_iterator(2, 2, prior.precision().iter().copied());
+    let w0 = DVector::from_iterator(2, prior.mean().iter().copied());
+    let xt_l = x.transpose() * &l;
+    let lam_n = &lam0 + &xt_l * &x;
+    let rhs = &lam0 * &w0 + &xt_l * &y;
+    let w_n = lam_n.clone().lu().solve(&rhs)?;
+    let a_n = prior.a() + l.trace() / 2.0;
+    let quad = (w0.transpose() * &lam0 * &w0)[(0, 0)] + (y.transpose() * &l * &y)[(0, 0)]
+        - (w_n.transpose() * &lam_n * &w_n)[(0, 0)];
+    let b_n = prior.b() + 0.5 * quad;
+    Nig::from_precision(
+        Vector2::new(w_n[0], w_n[1]),
+        Matrix2::new(lam_n[(0, 0)], lam_n[(0, 1)], lam_n[(1, 0)], lam_n[(1, 1)]),
+        a_n,
+        b_n,
+    )
+    .ok()
+}
+
+/// $b_N$ in residual form, $b_0 + \tfrac12[(\mathbf y - X\mathbf w_N)^TL(\mathbf y - X\mathbf w_N)
+/// + (\mathbf w_N - \mathbf w_0)^T\Lambda_0(\mathbf w_N - \mathbf w_0)]$, for given $\mathbf w_N$
+/// (dense, with the explicit $L$): free of the cancellation of (11).
+pub fn dense_b_residual_form(prior: &Nig<2>, data: &[Point], w_n: &Vector2<f64>) -> f64 {
+    let (x, y, l) = dense_data(data);
+    let w = DVector::from_iterator(2, w_n.iter().copied());
+    let r = &y - &x * &w;
+    let dw = w_n - prior.mean();
+    prior.b() + 0.5 * ((r.transpose() * &l * &r)[(0, 0)] + dw.dot(&(prior.precision() * dw)))
+}
+
+/// $X$, $\mathbf y$ and the explicit diagonal $L$ of a dataset.
+pub fn dense_data(data: &[Point]) -> (DMatrix<f64>, DVector<f64>, DMatrix<f64>) {
+    let n = data.len();
+    let x = DMatrix::from_fn(n, 2, |i, j| data[i].0[j]);
+    let y = DVector::from_iterator(n, data.iter().map(|p| p.1));
+    let l = DMatrix::from_diagonal(&DVector::from_iterator(n, data.iter().map(|p| p.2)));
+    (x, y, l)
 }

@@ -32,7 +32,28 @@ proptest! {
         let db = post.b() - p.b();
         prop_assert!(db >= -1e-9 * p.b() && db <= 0.5 * rss0 * (1.0 + 1e-9) + 1e-9 * p.b(), "Δb {db}, ½RSS0 {}", 0.5 * rss0);
         prop_assert!((post.a() - p.a() - 0.5 * s.sum_w).abs() < 1e-6);
-        prop_assert!((post.noise_var() / s2 - 1.0).abs() < 1e-2, "noise variance moved to {}", post.noise_var());
+        // Hence the exact bracket (b0 + Δb)/(a0 + Δa) with Δb ∈ [0, ½RSS0], Δa = tr L/2:
+        // σ²_N/σ0² ∈ [1/(1 + Δa/a0), 1 + ½RSS0/b0]. At N0 = 1e9 the upper end reaches
+        // RSS0/(N0 σ0²) ≈ 6.5e-3 on this generator (limits.md), so 1e-5 is checked below at
+        // N0 = 1e12, where it holds.
+        let ratio = post.noise_var() / s2;
+        let lo = 1.0 / (1.0 + 0.5 * s.sum_w / p.a());
+        let hi = 1.0 + 0.5 * rss0 / p.b();
+        prop_assert!(ratio >= lo * (1.0 - 1e-12) && ratio <= hi * (1.0 + 1e-12), "σ²_N/σ0² = {ratio} outside [{lo}, {hi}]");
+        prop_assert!((ratio - 1.0).abs() < 1e-2, "noise variance moved to {}", post.noise_var());
+    }
+
+    /// At $N_0 = 10^{12}$ the data move the noise variance by at most
+    /// $\mathrm{RSS}_0/(N_0\sigma_0^2) \le 6.5\cdot10^{-6}$ over the generator's range: within
+    /// $10^{-5}$ relative, as `limits.md` promises, and the mean by less than $10^{-6}$.
+    #[test]
+    fn very_strong_prior_keeps_the_noise_variance(w0 in regressor(), s2 in 0.01f64..1.0, data in dataset(1..50)) {
+        let n0 = 1e12;
+        let p = Nig::from_strength(w0, s2, n0, Matrix2::new(1.0, 0.1, 0.1, 0.6)).unwrap();
+        let post = p.posterior(&stats_of(&data)).unwrap();
+        prop_assert!((post.mean() - w0).norm() < 1e-6, "shift {}", (post.mean() - w0).norm());
+        let rel = (post.noise_var() / s2 - 1.0).abs();
+        prop_assert!(rel < 1e-5, "noise variance moved by {rel} (relative)");
     }
 
     /// $\mathbf w_N - \hat{\mathbf w}_{WLS} = \Lambda_N^{-1}\Lambda_0(\mathbf w_0 - \hat{\mathbf w}_{WLS})$:
