@@ -107,9 +107,9 @@ pub fn dense_posterior(prior: &Nig<2>, data: &[Point]) -> Option<Nig<2>> {
     .ok()
 }
 
-/// $b_N$ in residual form, $b_0 + \tfrac12[(\mathbf y - X\mathbf w_N)^TL(\mathbf y - X\mathbf w_N)
-/// + (\mathbf w_N - \mathbf w_0)^T\Lambda_0(\mathbf w_N - \mathbf w_0)]$, for given $\mathbf w_N$
-/// (dense, with the explicit $L$): free of the cancellation of (11).
+/// $b_N$ in residual form for a given $\mathbf w_N$, $b_0 + \tfrac12[(\mathbf y -
+/// X\mathbf w_N)^TL(\mathbf y - X\mathbf w_N) + (\mathbf w_N - \mathbf w_0)^T\Lambda_0
+/// (\mathbf w_N - \mathbf w_0)]$, dense with the explicit $L$: free of the cancellation of (11).
 pub fn dense_b_residual_form(prior: &Nig<2>, data: &[Point], w_n: &Vector2<f64>) -> f64 {
     let (x, y, l) = dense_data(data);
     let w = DVector::from_iterator(2, w_n.iter().copied());
