@@ -308,3 +308,264 @@ fn active_bounds_match_scipy_lbfgsb() {
     assert!(r.g[0] < -1.0 && r.g[3] > 1.0, "{:?}", r.g);
     assert!(r.g[1].abs() < 1e-8 && r.g[2].abs() < 1e-8, "{:?}", r.g);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The fitted GP in the learner: its log marginal likelihood against the hand-set one's, and the
+// Fig. 4-style comparison (simulated Grizzly; the Warthog DRIVE logs when present).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use fastslow_dynamics::{DT, RobotModel};
+use fastslow_learn::gp::ml2::Ml2Fit;
+use fastslow_learn::{
+    ActuatorLearner, ActuatorSample, Axis, Block, GpFit, GpLearner, GpMean, LearnError,
+    LearnerConfig, ModelQuery, Predictor, Quantiles, RunMetrics, evaluate_sequence, evaluate_with,
+};
+use fastslow_sim::{Course, PlantConfig, PurePursuit, fig4_sequence, simulate_runs};
+
+/// The `gp` learner, recording the ML-II fit of each run before it is dropped.
+struct Recorder {
+    gp: GpLearner,
+    fits: Vec<Ml2Fit>,
+}
+
+impl ActuatorLearner for Recorder {
+    fn name(&self) -> &'static str {
+        "gp"
+    }
+    fn start_run(&mut self) {
+        self.gp.start_run();
+    }
+    fn observe(&mut self, s: &ActuatorSample) -> Result<(), LearnError> {
+        self.gp.observe(s)
+    }
+    fn model(&mut self, q: &ModelQuery) -> Result<RobotModel, LearnError> {
+        self.gp.model(q)
+    }
+    fn finish_run(&mut self) {
+        if let Some(f) = self.gp.ml2_fit(Axis::Omega) {
+            self.fits.push(*f);
+        }
+        self.gp.finish_run();
+    }
+    fn predictor(&mut self, q: &ModelQuery, axis: Axis) -> Result<Predictor<'_>, LearnError> {
+        self.gp.predictor(q, axis)
+    }
+}
+
+/// The Fig. 4 runs on the simulated Grizzly (as `fig4_sim.rs`), the first `runs` of them.
+fn sim_blocks(runs: usize) -> (Vec<Block>, BTreeMap<i64, String>) {
+    let seq: Vec<_> = fig4_sequence().into_iter().take(runs).collect();
+    let base = PlantConfig {
+        seed: 4,
+        ..PlantConfig::default()
+    };
+    let samples =
+        simulate_runs(&Course::fig4(), &seq, &base, &PurePursuit::new(2.0), 200.0).unwrap();
+    let mut blocks: Vec<Block> = Vec::new();
+    let mut config = BTreeMap::new();
+    for s in &samples {
+        let run = i64::from(s.run);
+        if blocks.last().is_none_or(|b| b.run != run) {
+            blocks.push(Block {
+                run,
+                vertex: Some(Vec::new()),
+                ..Block::default()
+            });
+            config.insert(run, s.config.clone());
+        }
+        let b = blocks.last_mut().unwrap();
+        b.vertex.as_mut().unwrap().push(s.vertex as u32);
+        b.v_cmd.push(s.v_cmd);
+        b.omega_cmd.push(s.omega_cmd);
+        b.v.push(s.v);
+        b.omega.push(s.omega);
+    }
+    (blocks, config)
+}
+
+fn gp_cfg(fit: GpFit, mean: GpMean) -> LearnerConfig {
+    LearnerConfig {
+        gp_fit: fit,
+        gp_mean: mean,
+        ..LearnerConfig::default()
+    }
+}
+
+/// Evaluates the GP with `cfg`, returning its metrics and the per-run ML-II fits.
+fn eval_gp(
+    blocks: &[Block],
+    cfg: &LearnerConfig,
+    h: usize,
+    dt: f64,
+) -> (Vec<RunMetrics>, Vec<Ml2Fit>) {
+    let mut rec = Recorder {
+        gp: GpLearner::new(cfg).unwrap(),
+        fits: Vec::new(),
+    };
+    let m = evaluate_with(blocks, &mut rec, Axis::Omega, h, dt).unwrap();
+    (m, rec.fits)
+}
+
+/// ML-II maximises the log marginal likelihood of each run's training data from a start at the
+/// hand-set values, so the fitted value must not be below the hand-set one's (this fails if the
+/// gradient's sign, the line search or the bookkeeping of the best start is wrong, or if the
+/// hand-set values fall outside the data-scaled bounds).
+#[test]
+fn fitted_likelihood_is_at_least_the_hand_set_one_on_simulated_runs() {
+    let (blocks, _) = sim_blocks(5);
+    for mean in [GpMean::Prior, GpMean::LinearFit] {
+        let (m, fits) = eval_gp(&blocks, &gp_cfg(GpFit::Ml2, mean), 30, DT);
+        assert_eq!(m.len(), 5);
+        // Run 1 has no previous run (too few points: hand-set kept); runs 2..5 fit on their
+        // predecessor.
+        assert_eq!(fits.len(), 5, "{mean:?}");
+        assert_eq!(fits[0].outcome, fastslow_learn::gp::ml2::Ml2Outcome::TooFewPoints);
+        for f in &fits[1..] {
+            assert_eq!(f.outcome, fastslow_learn::gp::ml2::Ml2Outcome::Fitted);
+            assert!(f.lml.is_finite() && f.lml_hand_set.is_finite());
+            assert!(f.lml >= f.lml_hand_set, "{mean:?}: {f:?}");
+            println!(
+                "{mean:?}: ln p fitted {:.1} vs hand-set {:.1}; ℓ = [{:.3}, {:.3}], σf² = {:.4}, σn² = {:.4}",
+                f.lml,
+                f.lml_hand_set,
+                f.hyper.length_scales[0],
+                f.hyper.length_scales[1],
+                f.hyper.signal_var,
+                f.hyper.noise_var
+            );
+        }
+    }
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    Quantiles::of(&mut xs).unwrap().median
+}
+
+const VARIANTS: [(GpFit, GpMean, &str); 6] = [
+    (GpFit::Fixed, GpMean::Prior, "gp fixed/prior"),
+    (GpFit::Ml2, GpMean::Prior, "gp ml2/prior"),
+    (GpFit::Fixed, GpMean::Zero, "gp fixed/zero"),
+    (GpFit::Ml2, GpMean::Zero, "gp ml2/zero"),
+    (GpFit::Fixed, GpMean::LinearFit, "gp fixed/linear-fit"),
+    (GpFit::Ml2, GpMean::LinearFit, "gp ml2/linear-fit"),
+];
+
+/// Per variant: medians over runs of the runs' median RMSE and RMSZ (all runs, and per
+/// configuration when `config` names them), with the BLR learners beside them.
+fn table(blocks: &[Block], config: Option<&BTreeMap<i64, String>>, h: usize, dt: f64, label: &str) {
+    let mut rows: Vec<(String, Vec<RunMetrics>)> = Vec::new();
+    for (fit, mean, name) in VARIANTS {
+        let (m, fits) = eval_gp(blocks, &gp_cfg(fit, mean), h, dt);
+        for f in &fits {
+            assert!(
+                f.lml >= f.lml_hand_set || f.lml_hand_set.is_nan(),
+                "{name}: {f:?}"
+            );
+        }
+        rows.push((name.to_string(), m));
+    }
+    for name in ["static", "fast", "fastslow"] {
+        let m =
+            evaluate_sequence(blocks, name, &LearnerConfig::default(), Axis::Omega, h, dt).unwrap();
+        rows.push((name.to_string(), m));
+    }
+    println!(
+        "\n{label}: median over runs of M-RMSE / M-RMSZ (rotational dynamics, {h}-step horizon)"
+    );
+    for (name, m) in &rows {
+        assert!(
+            m.iter()
+                .all(|r| r.mrmse.median.is_finite() && r.mrmsz.median.is_finite())
+        );
+        let e = median(m.iter().map(|r| r.mrmse.median).collect());
+        let z = median(m.iter().map(|r| r.mrmsz.median).collect());
+        let mut line = format!("{name:<20} all {e:.4} / {z:.2}");
+        if let Some(cfgs) = config {
+            let mut names: Vec<&String> = cfgs.values().collect();
+            names.sort();
+            names.dedup();
+            for c in names {
+                let sel: Vec<&RunMetrics> = m.iter().filter(|r| &cfgs[&r.run] == c).collect();
+                if sel.is_empty() {
+                    continue;
+                }
+                let e = median(sel.iter().map(|r| r.mrmse.median).collect());
+                let z = median(sel.iter().map(|r| r.mrmsz.median).collect());
+                line += &format!(" | {c} {e:.4} / {z:.2}");
+            }
+        }
+        println!("{line}");
+    }
+}
+
+/// Warthog DRIVE rawlog blocks (`run`, `v_cmd`, `omega_cmd`, `v`, `omega`; empty = NaN), the
+/// first `runs` runs.
+fn warthog_blocks(path: &Path, runs: usize) -> Vec<Block> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let c = [
+        col("run"),
+        col("v_cmd"),
+        col("omega_cmd"),
+        col("v"),
+        col("omega"),
+    ];
+    let num = |s: &str| {
+        if s.is_empty() {
+            f64::NAN
+        } else {
+            s.parse::<f64>().unwrap()
+        }
+    };
+    let mut blocks: Vec<Block> = Vec::new();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let run: i64 = f[c[0]].parse().unwrap();
+        if blocks.last().is_none_or(|b| b.run != run) {
+            if blocks.len() == runs {
+                break;
+            }
+            blocks.push(Block {
+                run,
+                ..Block::default()
+            });
+        }
+        let b = blocks.last_mut().unwrap();
+        b.v_cmd.push(num(f[c[1]]));
+        b.omega_cmd.push(num(f[c[2]]));
+        b.v.push(num(f[c[3]]));
+        b.omega.push(num(f[c[4]]));
+    }
+    blocks
+}
+
+/// The measurement behind the report (slow: run with
+/// `cargo test -p fastslow-learn --release --test gp_ml2 -- --ignored --nocapture`): the six GP
+/// variants against `static`, `fast` and `fastslow` on the 20 simulated Fig. 4 runs and, if the
+/// shared DRIVE dataset is present, on the first 8 runs of the Warthog grass and asphalt logs.
+#[test]
+#[ignore = "slow measurement; run with --ignored --nocapture"]
+fn fig4_style_comparison_of_the_gp_variants() {
+    let (blocks, config) = sim_blocks(20);
+    table(
+        &blocks,
+        Some(&config),
+        30,
+        DT,
+        "simulated Grizzly, Fig. 4 sequence",
+    );
+    let dir = Path::new("/work/shared/datasets/drive-warthog");
+    for file in ["warthog_grass_rawlog.csv", "warthog_asphalt_rawlog.csv"] {
+        let p = dir.join(file);
+        if !p.exists() {
+            eprintln!("skipped: {} not found", p.display());
+            continue;
+        }
+        // 20 Hz logs: a 3 s horizon is 60 steps.
+        table(&warthog_blocks(&p, 8), None, 60, 0.05, file);
+    }
+}
