@@ -102,6 +102,8 @@ pub struct PriorConfig {
 ///   × 0.7, × 1.2) and on sand or gravel at these rates and through transients;
 /// - `noise_var` equal to the static prior's noise variance (0.04 and 0.1), so GP and BLR
 ///   start from the same noise level.
+///
+/// With [`GpFit::Ml2`] these are the first start of the fit and the fallback when it fails.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GpHyper {

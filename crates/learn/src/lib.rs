@@ -26,6 +26,8 @@
 //!   vertices, whole runs.
 //! - **GP**: nominal linear mean plus an SE-ARD GP with fixed hyperparameters
 //!   ([`GpHyper`]), previous run only, at most 300 points; linearised for the controller.
+//!   Options (defaults are the paper's): ML-II hyperparameters ([`GpFit`]) and a zero or
+//!   fitted linear mean ([`GpMean`]).
 //! - **Evaluation**: EKF on $[y; \mathbf w]$ for the BLR learners (weight uncertainty included),
 //!   mean through the GP with first-order variance for the GP ([`eval`]).
 //!

@@ -421,7 +421,10 @@ fn fitted_likelihood_is_at_least_the_hand_set_one_on_simulated_runs() {
         // Run 1 has no previous run (too few points: hand-set kept); runs 2..5 fit on their
         // predecessor.
         assert_eq!(fits.len(), 5, "{mean:?}");
-        assert_eq!(fits[0].outcome, fastslow_learn::gp::ml2::Ml2Outcome::TooFewPoints);
+        assert_eq!(
+            fits[0].outcome,
+            fastslow_learn::gp::ml2::Ml2Outcome::TooFewPoints
+        );
         for f in &fits[1..] {
             assert_eq!(f.outcome, fastslow_learn::gp::ml2::Ml2Outcome::Fitted);
             assert!(f.lml.is_finite() && f.lml_hand_set.is_finite());
