@@ -230,6 +230,7 @@ pub struct GpFitCounts {
 /// uses the GP itself ([`ActuatorLearner::predictor`]).
 #[derive(Debug, Clone)]
 pub struct GpLearner {
+    name: &'static str,
     hyper: [GpHyper; 2],
     prior: [PriorConfig; 2],
     fit: GpFit,
@@ -253,6 +254,7 @@ impl GpLearner {
     pub fn new(cfg: &LearnerConfig) -> Result<Self, LearnError> {
         cfg.check()?;
         Ok(Self {
+            name: "gp",
             hyper: [cfg.gp_v, cfg.gp_omega],
             prior: [cfg.prior_v, cfg.prior_omega],
             fit: cfg.gp_fit,
@@ -266,6 +268,13 @@ impl GpLearner {
             counts: GpFitCounts::default(),
             cache: [None, None],
         })
+    }
+
+    /// The same learner reporting `name` from [`ActuatorLearner::name`] (default `gp`), for a
+    /// registry that offers a configured variant under its own name (e.g. `gp-ml2`).
+    pub fn with_name(mut self, name: &'static str) -> Self {
+        self.name = name;
+        self
     }
 
     /// How many ML-II fits succeeded, were skipped or fell back so far.
@@ -358,7 +367,7 @@ fn thin(points: Vec<(Vector2<f64>, f64)>, max: usize) -> Vec<(Vector2<f64>, f64)
 
 impl ActuatorLearner for GpLearner {
     fn name(&self) -> &'static str {
-        "gp"
+        self.name
     }
 
     fn start_run(&mut self) {
@@ -576,7 +585,8 @@ mod tests {
                 gp_mean: mean,
                 ..LearnerConfig::default()
             };
-            let mut l = GpLearner::new(&cfg).unwrap();
+            let mut l = GpLearner::new(&cfg).unwrap().with_name("gp-variant");
+            assert_eq!(l.name(), "gp-variant");
             l.start_run();
             for s in &run {
                 l.observe(s).unwrap();

@@ -332,7 +332,7 @@ struct Recorder {
 
 impl ActuatorLearner for Recorder {
     fn name(&self) -> &'static str {
-        "gp"
+        self.gp.name()
     }
     fn start_run(&mut self) {
         self.gp.start_run();
@@ -550,6 +550,23 @@ fn warthog_blocks(path: &Path, runs: usize) -> Vec<Block> {
 /// `cargo test -p fastslow-learn --release --test gp_ml2 -- --ignored --nocapture`): the six GP
 /// variants against `static`, `fast` and `fastslow` on the 20 simulated Fig. 4 runs and, if the
 /// shared DRIVE dataset is present, on the first 8 runs of the Warthog grass and asphalt logs.
+///
+/// Measured (December 2026; median over runs of each run's median, M-RMSE rad/s / M-RMSZ):
+///
+/// | learner | simulated Grizzly, 20 runs | Warthog grass, 8 runs |
+/// |---|---|---|
+/// | gp fixed/prior (the paper's) | 0.0556 / 1.77 | 0.0377 / 2.29 |
+/// | gp ml2/prior | 0.0525 / 1.40 | 0.0372 / 1.30 |
+/// | gp fixed/zero | 0.0525 / 1.17 | 0.0475 / 1.83 |
+/// | gp ml2/zero | 0.0533 / 1.00 | 0.0311 / 1.19 |
+/// | gp fixed/linear-fit | 0.0516 / 1.48 | 0.0465 / 2.20 |
+/// | gp ml2/linear-fit | 0.0452 / 1.19 | 0.0276 / 1.10 |
+/// | static | 0.0642 / 2.18 | 0.0953 / 4.77 |
+/// | fast | 0.0478 / 1.00 | 0.0344 / 1.03 |
+/// | fastslow | 0.0460 / 0.97 | 0.0280 / 0.91 |
+///
+/// The asphalt log's runs are mostly shorter than the 61 samples a 3 s window needs, so its few
+/// windows say nothing about the GP (every `prior`-mean variant equals `static` there).
 #[test]
 #[ignore = "slow measurement; run with --ignored --nocapture"]
 fn fig4_style_comparison_of_the_gp_variants() {
