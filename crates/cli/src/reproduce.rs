@@ -150,15 +150,17 @@ fn run_all(scenarios: &[Scenario], common: &CommonArgs) -> Result<Vec<Finished>>
     ensure_writable(&common.out)?;
     let mut finished = Vec::new();
     for scenario in scenarios {
-        let t = Instant::now();
         let f = run_experiment(scenario, &common.out, shard, jobs)?;
+        let outside = f.total_s - f.units_s;
         eprintln!(
-            "{}: {} units ({} computed, {} resumed) in {:.1} s -> {}",
+            "{}: {} units ({} computed, {} resumed) in {:.1} s ({:.2} s = {:.1} % outside the units: tables, claims, figures) -> {}",
             f.name,
             f.units,
             f.computed,
             f.units - f.computed,
-            t.elapsed().as_secs_f64(),
+            f.total_s,
+            outside,
+            100.0 * outside / f.total_s.max(1e-9),
             f.dir.display()
         );
         finished.push(f);
@@ -206,6 +208,12 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<()> {
         .iter()
         .map(|n| Scenario::builtin(n)?.with_overrides(&overrides))
         .collect::<fastslow_experiments::Result<_>>()?;
+    eprintln!(
+        "planned {} scenario(s), {} units, in {:.2} s",
+        scenarios.len(),
+        scenarios.iter().map(|s| s.units().len()).sum::<usize>(),
+        start.elapsed().as_secs_f64()
+    );
     let finished = run_all(&scenarios, &args.common)?;
     if names.len() > 1 {
         let secs = start.elapsed().as_secs_f64();
@@ -225,7 +233,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
         propagators: args.propagator.clone(),
         ..args.common.overrides()
     };
+    let planned = Instant::now();
     let scenario = Scenario::load(&args.scenario)?.with_overrides(&overrides)?;
+    eprintln!(
+        "planned {} units in {:.2} s",
+        scenario.units().len(),
+        planned.elapsed().as_secs_f64()
+    );
     let finished = run_all(std::slice::from_ref(&scenario), &args.common)?;
     let f = &finished[0];
     if scenario.kind != Kind::Predictive {

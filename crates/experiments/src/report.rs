@@ -99,6 +99,10 @@ pub struct Finished {
     pub flagged: Vec<String>,
     /// The scenario.
     pub scenario: Scenario,
+    /// Wall time spent running (or resuming) the units, s (0 for [`report`]).
+    pub units_s: f64,
+    /// Wall time of the whole call, s: units plus tables, claims, figures and summary.
+    pub total_s: f64,
 }
 
 /// Runs this shard's units of `scenario` into `out/<name>/` (resuming finished ones whose
@@ -112,6 +116,7 @@ pub fn run_experiment(
     shard: Shard,
     jobs: usize,
 ) -> Result<Finished> {
+    let start = std::time::Instant::now();
     let dir = out.join(&scenario.name);
     let units: Vec<UnitSpec> = shard.select(scenario.units());
     // Results by fingerprint, shared by the experiments of one output folder (see
@@ -152,7 +157,11 @@ pub fn run_experiment(
             )
         }
     };
-    finish(scenario, &dir, shard, &results, computed)
+    let units_s = start.elapsed().as_secs_f64();
+    let mut f = finish(scenario, &dir, shard, &results, computed)?;
+    f.units_s = units_s;
+    f.total_s = start.elapsed().as_secs_f64();
+    Ok(f)
 }
 
 /// Recomputes the tables, claims, figures and summary of a results folder from its unit files
@@ -216,6 +225,7 @@ pub fn finish(
     results: &UnitResults,
     computed: usize,
 ) -> Result<Finished> {
+    let start = std::time::Instant::now();
     let units = results.units();
     let complete = units.len() == scenario.units().len();
     let table = match results {
@@ -251,6 +261,8 @@ pub fn finish(
         computed,
         flagged,
         scenario: scenario.clone(),
+        units_s: 0.0,
+        total_s: start.elapsed().as_secs_f64(),
     })
 }
 

@@ -93,16 +93,17 @@ pub const BUILTIN_NAMES: [&str; 5] = ["fig4", "fig5", "fig6", "fig7", "timing"];
 
 /// Names of the shipped ablation scenarios (`crates/experiments/scenarios/ablation/`), run by
 /// `fastslow reproduce ablations`.
-pub const ABLATION_NAMES: [&str; 5] = [
+pub const ABLATION_NAMES: [&str; 6] = [
     "ablation-n0-predictive",
     "ablation-n0-closed-loop",
     "ablation-selection",
     "ablation-horizon-sqp",
     "ablation-gp",
+    "ablation-gp-hyper",
 ];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 10] = [
+const BUILTIN_FILES: [(&str, &str); 11] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -125,6 +126,10 @@ const BUILTIN_FILES: [(&str, &str); 10] = [
         include_str!("../scenarios/ablation/horizon-sqp.toml"),
     ),
     ("ablation-gp", include_str!("../scenarios/ablation/gp.toml")),
+    (
+        "ablation-gp-hyper",
+        include_str!("../scenarios/ablation/gp-hyper.toml"),
+    ),
 ];
 
 /// What a scenario measures.
