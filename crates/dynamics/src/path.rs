@@ -474,44 +474,10 @@ impl Path {
         }
     }
 
-    /// Everything about the reference at parameter `d` (extended straight beyond the ends).
+    /// Everything about the reference at parameter `d` (extended straight beyond the ends, by
+    /// [`PathGeometry::point_at`], the one end extension of the workspace).
     pub fn point(&self, d: f64) -> PathPoint {
-        let length = self.length();
-        let (edge, ext) = if d < 0.0 {
-            (0.0, d)
-        } else if d > length {
-            (length, d - length)
-        } else {
-            (d, 0.0)
-        };
-        let i = self.spline.segment(edge);
-        let [r, r1, r2] = self.spline.eval_local(i, edge - self.arc[i]);
-        let speed = r1.norm();
-        let tangent = r1 / speed;
-        let normal = Vector2::new(-tangent.y, tangent.x);
-        let raw = tangent.y.atan2(tangent.x);
-        let heading = self.headings[i] + wrap_angle(raw - self.headings[i]);
-        if ext != 0.0 {
-            return PathPoint {
-                d,
-                position: r + ext * tangent,
-                tangent,
-                normal,
-                heading,
-                curvature: 0.0,
-                speed: 1.0,
-            };
-        }
-        let curvature = (r1.x * r2.y - r1.y * r2.x) / (speed * speed * speed);
-        PathPoint {
-            d,
-            position: r,
-            tangent,
-            normal,
-            heading,
-            curvature,
-            speed,
-        }
+        PathGeometry::point_at(self, d)
     }
 
     /// Reference position $r(d)$.
@@ -567,6 +533,106 @@ impl Path {
     }
 }
 
+/// A path parametrised by arc length $d \in [0, L]$: the one description of path geometry that
+/// the controller (`fastslow-mpc`) and the simulator (`fastslow-sim`) share. An implementor
+/// gives the length and the reference inside $[0, L]$; the end extension
+/// ([`PathGeometry::point_at`]), the lag/contouring decomposition ([`lag_contouring`]) and the
+/// forward-only progress ([`ProgressTracker`]) are computed from those for every implementor
+/// alike, so the error the controller constrains and the error an experiment reports come from
+/// the same functions.
+pub trait PathGeometry {
+    /// Total arc length $L$ (m).
+    fn length(&self) -> f64;
+
+    /// The reference at `d` for $d \in [0, L]$ (callers clamp; use [`PathGeometry::point_at`]
+    /// for any $d$). [`PathPoint::d`] is `d`.
+    fn point_within(&self, d: f64) -> PathPoint;
+
+    /// The reference at any `d`: inside $[0, L]$ [`PathGeometry::point_within`], beyond the
+    /// ends the straight extension along the end tangent ([`PathPoint::extended_to`]: zero
+    /// curvature, unit parameter speed), so a horizon that runs past the end of the path stays
+    /// well defined.
+    fn point_at(&self, d: f64) -> PathPoint {
+        let length = self.length();
+        if d < 0.0 {
+            self.point_within(0.0).extended_to(d)
+        } else if d > length {
+            self.point_within(length).extended_to(d)
+        } else {
+            self.point_within(d)
+        }
+    }
+}
+
+impl PathGeometry for Path {
+    fn length(&self) -> f64 {
+        Path::length(self)
+    }
+
+    fn point_within(&self, d: f64) -> PathPoint {
+        let i = self.spline.segment(d);
+        let [r, r1, r2] = self.spline.eval_local(i, d - self.arc[i]);
+        let speed = r1.norm();
+        let tangent = r1 / speed;
+        let normal = Vector2::new(-tangent.y, tangent.x);
+        let raw = tangent.y.atan2(tangent.x);
+        let heading = self.headings[i] + wrap_angle(raw - self.headings[i]);
+        let curvature = (r1.x * r2.y - r1.y * r2.x) / (speed * speed * speed);
+        PathPoint {
+            d,
+            position: r,
+            tangent,
+            normal,
+            heading,
+            curvature,
+            speed,
+        }
+    }
+}
+
+impl PathPoint {
+    /// A reference point from its heading (tangent $[\cos\varphi, \sin\varphi]$, left normal
+    /// $[-\sin\varphi, \cos\varphi]$): how an analytic curve implements
+    /// [`PathGeometry::point_within`].
+    pub fn from_heading(d: f64, x: f64, y: f64, heading: f64, curvature: f64, speed: f64) -> Self {
+        let (s, c) = heading.sin_cos();
+        Self {
+            d,
+            position: Vector2::new(x, y),
+            tangent: Vector2::new(c, s),
+            normal: Vector2::new(-s, c),
+            heading,
+            curvature,
+            speed,
+        }
+    }
+
+    /// The straight continuation of the path beyond this (end) point to parameter `d`: position
+    /// $r + (d - d_{end})\,t$, same tangent, normal and heading, curvature 0, parameter speed 1.
+    pub fn extended_to(&self, d: f64) -> Self {
+        Self {
+            d,
+            position: self.position + (d - self.d) * self.tangent,
+            curvature: 0.0,
+            speed: 1.0,
+            ..*self
+        }
+    }
+}
+
+/// Lag/contouring decomposition of position `p` against the (extended) reference of `path` at
+/// `d`, with its derivatives: [`lag_contouring_at`] of [`PathGeometry::point_at`], the function
+/// both the simulator's lateral error and the controller's linearisation use. Also returns the
+/// reference point.
+pub fn lag_contouring<G: PathGeometry + ?Sized>(
+    path: &G,
+    p: &Vector2<f64>,
+    d: f64,
+) -> (LagContouring, PathPoint) {
+    let pt = path.point_at(d);
+    (lag_contouring_at(&pt, p), pt)
+}
+
 /// [`LagContouring`] of `p` at an already evaluated reference point.
 pub fn lag_contouring_at(pt: &PathPoint, p: &Vector2<f64>) -> LagContouring {
     let e = p - pt.position;
@@ -590,6 +656,100 @@ fn cumulative_chord(pts: &[Vector2<f64>]) -> Vec<f64> {
         s.push(last + (w[1] - w[0]).norm());
     }
     s
+}
+
+/// Forward-only progress along any [`PathGeometry`]: the arc length of the point of the path
+/// nearest to the robot, searched only in $[d_{prev}, \min(d_{prev} + \text{window}, L)]$, so
+/// progress never decreases and never jumps to a later lap (the second lap of a closed course is
+/// never confused with the first). The first update searches the whole path. This is the
+/// controller's $d_0$; the simulator's continuous [`Path::project`] (Newton on $e^{lag} = 0$ from
+/// the previous progress) agrees with it to the refinement's tolerance (tested on every course in
+/// `fastslow-mpc`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProgressTracker {
+    d: Option<f64>,
+    window: f64,
+}
+
+impl ProgressTracker {
+    /// A tracker that searches `window` metres ahead of its last progress.
+    pub fn new(window: f64) -> Self {
+        Self { d: None, window }
+    }
+
+    /// Forgets the progress (next update searches the whole path).
+    pub fn reset(&mut self) {
+        self.d = None;
+    }
+
+    /// The last progress, if any.
+    pub fn progress(&self) -> Option<f64> {
+        self.d
+    }
+
+    /// Updates and returns the progress for position $(x, y)$: a scan at 0.25 m spacing of the
+    /// search interval (the whole path on the first call), then a golden-section refinement
+    /// around the best scan point; never below the last progress.
+    pub fn update<G: PathGeometry + ?Sized>(&mut self, path: &G, x: f64, y: f64) -> f64 {
+        let l = path.length();
+        let (lo, hi) = match self.d {
+            Some(d) => (d, (d + self.window).min(l)),
+            None => (0.0, l),
+        };
+        let found = nearest_in(path, x, y, lo, hi);
+        let d = match self.d {
+            Some(prev) => found.max(prev),
+            None => found,
+        };
+        self.d = Some(d);
+        d
+    }
+}
+
+/// Arc length in $[lo, hi] \subseteq [0, L]$ nearest to $(x, y)$: a scan at 0.25 m spacing, then
+/// a local golden-section refinement around the best scan point.
+fn nearest_in<G: PathGeometry + ?Sized>(path: &G, x: f64, y: f64, lo: f64, hi: f64) -> f64 {
+    let dist2 = |d: f64| {
+        let s = path.point_within(d).position;
+        (s.x - x).powi(2) + (s.y - y).powi(2)
+    };
+    if hi <= lo {
+        return lo;
+    }
+    let h = 0.25;
+    let n = ((hi - lo) / h).ceil().max(1.0) as usize;
+    let step = (hi - lo) / n as f64;
+    let (mut best, mut best_d2) = (lo, dist2(lo));
+    for i in 1..=n {
+        let d = lo + step * i as f64;
+        let v = dist2(d);
+        // Prefer the earliest minimum: on a path that crosses itself, progress stays behind.
+        if v < best_d2 - 1e-12 {
+            best = d;
+            best_d2 = v;
+        }
+    }
+    let (mut a, mut b) = ((best - step).max(lo), (best + step).min(hi));
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut e) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fe) = (dist2(c), dist2(e));
+    for _ in 0..30 {
+        if fc < fe {
+            b = e;
+            e = c;
+            fe = fc;
+            c = b - g * (b - a);
+            fc = dist2(c);
+        } else {
+            a = c;
+            c = e;
+            fc = fe;
+            e = a + g * (b - a);
+            fe = dist2(e);
+        }
+    }
+    let mid = 0.5 * (a + b);
+    if dist2(mid) <= best_d2 { mid } else { best }
 }
 
 /// Nearest-vertex localisation along a path that only moves forward, within a window.
@@ -678,6 +838,148 @@ mod tests {
             })
             .collect();
         Path::from_vertices(pts).unwrap()
+    }
+
+    /// Analytic counter-clockwise circle of radius `r` centred at the origin, from $(r, 0)$.
+    struct Circle {
+        r: f64,
+        laps: f64,
+    }
+
+    impl PathGeometry for Circle {
+        fn length(&self) -> f64 {
+            2.0 * PI * self.r * self.laps
+        }
+        fn point_within(&self, d: f64) -> PathPoint {
+            let a = d / self.r;
+            PathPoint::from_heading(
+                d,
+                self.r * a.cos(),
+                self.r * a.sin(),
+                a + PI / 2.0,
+                1.0 / self.r,
+                1.0,
+            )
+        }
+    }
+
+    /// On the second lap of a circle the tracker keeps counting up instead of jumping back to
+    /// the first lap's arc length.
+    #[test]
+    fn tracker_is_forward_only_across_laps() {
+        let c = Circle { r: 5.0, laps: 2.0 };
+        let lap = 2.0 * PI * 5.0;
+        let mut t = ProgressTracker::new(3.0);
+        assert!(t.update(&c, 5.0, 0.0).abs() < 1e-6);
+        let mut d = 0.0;
+        for i in 1..=120 {
+            let a = i as f64 * 0.1;
+            let nd = t.update(&c, 5.1 * a.cos(), 5.1 * a.sin());
+            assert!(nd >= d - 1e-12);
+            d = nd;
+        }
+        // 12 rad of travel: well into the second lap (one lap is 2π ≈ 6.28 rad).
+        assert!(
+            d > lap && (d - 12.0 * 5.0).abs() < 1e-3,
+            "d = {d}, lap = {lap}"
+        );
+        t.reset();
+        assert_eq!(t.progress(), None);
+    }
+
+    /// The spline path's reference is the pre-`PathGeometry` evaluation, bit for bit, inside and
+    /// beyond the ends (the simulator's numbers stay identical), and the generic extension and
+    /// lag/contouring give the same bits as `Path`'s own methods.
+    #[test]
+    fn spline_reference_is_unchanged_bit_for_bit() {
+        /// `Path::point` as it was before the trait (frozen copy).
+        fn old_point(path: &Path, d: f64) -> PathPoint {
+            let length = path.length();
+            let (edge, ext) = if d < 0.0 {
+                (0.0, d)
+            } else if d > length {
+                (length, d - length)
+            } else {
+                (d, 0.0)
+            };
+            let i = path.spline.segment(edge);
+            let [r, r1, r2] = path.spline.eval_local(i, edge - path.arc[i]);
+            let speed = r1.norm();
+            let tangent = r1 / speed;
+            let normal = Vector2::new(-tangent.y, tangent.x);
+            let raw = tangent.y.atan2(tangent.x);
+            let heading = path.headings[i] + wrap_angle(raw - path.headings[i]);
+            if ext != 0.0 {
+                return PathPoint {
+                    d,
+                    position: r + ext * tangent,
+                    tangent,
+                    normal,
+                    heading,
+                    curvature: 0.0,
+                    speed: 1.0,
+                };
+            }
+            let curvature = (r1.x * r2.y - r1.y * r2.x) / (speed * speed * speed);
+            PathPoint {
+                d,
+                position: r,
+                tangent,
+                normal,
+                heading,
+                curvature,
+                speed,
+            }
+        }
+        let bits = |p: &PathPoint| {
+            [
+                p.d,
+                p.position.x,
+                p.position.y,
+                p.tangent.x,
+                p.tangent.y,
+                p.normal.x,
+                p.normal.y,
+                p.heading,
+                p.curvature,
+                p.speed,
+            ]
+            .map(f64::to_bits)
+        };
+        let path = Path::from_curve(
+            |t| Vector2::new(t, 2.0 * (0.4 * t).sin() + 0.5 * (1.1 * t).cos()),
+            0.0,
+            30.0,
+            0.35,
+        )
+        .unwrap();
+        let l = path.length();
+        let q = Vector2::new(3.0, -1.0);
+        for k in 0..=4000 {
+            let d = -7.0 + (l + 14.0) * k as f64 / 4000.0;
+            for d in [d, 0.0, l, l + 1e-9, -1e-9] {
+                assert_eq!(bits(&path.point(d)), bits(&old_point(&path, d)), "d = {d}");
+                let (lc, pt) = lag_contouring(&path, &q, d);
+                assert_eq!(lc, path.lag_contouring(&q, d));
+                assert_eq!(bits(&pt), bits(&path.point(d)));
+            }
+        }
+    }
+
+    /// An analytic curve gets the same straight extension as the spline path.
+    #[test]
+    fn generic_extension_is_straight() {
+        let c = Circle { r: 4.0, laps: 1.0 };
+        let end = c.point_within(c.length());
+        let beyond = c.point_at(c.length() + 2.0);
+        assert!((beyond.position - (end.position + 2.0 * end.tangent)).norm() < 1e-12);
+        assert_eq!(beyond.curvature, 0.0);
+        assert_eq!(beyond.speed, 1.0);
+        assert_eq!(beyond.tangent, end.tangent);
+        let before = c.point_at(-1.5);
+        assert!((before.position - Vector2::new(4.0, -1.5)).norm() < 1e-12);
+        let (lc, _) = lag_contouring(&c, &Vector2::new(0.0, 0.0), 1.0);
+        assert!((lc.e_c - 4.0).abs() < 1e-12 && lc.e_lag.abs() < 1e-12);
     }
 
     #[test]

@@ -9,7 +9,7 @@ use fastslow_qp::QpStatus;
 
 use crate::controller::{ControlOutput, MpcController};
 use crate::error::MpcError;
-use crate::path_ref::PathReference;
+use fastslow_dynamics::PathGeometry;
 
 /// A plant the closed loop can drive at the controller's period.
 pub trait ClosedLoopPlant {
@@ -174,7 +174,7 @@ pub fn run_closed_loop<P, Pl, F>(
     max_steps: usize,
 ) -> Result<ClosedLoopRun, MpcError>
 where
-    P: PathReference,
+    P: PathGeometry,
     Pl: ClosedLoopPlant,
     F: FnMut(&LoopContext) -> RobotModel,
 {

@@ -19,7 +19,8 @@
 use std::time::{Duration, Instant};
 
 use fastslow_dynamics::{
-    Input, RobotModel, State, jacobian_input, jacobian_state, path::Path, step as model_step,
+    Input, PathGeometry, ProgressTracker, RobotModel, State, jacobian_input, jacobian_state,
+    path::Path, step as model_step,
 };
 use fastslow_propagate::{Feedback, Matrix5, PropagationInput, Propagator, Trajectory};
 use fastslow_qp::{QpBackend, QpStatus};
@@ -29,7 +30,7 @@ use crate::assembly::{
 };
 use crate::config::MpcConfig;
 use crate::error::MpcError;
-use crate::path_ref::{PathReference, ProgressTracker, check_path, path_errors, unwrap_near};
+use crate::path_ref::{check_path, path_errors, unwrap_near};
 use crate::uncertainty::sigma_along;
 
 /// Wall-clock time of the parts of one control step.
@@ -109,7 +110,7 @@ pub struct MpcStats {
 }
 
 /// The tube MPCC path-following controller. See the [module docs](self).
-pub struct MpcController<P: PathReference = Path> {
+pub struct MpcController<P: PathGeometry = Path> {
     config: MpcConfig,
     path: P,
     settings: AssemblySettings,
@@ -137,7 +138,7 @@ pub struct MpcController<P: PathReference = Path> {
     stats: MpcStats,
 }
 
-impl<P: PathReference> std::fmt::Debug for MpcController<P> {
+impl<P: PathGeometry> std::fmt::Debug for MpcController<P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("MpcController")
             .field("config", &self.config)
@@ -148,7 +149,7 @@ impl<P: PathReference> std::fmt::Debug for MpcController<P> {
     }
 }
 
-impl<P: PathReference> MpcController<P> {
+impl<P: PathGeometry> MpcController<P> {
     /// Builds the controller: checks the configuration and the path, creates the backend and the
     /// propagator by name, and allocates the QP once.
     ///
@@ -665,26 +666,27 @@ fn nonneg(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::path_ref::PathSample;
+    use fastslow_dynamics::PathPoint;
     use fastslow_dynamics::{ActuatorModel, first_order_weights};
     use fastslow_qp::objective_value;
 
     /// Counter-clockwise circle of radius `r` through $(r, 0)$, two laps.
     struct Circle(f64);
 
-    impl PathReference for Circle {
+    impl PathGeometry for Circle {
         fn length(&self) -> f64 {
             2.0 * std::f64::consts::TAU * self.0
         }
-        fn sample(&self, d: f64) -> PathSample {
+        fn point_within(&self, d: f64) -> PathPoint {
             let a = d / self.0;
-            PathSample {
-                x: self.0 * a.cos(),
-                y: self.0 * a.sin(),
-                heading: a + std::f64::consts::FRAC_PI_2,
-                curvature: 1.0 / self.0,
-                speed: 1.0,
-            }
+            PathPoint::from_heading(
+                d,
+                self.0 * a.cos(),
+                self.0 * a.sin(),
+                a + std::f64::consts::FRAC_PI_2,
+                1.0 / self.0,
+                1.0,
+            )
         }
     }
 
@@ -722,7 +724,7 @@ mod tests {
         (mpc, m)
     }
 
-    fn z_bar<P: PathReference>(mpc: &MpcController<P>) -> Vec<f64> {
+    fn z_bar<P: PathGeometry>(mpc: &MpcController<P>) -> Vec<f64> {
         let mut z = vec![0.0; mpc.qp.problem().n()];
         for k in 0..mpc.config.horizon {
             for i in 0..NU {
@@ -898,18 +900,12 @@ mod tests {
     /// Straight path along +x.
     struct Line;
 
-    impl PathReference for Line {
+    impl PathGeometry for Line {
         fn length(&self) -> f64 {
             100.0
         }
-        fn sample(&self, d: f64) -> PathSample {
-            PathSample {
-                x: d,
-                y: 0.0,
-                heading: 0.0,
-                curvature: 0.0,
-                speed: 1.0,
-            }
+        fn point_within(&self, d: f64) -> PathPoint {
+            PathPoint::from_heading(d, d, 0.0, 0.0, 0.0, 1.0)
         }
     }
 

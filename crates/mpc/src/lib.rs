@@ -62,4 +62,5 @@ pub use config::{Limits, MpcConfig, MpcWeights, TubeGains};
 pub use controller::{ControlOutput, MpcController, MpcStats, StepTiming};
 pub use error::MpcError;
 pub use fastslow_dynamics::RobotModel;
-pub use path_ref::{PathErrors, PathReference, PathSample, ProgressTracker};
+pub use fastslow_dynamics::path::{PathGeometry, PathPoint, ProgressTracker};
+pub use path_ref::PathErrors;

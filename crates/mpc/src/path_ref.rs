@@ -1,45 +1,27 @@
-//! What the controller needs from a path: position, heading and curvature at arc length $d$.
+//! What the controller needs from a path, read through the one geometry of the workspace.
 //!
-//! [`PathReference`] is the controller's view of a path. The lag/contouring decomposition, its
-//! derivatives in $d$ and the forward-only progress projection are computed here from those three
-//! quantities, so any path type (the simulator's polyline, an analytic curve in a test) works.
+//! Paths are [`PathGeometry`] (`fastslow_dynamics::path`): the simulator's spline [`Path`] or an
+//! analytic curve in a test. The end extension ([`PathGeometry::point_at`]), the lag/contouring
+//! decomposition with its derivatives ([`lag_contouring`]) and the forward-only progress
+//! ([`ProgressTracker`]) are the functions the simulator reports its lateral error with; this
+//! module only rearranges their output into the form the QP assembly reads ([`PathErrors`]) and
+//! adds the heading unwrapping and the path check the controller needs.
+
+#[cfg(doc)]
+use fastslow_dynamics::path::{Path, ProgressTracker};
+use fastslow_dynamics::path::{PathGeometry, PathPoint, lag_contouring};
+use nalgebra::Vector2;
 
 use crate::error::MpcError;
 
-/// The reference at one arc length.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PathSample {
-    /// Position $x$ (m).
-    pub x: f64,
-    /// Position $y$ (m).
-    pub y: f64,
-    /// Heading $\varphi$ of the tangent (rad; any branch, the controller unwraps it).
-    pub heading: f64,
-    /// Signed curvature $\kappa$ (1/m, positive turning left).
-    pub curvature: f64,
-    /// Parameter speed $\sigma = \lVert d\mathbf p^{ref}/dd\rVert$ (1 for an exact arc-length
-    /// parametrisation).
-    pub speed: f64,
-}
-
-/// A path parametrised by arc length $d \in [0, L]$.
-pub trait PathReference {
-    /// Total arc length $L$ (m).
-    fn length(&self) -> f64;
-
-    /// The reference at arc length `d`, for $d \in [0, L]$ (callers clamp).
-    fn sample(&self, d: f64) -> PathSample;
-}
-
-/// Lag and contouring errors of a position against the reference at $d$, and their derivatives.
+/// Lag and contouring errors of a position against the reference at $d$, and their derivatives,
+/// as the QP assembly reads them: [`fastslow_dynamics::LagContouring`] with the gradients in
+/// $(x, y, d)$ gathered into arrays.
 ///
-/// With tangent $\mathbf t = [\cos\varphi, \sin\varphi]$, left normal
-/// $\mathbf n = [-\sin\varphi, \cos\varphi]$ and $\Delta = \mathbf p - \mathbf p^{ref}(d)$:
-/// $e^l = \mathbf t^T\Delta$, $e^c = \mathbf n^T\Delta$ (positive left of the path), and, from
-/// $d\mathbf t/dd = \sigma\kappa\mathbf n$, $d\mathbf n/dd = -\sigma\kappa\mathbf t$,
-/// $d\mathbf p^{ref}/dd = \sigma\mathbf t$ (parameter speed $\sigma$):
+/// With tangent $\mathbf t$, left normal $\mathbf n$ and $\Delta = \mathbf p - \mathbf p^{ref}(d)$:
+/// $e^l = \mathbf t^T\Delta$, $e^c = \mathbf n^T\Delta$ (positive left of the path),
 /// $\partial e^l/\partial d = \sigma(\kappa e^c - 1)$,
-/// $\partial e^c/\partial d = -\sigma\kappa e^l$.
+/// $\partial e^c/\partial d = -\sigma\kappa e^l$ (parameter speed $\sigma$).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathErrors {
     /// Lag error $e^l$ (m).
@@ -50,52 +32,20 @@ pub struct PathErrors {
     pub d_lag: [f64; 3],
     /// $[\partial e^c/\partial x, \partial e^c/\partial y, \partial e^c/\partial d]$.
     pub d_contouring: [f64; 3],
-    /// The reference used.
-    pub reference: PathSample,
+    /// The (extended) reference used.
+    pub reference: PathPoint,
 }
 
-/// Reference at any $d$: inside $[0, L]$ the path's own sample, beyond the ends the straight
-/// extension along the end tangents (zero curvature), so a horizon that runs past the end of the
-/// path stays well defined.
-pub fn sample_extended<P: PathReference + ?Sized>(path: &P, d: f64) -> PathSample {
-    let l = path.length();
-    if d > l {
-        let end = path.sample(l);
-        let ext = d - l;
-        PathSample {
-            x: end.x + ext * end.heading.cos(),
-            y: end.y + ext * end.heading.sin(),
-            heading: end.heading,
-            curvature: 0.0,
-            speed: 1.0,
-        }
-    } else if d < 0.0 {
-        let start = path.sample(0.0);
-        PathSample {
-            x: start.x + d * start.heading.cos(),
-            y: start.y + d * start.heading.sin(),
-            heading: start.heading,
-            curvature: 0.0,
-            speed: 1.0,
-        }
-    } else {
-        path.sample(d)
-    }
-}
-
-/// Lag/contouring errors of position $(x, y)$ against the (extended) reference at `d`.
-pub fn path_errors<P: PathReference + ?Sized>(path: &P, x: f64, y: f64, d: f64) -> PathErrors {
-    let r = sample_extended(path, d);
-    let (s, c) = r.heading.sin_cos();
-    let (dx, dy) = (x - r.x, y - r.y);
-    let lag = c * dx + s * dy;
-    let contouring = -s * dx + c * dy;
+/// Lag/contouring errors of position $(x, y)$ against the (extended) reference at `d`:
+/// [`fastslow_dynamics::path::lag_contouring`], the function the simulator reports with.
+pub fn path_errors<P: PathGeometry + ?Sized>(path: &P, x: f64, y: f64, d: f64) -> PathErrors {
+    let (lc, reference) = lag_contouring(path, &Vector2::new(x, y), d);
     PathErrors {
-        lag,
-        contouring,
-        d_lag: [c, s, r.speed * (r.curvature * contouring - 1.0)],
-        d_contouring: [-s, c, -r.speed * r.curvature * lag],
-        reference: r,
+        lag: lc.e_lag,
+        contouring: lc.e_c,
+        d_lag: [lc.dlag_dp.x, lc.dlag_dp.y, lc.dlag_dd],
+        d_contouring: [lc.dc_dp.x, lc.dc_dp.y, lc.dc_dd],
+        reference,
     }
 }
 
@@ -110,7 +60,7 @@ pub fn unwrap_near(angle: f64, target: f64) -> f64 {
 ///
 /// # Errors
 /// [`MpcError::Path`] naming the problem.
-pub fn check_path<P: PathReference + ?Sized>(path: &P) -> Result<(), MpcError> {
+pub fn check_path<P: PathGeometry + ?Sized>(path: &P) -> Result<(), MpcError> {
     let l = path.length();
     if !(l.is_finite() && l > 0.0) {
         return Err(MpcError::Path(format!(
@@ -118,122 +68,23 @@ pub fn check_path<P: PathReference + ?Sized>(path: &P) -> Result<(), MpcError> {
         )));
     }
     for d in [0.0, 0.5 * l, l] {
-        let s = path.sample(d);
-        if ![s.x, s.y, s.heading, s.curvature, s.speed]
-            .iter()
-            .all(|v| v.is_finite())
+        let s = path.point_within(d);
+        if ![
+            s.position.x,
+            s.position.y,
+            s.tangent.x,
+            s.tangent.y,
+            s.heading,
+            s.curvature,
+            s.speed,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
         {
             return Err(MpcError::Path(format!("non-finite sample at d = {d}")));
         }
     }
     Ok(())
-}
-
-/// Forward-only progress tracker: the arc length of the point of the path nearest to the robot,
-/// searched only in $[d_{prev}, d_{prev} + \text{window}]$, so progress never jumps back (the
-/// second lap of a closed course is never confused with the first).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ProgressTracker {
-    d: Option<f64>,
-    window: f64,
-}
-
-impl ProgressTracker {
-    /// A tracker that searches `window` metres ahead of its last progress.
-    pub fn new(window: f64) -> Self {
-        Self { d: None, window }
-    }
-
-    /// Forgets the progress (next update searches the whole path).
-    pub fn reset(&mut self) {
-        self.d = None;
-    }
-
-    /// The last progress, if any.
-    pub fn progress(&self) -> Option<f64> {
-        self.d
-    }
-
-    /// Updates and returns the progress for position $(x, y)$. The first call searches the
-    /// whole path (coarse scan, then refinement); later calls search forward only.
-    pub fn update<P: PathReference + ?Sized>(&mut self, path: &P, x: f64, y: f64) -> f64 {
-        let l = path.length();
-        let (lo, hi) = match self.d {
-            Some(d) => (d, (d + self.window).min(l)),
-            None => (0.0, l),
-        };
-        let found = nearest_in(path, x, y, lo, hi);
-        let d = match self.d {
-            Some(prev) => found.max(prev),
-            None => found,
-        };
-        self.d = Some(d);
-        d
-    }
-}
-
-/// Arc length in $[lo, hi]$ nearest to $(x, y)$: a scan at 0.25 m spacing, then a local
-/// golden-section refinement around the best scan point.
-fn nearest_in<P: PathReference + ?Sized>(path: &P, x: f64, y: f64, lo: f64, hi: f64) -> f64 {
-    let dist2 = |d: f64| {
-        let s = path.sample(d);
-        (s.x - x).powi(2) + (s.y - y).powi(2)
-    };
-    if hi <= lo {
-        return lo;
-    }
-    let h = 0.25;
-    let n = ((hi - lo) / h).ceil().max(1.0) as usize;
-    let step = (hi - lo) / n as f64;
-    let (mut best, mut best_d2) = (lo, dist2(lo));
-    for i in 1..=n {
-        let d = lo + step * i as f64;
-        let v = dist2(d);
-        // Prefer the earliest minimum: on a path that crosses itself, progress stays behind.
-        if v < best_d2 - 1e-12 {
-            best = d;
-            best_d2 = v;
-        }
-    }
-    let (mut a, mut b) = ((best - step).max(lo), (best + step).min(hi));
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut c, mut e) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fe) = (dist2(c), dist2(e));
-    for _ in 0..30 {
-        if fc < fe {
-            b = e;
-            e = c;
-            fe = fc;
-            c = b - g * (b - a);
-            fc = dist2(c);
-        } else {
-            a = c;
-            c = e;
-            fc = fe;
-            e = a + g * (b - a);
-            fe = dist2(e);
-        }
-    }
-    let mid = 0.5 * (a + b);
-    if dist2(mid) <= best_d2 { mid } else { best }
-}
-
-/// The simulator's spline path: its own sample at `d` (already extended beyond the ends).
-impl PathReference for fastslow_dynamics::path::Path {
-    fn length(&self) -> f64 {
-        fastslow_dynamics::path::Path::length(self)
-    }
-
-    fn sample(&self, d: f64) -> PathSample {
-        let p = self.point(d);
-        PathSample {
-            x: p.position.x,
-            y: p.position.y,
-            heading: p.heading,
-            curvature: p.curvature,
-            speed: p.speed,
-        }
-    }
 }
 
 #[cfg(test)]
@@ -246,19 +97,20 @@ mod tests {
         laps: f64,
     }
 
-    impl PathReference for Circle {
+    impl PathGeometry for Circle {
         fn length(&self) -> f64 {
             std::f64::consts::TAU * self.r * self.laps
         }
-        fn sample(&self, d: f64) -> PathSample {
+        fn point_within(&self, d: f64) -> PathPoint {
             let a = d / self.r;
-            PathSample {
-                x: self.r * a.cos(),
-                y: self.r * a.sin(),
-                heading: a + std::f64::consts::FRAC_PI_2,
-                curvature: 1.0 / self.r,
-                speed: 1.0,
-            }
+            PathPoint::from_heading(
+                d,
+                self.r * a.cos(),
+                self.r * a.sin(),
+                a + std::f64::consts::FRAC_PI_2,
+                1.0 / self.r,
+                1.0,
+            )
         }
     }
 
@@ -288,28 +140,6 @@ mod tests {
         // Outside the circle (r > 7) and to the right of a counter-clockwise path: negative.
         let out = path_errors(&c, 8.0, 0.0, 0.0);
         assert!((out.contouring + 1.0).abs() < 1e-12 && out.lag.abs() < 1e-12);
-    }
-
-    /// On the second lap of a circle the tracker keeps counting up instead of jumping back to
-    /// the first lap's arc length.
-    #[test]
-    fn tracker_is_forward_only_across_laps() {
-        let c = Circle { r: 5.0, laps: 2.0 };
-        let lap = std::f64::consts::TAU * 5.0;
-        let mut t = ProgressTracker::new(3.0);
-        assert!(t.update(&c, 5.0, 0.0).abs() < 1e-6);
-        let mut d = 0.0;
-        for i in 1..=120 {
-            let a = i as f64 * 0.1;
-            let nd = t.update(&c, 5.1 * a.cos(), 5.1 * a.sin());
-            assert!(nd >= d - 1e-12);
-            d = nd;
-        }
-        // 12 rad of travel: well into the second lap (one lap is 2π ≈ 6.28 rad).
-        assert!(
-            d > lap && (d - 12.0 * 5.0).abs() < 1e-3,
-            "d = {d}, lap = {lap}"
-        );
     }
 
     #[test]

@@ -142,14 +142,13 @@ fn offroad_at_3_m_s_static_model() {
 #[test]
 fn slack_recovers_from_outside_the_band() {
     use fastslow_dynamics::{State, step};
-    use fastslow_mpc::PathReference;
     let course = Course::circle();
     let path = course.path().clone();
-    let r = path.sample(2.0);
+    let r = path.point(2.0);
     // 2.6 m to the right (outside the circle), heading along the path.
     let mut s = State::new(
-        r.x + 2.6 * r.heading.sin(),
-        r.y - 2.6 * r.heading.cos(),
+        r.position.x + 2.6 * r.heading.sin(),
+        r.position.y - 2.6 * r.heading.cos(),
         r.heading,
         1.0,
         0.0,

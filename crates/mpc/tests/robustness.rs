@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU8, Ordering};
 
 use fastslow_dynamics::{ActuatorModel, Input, RobotModel, State, step};
-use fastslow_mpc::{MpcConfig, MpcController, MpcError, PathReference};
+use fastslow_mpc::{MpcConfig, MpcController, MpcError};
 use fastslow_qp::{QpBackend, QpError, QpProblem, QpSolution, QpStatus};
 use fastslow_sim::Course;
 use nalgebra::{Matrix2, Vector2};
@@ -77,10 +77,10 @@ fn run_case(
     let (d, lat, dh, v, w, v_prev, w_prev, model) = case;
     let course = Course::circle();
     let path = course.path().clone();
-    let r = path.sample(d);
+    let r = path.point(d);
     let s = State::new(
-        r.x - lat * r.heading.sin(),
-        r.y + lat * r.heading.cos(),
+        r.position.x - lat * r.heading.sin(),
+        r.position.y + lat * r.heading.cos(),
         r.heading + dh,
         v,
         w,
