@@ -219,7 +219,8 @@ impl Default for TubeGains {
 /// | `propagator_seed` | 0 | seed of the Monte Carlo propagator |
 /// | `qp` | [`QpSettings::default`] | backend settings: tolerances $10^{-6}$, 4000 iterations, no time limit, warm start on |
 /// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP only) |
-/// | `initial_cov_diag` | zeros | covariance of the measured state (localisation) |
+/// | `initial_cov_diag` | zeros | covariance $\Sigma_0$ of the measured state $[x, y, \theta, v, \omega]$ (localisation); zeros reproduce the paper's set-up, in which the first stage is never tightened although the simulated localisation is noisy (issue #10): a non-zero value tightens the first stage's input bounds (26) and, propagated, every contouring bound (24) |
+/// | `rti` | false | real-time iteration: one SQP iteration per step, linearised before the measurement ([`crate::MpcController::prepare`]) about the shifted plan, then [`crate::MpcController::feedback`] fixes the measured state and solves once (`sqp_iterations` then only counts for a cold start) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -266,10 +267,15 @@ pub struct MpcConfig {
     /// the shifted previous plan rather than from its unshifted last solution. Ignored by
     /// backends without warm start.
     pub warm_start_shift: bool,
-    /// Diagonal of the measured state's covariance $[x, y, \theta, v, \omega]$.
+    /// Diagonal of the measured state's covariance $[x, y, \theta, v, \omega]$ (default zeros, the
+    /// paper's set-up: see the table above).
     pub initial_cov_diag: [f64; 5],
     /// Forward search window of the progress tracker (m).
     pub progress_search: f64,
+    /// Real-time iteration (one SQP iteration per step, split into preparation and feedback);
+    /// `false` (the default, and when absent from a scenario) runs `sqp_iterations` per step.
+    #[serde(default)]
+    pub rti: bool,
 }
 
 impl Default for MpcConfig {
@@ -297,6 +303,7 @@ impl Default for MpcConfig {
             warm_start_shift: true,
             initial_cov_diag: [0.0; 5],
             progress_search: 5.0,
+            rti: false,
         }
     }
 }

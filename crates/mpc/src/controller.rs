@@ -1,12 +1,14 @@
 //! The MPCC controller: progress tracking, SQP over the allocated QP, tightening from the
 //! propagated covariance, fallback.
 //!
-//! # One control step ([`MpcController::step`])
+//! # One control step ([`MpcController::step`] = [`MpcController::prepare`] +
+//! [`MpcController::feedback`])
 //! 1. Progress $d_0$ from the forward-only [`ProgressTracker`]; the measured heading is moved
 //!    onto the branch of the path heading at $d_0$.
 //! 2. Initial guess: the previous plan's inputs shifted by one step (last one repeated), rolled
 //!    out through (31) and (18) from the measured state with the learner's mean weights. Without a
-//!    previous plan: hold the measured speed and turn rate.
+//!    previous plan: hold the measured speed and turn rate (or the plan of
+//!    [`MpcController::warm_up`]).
 //! 3. `sqp_iterations` times: linearise (31), the lag/contouring errors and the heading error
 //!    about the current iterate; propagate the covariance along it under the feedback (32) with the
 //!    configured [`Propagator`]; tighten (24), (26); write the values into the QP (pattern fixed);
@@ -15,6 +17,30 @@
 //!    rate limits. If no solve of this step was usable, the shifted previous plan is used
 //!    (`fallback = true`); without any plan, a stop: both commands move towards zero at their rate
 //!    limits.
+//!
+//! # Real-time iteration (`rti = true`)
+//! As acados' RTI: one SQP iteration per step, split in two phases.
+//! - [`MpcController::prepare`] (before the measurement arrives): shift the plan, roll it out from
+//!   the state the previous plan predicted for now, $\bar s_0$, linearise about it and propagate
+//!   the covariance along it (everything that does not depend on the measurement).
+//! - [`MpcController::feedback`] (when the measurement $s_0$ arrives): progress $d_0$, fix the
+//!   initial state — the stage-0 dynamics become
+//!   $s_1 = f(\bar s_0, \bar u_0) + A_0 (s_0 - \bar s_0) + B_0 (u_0 - \bar u_0)$ — assemble and
+//!   solve one QP.
+//!
+//! Without a plan to prepare from (the first step of a run without [`MpcController::warm_up`], or
+//! after a stop), the feedback phase runs the full `sqp_iterations` from the measured state.
+//!
+//! # Working memory
+//! Everything a step writes besides the run state (progress, plan, last command, counters) lives
+//! in one workspace allocated at construction and cleared as a unit by
+//! [`MpcController::reset`]: the linearisation, the nominal states and commands, the propagated
+//! trajectory, the QP translation and warm start, the plan buffers ([`MpcController::plan`],
+//! [`MpcController::plan_inputs`], [`MpcController::plan_progress`]) and the per-iteration
+//! statuses ([`MpcController::statuses`], [`MpcController::iterations`]). `prepare` and
+//! `feedback` allocate nothing of their own (tested with a counting allocator, the QP backend
+//! excluded: the backends' [`fastslow_qp::QpSolution`] owns its vectors); [`MpcController::step`]
+//! copies the plan into the owned [`ControlOutput`].
 
 use std::time::{Duration, Instant};
 
@@ -36,8 +62,13 @@ use crate::uncertainty::sigma_along;
 /// Wall-clock time of the parts of one control step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepTiming {
-    /// The whole step.
+    /// The whole step: preparation plus feedback.
     pub total: Duration,
+    /// The preparation phase ([`MpcController::prepare`]); with RTI it holds the linearisation
+    /// and propagation of the step, which then do not count in the feedback phase.
+    pub prepare: Duration,
+    /// The feedback phase ([`MpcController::feedback`]): from the measurement to the command.
+    pub feedback: Duration,
     /// Linearisation (Jacobians, path errors, references), all SQP iterations.
     pub linearise: Duration,
     /// Covariance propagation, all SQP iterations.
@@ -46,6 +77,51 @@ pub struct StepTiming {
     pub assemble: Duration,
     /// QP solves, all SQP iterations.
     pub solve: Duration,
+}
+
+/// What [`MpcController::feedback`] returns: the command and the step's scalars, without the
+/// plan (read it from the controller's buffers: [`MpcController::plan`] and friends).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlSummary {
+    /// The command to apply $[v^{cmd}, \omega^{cmd}]$: always finite and within the actuator and
+    /// rate limits.
+    pub command: Input,
+    /// Status of the last QP solved in this step ([`QpStatus::NumericalError`] if the backend
+    /// returned an error).
+    pub status: QpStatus,
+    /// SQP iterations that ran (QPs solved or attempted) in this step.
+    pub sqp_iterations: usize,
+    /// Largest contouring slack of the accepted solution (m); 0 when the tightened contouring
+    /// constraint held over the whole horizon.
+    pub slack_used: f64,
+    /// Input bounds of the QP behind the command whose tightening (26) was relaxed so that the
+    /// rate-limited input chain stays feasible (0 to $2N$: one per stage and input). 0 when the
+    /// tightened limits were used as computed.
+    pub tightening_relaxed: u32,
+    /// The bounds on $\lvert v^{cmd}_0\rvert$ and $\lvert\omega^{cmd}_0\rvert$ of that QP: the
+    /// actuator limits tightened by (26) with the covariance of the measured state
+    /// (`initial_cov_diag`), after any relaxation.
+    pub input_bound: [f64; 2],
+    /// Predicted standard deviation of the contouring error one step ahead (m), from the
+    /// covariance used by the last QP.
+    pub sigma_ec: f64,
+    /// Largest predicted standard deviation of the contouring error over the horizon (m).
+    pub sigma_ec_max: f64,
+    /// Contouring error of the measured position at $d_0$ (m, positive left of the path).
+    pub e_c: f64,
+    /// Lag error of the measured position at $d_0$ (m).
+    pub e_lag: f64,
+    /// Heading error $\theta - \varphi(d_0)$ (rad).
+    pub e_heading: f64,
+    /// Progress $d_0$ (m).
+    pub progress: f64,
+    /// True when $d_0$ is within 5 cm of the end of the path.
+    pub finished: bool,
+    /// True when no QP of this step was usable and the command came from the shifted previous
+    /// plan (or the stop command).
+    pub fallback: bool,
+    /// Time spent in this step.
+    pub timing: StepTiming,
 }
 
 /// What one control step returns.
@@ -64,6 +140,10 @@ pub struct ControlOutput {
     /// Largest contouring slack of the accepted solution (m); 0 when the tightened contouring
     /// constraint held over the whole horizon.
     pub slack_used: f64,
+    /// See [`ControlSummary::tightening_relaxed`].
+    pub tightening_relaxed: u32,
+    /// See [`ControlSummary::input_bound`].
+    pub input_bound: [f64; 2],
     /// Predicted standard deviation of the contouring error one step ahead (m), from the
     /// covariance used by the last QP.
     pub sigma_ec: f64,
@@ -107,6 +187,120 @@ pub struct MpcStats {
     pub slack_steps: u64,
     /// Propagations that failed (the tightening then uses the largest allowed values).
     pub propagation_failures: u64,
+    /// Steps whose QP behind the command had a relaxed input tightening
+    /// ([`ControlSummary::tightening_relaxed`] > 0).
+    pub relaxed_steps: u64,
+}
+
+/// The controller's working memory: every buffer a control step writes, allocated once at
+/// construction (sized by the horizon and the QP) and cleared as a unit by
+/// [`Workspace::clear`], as OpEn's `PanocCache`.
+///
+/// Allocates, for horizon $N$ and a QP of $n = 10N$ variables and $m = 14N$ rows: the
+/// linearisation ($3N$ stage records), $N + 1$ nominal states, $N$ commands, the propagated
+/// trajectory ($N + 1$ means, covariances, feedback deviations), three vectors of length $n$
+/// (translation, warm start, solution in $z$), one of length $m$, the plan ($N$ states, inputs,
+/// progress values) and the per-iteration statuses and solver iterations (capacity
+/// `sqp_iterations`).
+#[derive(Debug, Clone)]
+struct Workspace {
+    /// The linearisation point (the iterate) and the stage data of the QP.
+    lin: Linearisation,
+    /// Nominal states $\bar s_0..\bar s_N$ of the iterate (without $d$).
+    s_nom: Vec<State>,
+    /// Nominal commands of the iterate, for the propagator.
+    cmds: Vec<Input>,
+    /// The propagated means and covariances along the iterate.
+    traj: Trajectory,
+    /// Translation $o$ of the QP variables in this step ($w = z - o$), see `warm_start_shift`.
+    offset: Vec<f64>,
+    /// The backend's warm start: its last usable solution, in its own (translated) variables.
+    x_warm: Vec<f64>,
+    /// Scratch of length $m$ for the translation.
+    row_scratch: Vec<f64>,
+    /// Status of each SQP iteration of the last step.
+    statuses: Vec<QpStatus>,
+    /// Solver iterations of each SQP iteration of the last step.
+    iterations: Vec<u32>,
+    /// The plan of the last step: predicted states, commands, progress.
+    plan: Vec<State>,
+    plan_inputs: Vec<Input>,
+    plan_progress: Vec<f64>,
+    /// $(\sigma^c_1, \max_k\sigma^c_k)$ of the last propagation.
+    sigma: (f64, f64),
+    /// Relaxed input bounds of the last tightening.
+    relaxed: u32,
+    /// Timing of the step under way (the preparation is recorded before the feedback).
+    timing: StepTiming,
+}
+
+impl Workspace {
+    fn new(horizon: usize, qp_n: usize, qp_m: usize, sqp_iterations: usize) -> Self {
+        let n = horizon;
+        Self {
+            lin: Linearisation {
+                s0: State::zeros(),
+                d0: 0.0,
+                u_prev: [0.0; NU],
+                z_state: vec![[0.0; NX]; n],
+                z_input: vec![[0.0; NU]; n],
+                stages: vec![StageData::zero(); n],
+            },
+            s_nom: vec![State::zeros(); n + 1],
+            cmds: vec![Input::zeros(); n],
+            traj: Trajectory::new(n),
+            offset: vec![0.0; qp_n],
+            x_warm: vec![0.0; qp_n],
+            row_scratch: vec![0.0; qp_m],
+            statuses: Vec::with_capacity(sqp_iterations),
+            iterations: Vec::with_capacity(sqp_iterations),
+            plan: vec![State::zeros(); n],
+            plan_inputs: vec![Input::zeros(); n],
+            plan_progress: vec![0.0; n],
+            sigma: (0.0, 0.0),
+            relaxed: 0,
+            timing: StepTiming::default(),
+        }
+    }
+
+    /// Back to the state after construction, without allocating.
+    fn clear(&mut self) {
+        let lin = &mut self.lin;
+        lin.s0 = State::zeros();
+        lin.d0 = 0.0;
+        lin.u_prev = [0.0; NU];
+        lin.z_state.iter_mut().for_each(|z| *z = [0.0; NX]);
+        lin.z_input.iter_mut().for_each(|z| *z = [0.0; NU]);
+        lin.stages.iter_mut().for_each(|s| *s = StageData::zero());
+        self.s_nom.iter_mut().for_each(|s| *s = State::zeros());
+        self.cmds.iter_mut().for_each(|u| *u = Input::zeros());
+        // Shrinking then growing within the capacity zero-fills without allocating.
+        self.traj.set_horizon(0);
+        self.traj.set_horizon(self.cmds.len());
+        self.offset.iter_mut().for_each(|v| *v = 0.0);
+        self.x_warm.iter_mut().for_each(|v| *v = 0.0);
+        self.row_scratch.iter_mut().for_each(|v| *v = 0.0);
+        self.statuses.clear();
+        self.iterations.clear();
+        self.plan.iter_mut().for_each(|s| *s = State::zeros());
+        self.plan_inputs
+            .iter_mut()
+            .for_each(|u| *u = Input::zeros());
+        self.plan_progress.iter_mut().for_each(|d| *d = 0.0);
+        self.sigma = (0.0, 0.0);
+        self.relaxed = 0;
+        self.timing = StepTiming::default();
+    }
+}
+
+/// Where the controller is between [`MpcController::prepare`] and
+/// [`MpcController::feedback`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Nothing prepared: the next `feedback` prepares first.
+    Idle,
+    /// Prepared; `linearised` when the RTI preparation linearised about the predicted state.
+    Prepared { linearised: bool },
 }
 
 /// The tube MPCC path-following controller. See the [module docs](self).
@@ -117,23 +311,17 @@ pub struct MpcController<P: PathGeometry = Path> {
     qp: QpAssembly,
     backend: Box<dyn QpBackend>,
     propagator: Box<dyn Propagator + Send>,
-    traj: Trajectory,
     tracker: ProgressTracker,
-    lin: Linearisation,
-    /// Nominal states $\bar s_0..\bar s_N$ of the iterate (without $d$).
-    s_nom: Vec<State>,
-    /// Nominal commands of the iterate, for the propagator.
-    cmds: Vec<Input>,
     cov0: Matrix5,
-    /// Translation $o$ of the QP variables in this step ($w = z - o$), see `warm_start_shift`.
-    offset: Vec<f64>,
-    /// The backend's warm start: its last usable solution, in its own (translated) variables.
-    x_warm: Vec<f64>,
-    row_scratch: Vec<f64>,
+    ws: Workspace,
     shift: bool,
     /// True when the backend was made from `config.backend` (so `reset` can make a fresh one).
     backend_by_name: bool,
     has_plan: bool,
+    /// The plan is for the current instant (made by `warm_up`): the next preparation does not
+    /// shift it.
+    plan_is_current: bool,
+    phase: Phase,
     last_input: [f64; NU],
     stats: MpcStats,
 }
@@ -202,24 +390,13 @@ impl<P: PathGeometry> MpcController<P> {
             qp,
             backend,
             propagator,
-            traj: Trajectory::new(n),
-            lin: Linearisation {
-                s0: State::zeros(),
-                d0: 0.0,
-                u_prev: [0.0; NU],
-                z_state: vec![[0.0; NX]; n],
-                z_input: vec![[0.0; NU]; n],
-                stages: vec![StageData::zero(); n],
-            },
-            s_nom: vec![State::zeros(); n + 1],
-            cmds: vec![Input::zeros(); n],
             cov0,
-            offset: vec![0.0; qp_n],
-            x_warm: vec![0.0; qp_n],
-            row_scratch: vec![0.0; qp_m],
+            ws: Workspace::new(n, qp_n, qp_m, config.sqp_iterations),
             shift,
             backend_by_name: false,
             has_plan: false,
+            plan_is_current: false,
+            phase: Phase::Idle,
             last_input: [0.0; NU],
             stats: MpcStats::default(),
             config,
@@ -251,7 +428,7 @@ impl<P: PathGeometry> MpcController<P> {
     /// The translation $o$ of the last step's QP variables ($z = w + o$), or `None` when the
     /// warm-start shift is off (then the QP is in $z$ itself).
     pub fn qp_offset(&self) -> Option<&[f64]> {
-        self.shift.then_some(&self.offset[..])
+        self.shift.then_some(&self.ws.offset[..])
     }
 
     /// The name of the QP backend.
@@ -264,21 +441,53 @@ impl<P: PathGeometry> MpcController<P> {
         self.backend.stats()
     }
 
+    /// Predicted mean states $\bar s_1 \dots \bar s_N$ of the last step's plan (a view of the
+    /// controller's buffer; overwritten by the next step).
+    pub fn plan(&self) -> &[State] {
+        &self.ws.plan
+    }
+
+    /// Planned commands $u_0 \dots u_{N-1}$ of the last step.
+    pub fn plan_inputs(&self) -> &[Input] {
+        &self.ws.plan_inputs
+    }
+
+    /// Planned progress $d_1 \dots d_N$ of the last step.
+    pub fn plan_progress(&self) -> &[f64] {
+        &self.ws.plan_progress
+    }
+
+    /// Status of each SQP iteration of the last step.
+    pub fn statuses(&self) -> &[QpStatus] {
+        &self.ws.statuses
+    }
+
+    /// Solver iterations of each SQP iteration of the last step.
+    pub fn iterations(&self) -> &[u32] {
+        &self.ws.iterations
+    }
+
     /// Starts a new run on the same path: forgets progress, plan, last command, counters and
-    /// the solver's warm start, so a run after `reset` is bit-for-bit the run of a fresh
-    /// controller (tested). The QP stays allocated; a backend made by name is replaced by a
-    /// fresh one (set up again on the next solve); a backend given to
+    /// the solver's warm start, and clears the workspace as a unit, so a run after `reset` is
+    /// bit-for-bit the run of a fresh controller (tested). The QP stays allocated; a backend made
+    /// by name is replaced by a fresh one (set up again on the next solve: call
+    /// [`MpcController::warm_up`] to do that before the run); a backend given to
     /// [`MpcController::with_backend`] is kept, with whatever warm start it holds.
     pub fn reset(&mut self) {
         self.tracker.reset();
         self.has_plan = false;
+        self.plan_is_current = false;
+        self.phase = Phase::Idle;
         self.last_input = [0.0; NU];
         self.stats = MpcStats::default();
+        let x_warm = std::mem::take(&mut self.ws.x_warm);
+        self.ws.clear();
+        self.ws.x_warm = x_warm;
         if self.backend_by_name
             && let Ok(b) = fastslow_qp::backend_by_name(&self.config.backend, self.config.qp)
         {
             self.backend = b;
-            self.x_warm.iter_mut().for_each(|v| *v = 0.0);
+            self.ws.x_warm.iter_mut().for_each(|v| *v = 0.0);
         }
     }
 
@@ -290,7 +499,115 @@ impl<P: PathGeometry> MpcController<P> {
         self.last_input[1] = finite_or(u[1], 0.0).clamp(-lim.omega_max, lim.omega_max);
     }
 
-    /// One control step from the measured state and the learner's current model.
+    /// Starts a run warm, before the first measurement: solves the control problem at the
+    /// expected start state `start` (e.g. the start of the path at rest) as a step would, so
+    /// that the QP backend is set up (its workspace allocated and factorised) and an initial plan
+    /// exists; then forgets everything else of that step (progress, last command, counters), so
+    /// the first [`MpcController::step`] starts from this plan, unshifted, instead of the cold
+    /// "hold the measured rates" guess. Call after [`MpcController::reset`] (or construction)
+    /// and [`MpcController::set_last_command`].
+    ///
+    /// Optional: a run without it is the run of today's controller; a run with it differs only
+    /// in the first steps' initial guess and warm start (its commands are solutions of the same
+    /// QPs to the solver's tolerance).
+    ///
+    /// # Errors
+    /// As [`MpcController::step`].
+    pub fn warm_up(&mut self, start: &State, model: &RobotModel) -> Result<(), MpcError> {
+        if let Some(i) = start.iter().position(|v| !v.is_finite()) {
+            return Err(MpcError::Input(format!(
+                "start state component {i} is {}",
+                start[i]
+            )));
+        }
+        check_model(model)?;
+        let (last_input, stats) = (self.last_input, self.stats);
+        self.phase = Phase::Idle;
+        let summary = self.control(start, model)?;
+        self.tracker.reset();
+        self.last_input = last_input;
+        self.stats = stats;
+        // A plan is kept only when the warm-up solve was usable.
+        self.has_plan = !summary.fallback;
+        self.plan_is_current = self.has_plan;
+        self.phase = Phase::Idle;
+        Ok(())
+    }
+
+    /// The preparation phase of a step, before the measurement arrives: shifts the previous plan
+    /// by one step and, with `rti`, rolls it out from the state it predicted for now, linearises
+    /// about it and propagates the covariance along it (see the [module docs](self)). Idempotent
+    /// until the next [`MpcController::feedback`]; [`MpcController::step`] calls both.
+    ///
+    /// # Errors
+    /// [`MpcError::Input`] when a model is not valid.
+    pub fn prepare(&mut self, model: &RobotModel) -> Result<(), MpcError> {
+        if self.phase != Phase::Idle {
+            return Ok(());
+        }
+        check_model(model)?;
+        let t_start = Instant::now();
+        self.ws.timing = StepTiming::default();
+        let n = self.config.horizon;
+        let mut linearised = false;
+        if self.has_plan && !self.plan_is_current {
+            let predicted = self.ws.lin.z_state[0];
+            let lin = &mut self.ws.lin;
+            lin.z_input.rotate_left(1);
+            lin.z_input[n - 1] = lin.z_input[n.saturating_sub(2)];
+            if self.config.rti && predicted.iter().all(|v| v.is_finite()) {
+                lin.s0 = State::new(
+                    predicted[0],
+                    predicted[1],
+                    predicted[2],
+                    predicted[3],
+                    predicted[4],
+                );
+                lin.d0 = predicted[5];
+                lin.u_prev = self.last_input;
+                self.rollout(model);
+                let t = Instant::now();
+                self.linearise(model);
+                self.ws.timing.linearise += t.elapsed();
+                let t = Instant::now();
+                self.ws.sigma = self.tighten(model);
+                self.ws.timing.propagate += t.elapsed();
+                linearised = true;
+            }
+        }
+        self.plan_is_current = false;
+        self.phase = Phase::Prepared { linearised };
+        self.ws.timing.prepare = t_start.elapsed();
+        Ok(())
+    }
+
+    /// The feedback phase of a step: from the measured state to the command (prepares first if
+    /// [`MpcController::prepare`] was not called). Allocates nothing; the plan is in
+    /// [`MpcController::plan`], [`MpcController::plan_inputs`], [`MpcController::plan_progress`].
+    ///
+    /// # Errors
+    /// [`MpcError::Input`] when the state has a non-finite entry or a model is not valid
+    /// ([`fastslow_dynamics::ActuatorModel::is_valid`]). Solver failures are not errors: see
+    /// [`ControlSummary::fallback`].
+    pub fn feedback(
+        &mut self,
+        measured: &State,
+        model: &RobotModel,
+    ) -> Result<ControlSummary, MpcError> {
+        if let Some(i) = measured.iter().position(|v| !v.is_finite()) {
+            return Err(MpcError::Input(format!(
+                "measured state component {i} is {}",
+                measured[i]
+            )));
+        }
+        check_model(model)?;
+        self.prepare(model)?;
+        self.control(measured, model)
+    }
+
+    /// One control step from the measured state and the learner's current model:
+    /// [`MpcController::prepare`] then [`MpcController::feedback`], with the plan copied into
+    /// the returned [`ControlOutput`].
     ///
     /// # Errors
     /// [`MpcError::Input`] when the state has a non-finite entry or a model is not valid
@@ -301,84 +618,119 @@ impl<P: PathGeometry> MpcController<P> {
         measured: &State,
         model: &RobotModel,
     ) -> Result<ControlOutput, MpcError> {
+        let s = self.feedback(measured, model)?;
+        Ok(ControlOutput {
+            command: s.command,
+            status: s.status,
+            statuses: self.ws.statuses.clone(),
+            iterations: self.ws.iterations.clone(),
+            slack_used: s.slack_used,
+            tightening_relaxed: s.tightening_relaxed,
+            input_bound: s.input_bound,
+            sigma_ec: s.sigma_ec,
+            sigma_ec_max: s.sigma_ec_max,
+            e_c: s.e_c,
+            e_lag: s.e_lag,
+            e_heading: s.e_heading,
+            progress: s.progress,
+            finished: s.finished,
+            fallback: s.fallback,
+            plan: self.ws.plan.clone(),
+            plan_inputs: self.ws.plan_inputs.clone(),
+            plan_progress: self.ws.plan_progress.clone(),
+            timing: s.timing,
+        })
+    }
+
+    /// The step after the preparation (inputs already checked): progress, initial guess, SQP,
+    /// command, plan buffers.
+    fn control(
+        &mut self,
+        measured: &State,
+        model: &RobotModel,
+    ) -> Result<ControlSummary, MpcError> {
+        self.prepare(model)?;
         let t_start = Instant::now();
-        if let Some(i) = measured.iter().position(|v| !v.is_finite()) {
-            return Err(MpcError::Input(format!(
-                "measured state component {i} is {}",
-                measured[i]
-            )));
-        }
-        if !model.v.is_valid() {
-            return Err(MpcError::Input(
-                "speed actuator model is not valid (non-finite, or covariance not PSD)".into(),
-            ));
-        }
-        if !model.omega.is_valid() {
-            return Err(MpcError::Input(
-                "turn-rate actuator model is not valid (non-finite, or covariance not PSD)".into(),
-            ));
-        }
+        let linearised = matches!(self.phase, Phase::Prepared { linearised: true });
+        self.phase = Phase::Idle;
         let n = self.config.horizon;
-        let mut timing = StepTiming::default();
+        let mut timing = self.ws.timing;
 
         // 1. Progress and heading branch.
         let d0 = self.tracker.update(&self.path, measured[0], measured[1]);
         let r0 = path_errors(&self.path, measured[0], measured[1], d0);
         let mut s0 = *measured;
         s0[2] = unwrap_near(measured[2], r0.reference.heading);
-        self.lin.s0 = s0;
-        self.lin.d0 = d0;
-        self.lin.u_prev = self.last_input;
+        let had_plan = self.has_plan;
+        let rti_ready = self.config.rti && linearised;
+        if rti_ready {
+            // RTI: the QP was linearised about the predicted state s̄_0; fix the measured one.
+            let ds = s0 - self.ws.s_nom[0];
+            let sd = &mut self.ws.lin.stages[0];
+            sd.f += sd.a * ds;
+        }
+        self.ws.lin.s0 = s0;
+        self.ws.lin.d0 = d0;
+        self.ws.lin.u_prev = self.last_input;
 
         // 2. Initial guess: shifted previous plan (or hold the current rates), rolled out.
-        let had_plan = self.has_plan;
-        if had_plan {
-            self.lin.z_input.rotate_left(1);
-            self.lin.z_input[n - 1] = self.lin.z_input[n.saturating_sub(2)];
-        } else {
-            let lim = &self.config.limits;
-            let guess = [
-                s0[3].clamp(-lim.v_max, lim.v_max),
-                s0[4].clamp(-lim.omega_max, lim.omega_max),
-                s0[3].clamp(0.0, lim.progress_max),
-            ];
-            self.lin.z_input.iter_mut().for_each(|u| *u = guess);
+        if !rti_ready {
+            if !had_plan {
+                let lim = &self.config.limits;
+                let guess = [
+                    s0[3].clamp(-lim.v_max, lim.v_max),
+                    s0[4].clamp(-lim.omega_max, lim.omega_max),
+                    s0[3].clamp(0.0, lim.progress_max),
+                ];
+                self.ws.lin.z_input.iter_mut().for_each(|u| *u = guess);
+            }
+            self.rollout(model);
         }
-        self.rollout(model);
 
         // 3. SQP. The QP is solved in w = z − o with o chosen so that the backend's warm start
         // (its last solution, in w) stands for this step's initial guess in z.
         if self.shift {
+            let ws = &mut self.ws;
             for k in 0..n {
                 for i in 0..NU {
-                    self.offset[iu(k, i)] = self.lin.z_input[k][i] - self.x_warm[iu(k, i)];
+                    ws.offset[iu(k, i)] = ws.lin.z_input[k][i] - ws.x_warm[iu(k, i)];
                 }
                 for j in 0..NX {
-                    self.offset[is(k, j)] = self.lin.z_state[k][j] - self.x_warm[is(k, j)];
+                    ws.offset[is(k, j)] = ws.lin.z_state[k][j] - ws.x_warm[is(k, j)];
                 }
-                self.offset[islack(k)] = -self.x_warm[islack(k)];
+                ws.offset[islack(k)] = -ws.x_warm[islack(k)];
             }
         }
-        let mut statuses = Vec::with_capacity(self.config.sqp_iterations);
-        let mut iterations = Vec::with_capacity(self.config.sqp_iterations);
+        self.ws.statuses.clear();
+        self.ws.iterations.clear();
+        let iterations = if rti_ready {
+            1
+        } else {
+            self.config.sqp_iterations
+        };
         let mut accepted = false;
         let mut slack_used = 0.0;
-        let (mut sigma_ec, mut sigma_ec_max) = (0.0, 0.0);
-        for _ in 0..self.config.sqp_iterations {
-            let t = Instant::now();
-            self.linearise(model);
-            timing.linearise += t.elapsed();
+        let (mut sigma_ec, mut sigma_ec_max) = self.ws.sigma;
+        let mut relaxed = self.ws.relaxed;
+        let mut input_bound = [
+            self.ws.lin.stages[0].v_bound,
+            self.ws.lin.stages[0].omega_bound,
+        ];
+        for it in 0..iterations {
+            if !(rti_ready && it == 0) {
+                let t = Instant::now();
+                self.linearise(model);
+                timing.linearise += t.elapsed();
+
+                let t = Instant::now();
+                (sigma_ec, sigma_ec_max) = self.tighten(model);
+                timing.propagate += t.elapsed();
+            }
 
             let t = Instant::now();
-            let (s1, smax) = self.tighten(model);
-            sigma_ec = s1;
-            sigma_ec_max = smax;
-            timing.propagate += t.elapsed();
-
-            let t = Instant::now();
-            self.qp.update(&self.settings, &self.lin);
+            self.qp.update(&self.settings, &self.ws.lin);
             if self.shift {
-                self.qp.translate(&self.offset, &mut self.row_scratch);
+                self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
             }
             timing.assemble += t.elapsed();
 
@@ -387,37 +739,39 @@ impl<P: PathGeometry> MpcController<P> {
             timing.solve += t.elapsed();
             match result {
                 Ok(sol) => {
-                    statuses.push(sol.status);
-                    iterations.push(sol.iterations);
+                    self.ws.statuses.push(sol.status);
+                    self.ws.iterations.push(sol.iterations);
                     let finite =
                         sol.x.len() == self.qp.problem().n() && sol.x.iter().all(|v| v.is_finite());
                     if sol.status.is_usable() && finite {
                         accepted = true;
                         slack_used = 0.0;
-                        let o = if self.shift {
-                            &self.offset[..]
-                        } else {
-                            &[][..]
-                        };
+                        relaxed = self.ws.relaxed;
+                        input_bound = [
+                            self.ws.lin.stages[0].v_bound,
+                            self.ws.lin.stages[0].omega_bound,
+                        ];
+                        let ws = &mut self.ws;
+                        let o = if self.shift { &ws.offset[..] } else { &[][..] };
                         let z = |i: usize| sol.x[i] + o.get(i).copied().unwrap_or(0.0);
                         for k in 0..n {
                             for i in 0..NU {
-                                self.lin.z_input[k][i] = z(iu(k, i));
+                                ws.lin.z_input[k][i] = z(iu(k, i));
                             }
                             for j in 0..NX {
-                                self.lin.z_state[k][j] = z(is(k, j));
+                                ws.lin.z_state[k][j] = z(is(k, j));
                             }
                             slack_used = f64::max(slack_used, z(islack(k)).max(0.0));
                         }
-                        self.x_warm.copy_from_slice(&sol.x);
+                        ws.x_warm.copy_from_slice(&sol.x);
                     } else {
                         self.stats.failed_solves += 1;
                         break;
                     }
                 }
                 Err(_) => {
-                    statuses.push(QpStatus::NumericalError);
-                    iterations.push(0);
+                    self.ws.statuses.push(QpStatus::NumericalError);
+                    self.ws.iterations.push(0);
                     self.stats.qp_errors += 1;
                     break;
                 }
@@ -430,7 +784,7 @@ impl<P: PathGeometry> MpcController<P> {
             // Accepted: the solution's first input. Fallback with a plan: the iterate still
             // holds the shifted previous plan (a failed solve does not overwrite it).
             self.has_plan = true;
-            self.lin.z_input[0]
+            self.ws.lin.z_input[0]
         } else {
             // No plan at all: decelerate both commands towards zero at their rate limits.
             let (dv, dw) = (self.settings.dv_max, self.settings.domega_max);
@@ -449,28 +803,32 @@ impl<P: PathGeometry> MpcController<P> {
         if accepted && slack_used > 1e-3 {
             self.stats.slack_steps += 1;
         }
+        if relaxed > 0 {
+            self.stats.relaxed_steps += 1;
+        }
         self.stats.steps += 1;
 
-        let plan = self
-            .lin
-            .z_state
-            .iter()
-            .map(|z| State::new(z[0], z[1], z[2], z[3], z[4]))
-            .collect();
-        let plan_inputs = self
-            .lin
-            .z_input
-            .iter()
-            .map(|u| Input::new(u[0], u[1]))
-            .collect();
-        let plan_progress = self.lin.z_state.iter().map(|z| z[5]).collect();
-        timing.total = t_start.elapsed();
-        Ok(ControlOutput {
+        let ws = &mut self.ws;
+        for (k, z) in ws.lin.z_state.iter().enumerate() {
+            ws.plan[k] = State::new(z[0], z[1], z[2], z[3], z[4]);
+            ws.plan_progress[k] = z[5];
+        }
+        for (k, u) in ws.lin.z_input.iter().enumerate() {
+            ws.plan_inputs[k] = Input::new(u[0], u[1]);
+        }
+        timing.feedback = t_start.elapsed();
+        timing.total = timing.prepare + timing.feedback;
+        Ok(ControlSummary {
             command,
-            status: statuses.last().copied().unwrap_or(QpStatus::NumericalError),
-            statuses,
-            iterations,
+            status: ws
+                .statuses
+                .last()
+                .copied()
+                .unwrap_or(QpStatus::NumericalError),
+            sqp_iterations: ws.statuses.len(),
             slack_used,
+            tightening_relaxed: relaxed,
+            input_bound,
             sigma_ec,
             sigma_ec_max,
             e_c: r0.contouring,
@@ -479,9 +837,6 @@ impl<P: PathGeometry> MpcController<P> {
             progress: d0,
             finished: d0 >= self.path.length() - 0.05,
             fallback,
-            plan,
-            plan_inputs,
-            plan_progress,
             timing,
         })
     }
@@ -490,13 +845,13 @@ impl<P: PathGeometry> MpcController<P> {
     fn rollout(&mut self, model: &RobotModel) {
         let w = model.weights();
         let dt = self.config.dt;
-        let mut s = self.lin.s0;
-        let mut d = self.lin.d0;
+        let mut s = self.ws.lin.s0;
+        let mut d = self.ws.lin.d0;
         for k in 0..self.config.horizon {
-            let u = self.lin.z_input[k];
+            let u = self.ws.lin.z_input[k];
             s = model_step(&s, &Input::new(u[0], u[1]), &w, dt);
             d += dt * u[2];
-            let z = &mut self.lin.z_state[k];
+            let z = &mut self.ws.lin.z_state[k];
             z[..5].copy_from_slice(s.as_slice());
             z[5] = d;
         }
@@ -509,22 +864,22 @@ impl<P: PathGeometry> MpcController<P> {
         let cfg = &self.config;
         let k_v = steady_state_gain(model.v.w[0], model.v.w[1]);
         let k_w = steady_state_gain(model.omega.w[0], model.omega.w[1]);
-        self.s_nom[0] = self.lin.s0;
+        self.ws.s_nom[0] = self.ws.lin.s0;
         for k in 0..cfg.horizon {
-            let z = self.lin.z_state[k];
-            self.s_nom[k + 1] = State::new(z[0], z[1], z[2], z[3], z[4]);
+            let z = self.ws.lin.z_state[k];
+            self.ws.s_nom[k + 1] = State::new(z[0], z[1], z[2], z[3], z[4]);
         }
         for k in 0..cfg.horizon {
-            let sk = self.s_nom[k];
-            let ub = self.lin.z_input[k];
+            let sk = self.ws.s_nom[k];
+            let ub = self.ws.lin.z_input[k];
             let uk = Input::new(ub[0], ub[1]);
-            self.cmds[k] = uk;
-            let z = self.lin.z_state[k];
+            self.ws.cmds[k] = uk;
+            let z = self.ws.lin.z_state[k];
             let e = path_errors(&self.path, z[0], z[1], z[5]);
             let kappa = e.reference.curvature;
             let v_ref = speed_reference(cfg, kappa);
             let omega_ref = v_ref * kappa;
-            let sd = &mut self.lin.stages[k];
+            let sd = &mut self.ws.lin.stages[k];
             sd.a = jacobian_state(&sk, &uk, &w, dt);
             sd.b = jacobian_input(&sk, &uk, &w, dt);
             sd.f = model_step(&sk, &uk, &w, dt);
@@ -543,7 +898,8 @@ impl<P: PathGeometry> MpcController<P> {
     }
 
     /// Propagates the covariance along the iterate and writes the tightened bounds into the
-    /// stages. Returns $(\sigma^c_1, \max_k \sigma^c_k)$.
+    /// stages; counts the relaxed input bounds in the workspace. Returns
+    /// $(\sigma^c_1, \max_k \sigma^c_k)$.
     fn tighten(&mut self, model: &RobotModel) -> (f64, f64) {
         let cfg = &self.config;
         let feedback = Feedback {
@@ -551,14 +907,14 @@ impl<P: PathGeometry> MpcController<P> {
             k_theta: cfg.tube.k_theta,
         };
         let input = PropagationInput {
-            mean: self.lin.s0,
+            mean: self.ws.lin.s0,
             cov: self.cov0,
             model: *model,
-            commands: &self.cmds,
+            commands: &self.ws.cmds,
             feedback,
             dt: cfg.dt,
         };
-        let ok = self.propagator.propagate(&input, &mut self.traj).is_ok();
+        let ok = self.propagator.propagate(&input, &mut self.ws.traj).is_ok();
         if !ok {
             self.stats.propagation_failures += 1;
         }
@@ -567,25 +923,27 @@ impl<P: PathGeometry> MpcController<P> {
         // Feasibility of the rate-limited chain: |u_k| ≤ b_k with |u_k − u_{k−1}| ≤ δ has a
         // solution when b_0 ≥ |u_prev| − δ and b_k ≥ b_{k−1} − δ. The tightening is relaxed
         // just enough to keep that (by 5 % of δ inside it, for solver tolerance).
-        let mut chain_v = self.lin.u_prev[0].abs().min(lim.v_max);
-        let mut chain_w = self.lin.u_prev[1].abs().min(lim.omega_max);
+        let mut chain_v = self.ws.lin.u_prev[0].abs().min(lim.v_max);
+        let mut chain_w = self.ws.lin.u_prev[1].abs().min(lim.omega_max);
         let (mut s1, mut smax) = (0.0_f64, 0.0_f64);
+        let mut relaxed = 0_u32;
         for k in 0..cfg.horizon {
             let (sig_v, sig_th, sig_c) = if ok {
-                let fs = self.traj.feedback_std()[k];
-                let phi = self.lin.stages[k].heading_ref;
+                let fs = self.ws.traj.feedback_std()[k];
+                let phi = self.ws.lin.stages[k].heading_ref;
                 let nrm = [-phi.sin(), phi.cos()];
-                (fs[0], fs[1], sigma_along(&self.traj.covs()[k + 1], nrm))
+                (fs[0], fs[1], sigma_along(&self.ws.traj.covs()[k + 1], nrm))
             } else {
                 (f64::INFINITY, f64::INFINITY, f64::INFINITY)
             };
-            let bv = nonneg(lim.v_max - cfg.r_v * cfg.tube.k_v.abs() * sig_v);
-            let bw = nonneg(lim.omega_max - cfg.r_omega * cfg.tube.k_theta.abs() * sig_th);
-            let bv = bv.max(chain_v - 0.95 * dv).clamp(0.0, lim.v_max);
-            let bw = bw.max(chain_w - 0.95 * dw).clamp(0.0, lim.omega_max);
+            let tight_v = nonneg(lim.v_max - cfg.r_v * cfg.tube.k_v.abs() * sig_v);
+            let tight_w = nonneg(lim.omega_max - cfg.r_omega * cfg.tube.k_theta.abs() * sig_th);
+            let bv = tight_v.max(chain_v - 0.95 * dv).clamp(0.0, lim.v_max);
+            let bw = tight_w.max(chain_w - 0.95 * dw).clamp(0.0, lim.omega_max);
+            relaxed += u32::from(bv > tight_v) + u32::from(bw > tight_w);
             chain_v = bv;
             chain_w = bw;
-            let sd = &mut self.lin.stages[k];
+            let sd = &mut self.ws.lin.stages[k];
             sd.v_bound = bv;
             sd.omega_bound = bw;
             // An infinite σ makes the tightened contouring band empty: the slack takes it.
@@ -600,6 +958,7 @@ impl<P: PathGeometry> MpcController<P> {
             }
             smax = smax.max(sig_c);
         }
+        self.ws.relaxed = relaxed;
         (s1, smax)
     }
 
@@ -648,6 +1007,21 @@ pub fn steady_state_gain(w0: f64, w1: f64) -> f64 {
         }
     }
     1.0
+}
+
+/// [`MpcError::Input`] unless both actuator models are valid.
+fn check_model(model: &RobotModel) -> Result<(), MpcError> {
+    if !model.v.is_valid() {
+        return Err(MpcError::Input(
+            "speed actuator model is not valid (non-finite, or covariance not PSD)".into(),
+        ));
+    }
+    if !model.omega.is_valid() {
+        return Err(MpcError::Input(
+            "turn-rate actuator model is not valid (non-finite, or covariance not PSD)".into(),
+        ));
+    }
+    Ok(())
 }
 
 fn toward_zero(x: f64, step: f64) -> f64 {
@@ -710,17 +1084,17 @@ mod tests {
     fn linearised() -> (MpcController<Circle>, RobotModel) {
         let mut mpc = MpcController::new(MpcConfig::default(), Circle(8.0)).unwrap();
         let m = model();
-        mpc.lin.s0 = State::new(8.3, 0.4, 1.4, 1.2, 0.1);
-        mpc.lin.d0 = 0.3;
-        mpc.lin.u_prev = [1.1, 0.2, 1.0];
+        mpc.ws.lin.s0 = State::new(8.3, 0.4, 1.4, 1.2, 0.1);
+        mpc.ws.lin.d0 = 0.3;
+        mpc.ws.lin.u_prev = [1.1, 0.2, 1.0];
         for k in 0..mpc.config.horizon {
             let t = k as f64 * 0.1;
-            mpc.lin.z_input[k] = [1.5 + 0.3 * t.sin(), 0.25 - 0.05 * t, 1.8 + 0.1 * t];
+            mpc.ws.lin.z_input[k] = [1.5 + 0.3 * t.sin(), 0.25 - 0.05 * t, 1.8 + 0.1 * t];
         }
         mpc.rollout(&m);
         mpc.linearise(&m);
         mpc.tighten(&m);
-        mpc.qp.update(&mpc.settings, &mpc.lin);
+        mpc.qp.update(&mpc.settings, &mpc.ws.lin);
         (mpc, m)
     }
 
@@ -728,10 +1102,10 @@ mod tests {
         let mut z = vec![0.0; mpc.qp.problem().n()];
         for k in 0..mpc.config.horizon {
             for i in 0..NU {
-                z[iu(k, i)] = mpc.lin.z_input[k][i];
+                z[iu(k, i)] = mpc.ws.lin.z_input[k][i];
             }
             for j in 0..NX {
-                z[is(k, j)] = mpc.lin.z_state[k][j];
+                z[is(k, j)] = mpc.ws.lin.z_state[k][j];
             }
         }
         z
@@ -741,7 +1115,7 @@ mod tests {
     fn true_cost(mpc: &MpcController<Circle>, z: &[f64]) -> f64 {
         let w = &mpc.config.weights;
         let mut j = 0.0;
-        let mut prev = mpc.lin.u_prev;
+        let mut prev = mpc.ws.lin.u_prev;
         for k in 0..mpc.config.horizon {
             let (x, y, th, v, om, d) = (
                 z[is(k, 0)],
@@ -840,19 +1214,19 @@ mod tests {
                     "dynamics row {j} of stage {k}"
                 );
             }
-            let zi = mpc.lin.z_input[k];
+            let zi = mpc.ws.lin.z_input[k];
             assert!((az[r + 6] - zi[0]).abs() < 1e-12);
             assert!((az[r + 7] - zi[1]).abs() < 1e-12);
             assert!((az[r + 8] - zi[2]).abs() < 1e-12);
             let prev = if k == 0 {
                 [0.0, 0.0]
             } else {
-                [mpc.lin.z_input[k - 1][0], mpc.lin.z_input[k - 1][1]]
+                [mpc.ws.lin.z_input[k - 1][0], mpc.ws.lin.z_input[k - 1][1]]
             };
             assert!((az[r + 9] - (zi[0] - prev[0])).abs() < 1e-12);
             assert!((az[r + 10] - (zi[1] - prev[1])).abs() < 1e-12);
-            let sd = &mpc.lin.stages[k];
-            let zs = mpc.lin.z_state[k];
+            let sd = &mpc.ws.lin.stages[k];
+            let zs = mpc.ws.lin.z_state[k];
             let ec = path_errors(&mpc.path, zs[0], zs[1], zs[5]).contouring;
             // Row 11: e_c ≤ e_max − r σ  ⇔  az − u = e_c − (e_max − r σ).
             let lhs = az[r + 11] - qp.u[r + 11];
@@ -887,11 +1261,11 @@ mod tests {
     fn update_keeps_pattern() {
         let (mut mpc, m) = linearised();
         let before = mpc.qp.problem().clone();
-        mpc.lin.z_input[3][1] = -0.7;
+        mpc.ws.lin.z_input[3][1] = -0.7;
         mpc.rollout(&m);
         mpc.linearise(&m);
         mpc.tighten(&m);
-        mpc.qp.update(&mpc.settings, &mpc.lin);
+        mpc.qp.update(&mpc.settings, &mpc.ws.lin);
         let after = mpc.qp.problem();
         assert!(before.p.same_pattern(&after.p) && before.a.same_pattern(&after.a));
         assert_ne!(before.a.nzval, after.a.nzval);
@@ -928,14 +1302,14 @@ mod tests {
             m.omega.noise_var = 0.0;
             let gain = steady_state_gain(m.v.w[0], m.v.w[1]);
             let u = [v / gain, 0.0, v];
-            mpc.lin.s0 = State::new(3.0, 0.0, 0.0, v, 0.0);
-            mpc.lin.d0 = 3.0;
-            mpc.lin.u_prev = u;
-            mpc.lin.z_input.iter_mut().for_each(|z| *z = u);
+            mpc.ws.lin.s0 = State::new(3.0, 0.0, 0.0, v, 0.0);
+            mpc.ws.lin.d0 = 3.0;
+            mpc.ws.lin.u_prev = u;
+            mpc.ws.lin.z_input.iter_mut().for_each(|z| *z = u);
             mpc.rollout(&m);
             mpc.linearise(&m);
             mpc.tighten(&m);
-            mpc.qp.update(&mpc.settings, &mpc.lin);
+            mpc.qp.update(&mpc.settings, &mpc.ws.lin);
             let z = z_bar(&mpc);
             let sol = mpc.backend.solve(mpc.qp.problem()).unwrap();
             assert!(sol.status.is_usable(), "{backend}: {:?}", sol.status);

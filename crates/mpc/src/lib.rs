@@ -30,6 +30,9 @@
 //! | propagator | `fastslow_propagate` by name; default `ekf` keeps the state–weight cross-covariance (weights constant over the horizon); `ekf-no-cross` is the literal (22) | more faithful to one weight draw per horizon |
 //! | progress $d_0$ | nearest point of the path, searched forward only in $[d_{prev}, d_{prev} + 5\,\text{m}]$, never decreasing | a second lap of the circle never jumps back; lag error at stage 0 is ~0 |
 //! | warm start | OSQP warm-starts from its last solution. Each step the QP is solved in translated variables $w = z - o$ with $o$ = (shifted previous plan) − (OSQP's last solution), so OSQP's warm start *is* the shifted plan (same $P$, $A$: still an in-place update; tested to give the same commands). SQP iterations 2–3 then start from the previous iterate. Clarabel has no warm start (no translation) | the backend trait cannot take a warm-start vector; this gets the shifted warm start anyway (first-iteration OSQP iterations 30 → 15) |
+//! | input tightening relaxed | counted per step ([`ControlSummary::tightening_relaxed`]) and over the run ([`MpcStats::relaxed_steps`]), like the slack | the relaxation changes what (26) guarantees, so it must be visible |
+//! | real-time iteration | `rti = true`: [`MpcController::prepare`] linearises and propagates about the shifted plan before the measurement, [`MpcController::feedback`] fixes the measured state in the stage-0 dynamics and solves one QP | acados' RTI; `step` = prepare + feedback |
+//! | start of a run | [`MpcController::warm_up`] (optional, called by the driver before the first measurement) sets the solver up and makes the first plan | the first steps of a run were the tail of the step time |
 //! | failure | first input of the last usable SQP iterate; if none, the shifted previous plan; if no plan, both commands towards zero at their rate limits; always clamped to the limits | never a non-finite or out-of-limit command |
 //!
 //! ```
@@ -59,7 +62,7 @@ pub mod uncertainty;
 
 pub use closed_loop::{ClosedLoopPlant, ClosedLoopRun, LoopContext, StepRecord, run_closed_loop};
 pub use config::{Limits, MpcConfig, MpcWeights, TubeGains};
-pub use controller::{ControlOutput, MpcController, MpcStats, StepTiming};
+pub use controller::{ControlOutput, ControlSummary, MpcController, MpcStats, StepTiming};
 pub use error::MpcError;
 pub use fastslow_dynamics::RobotModel;
 pub use fastslow_dynamics::path::{PathGeometry, PathPoint, ProgressTracker};

@@ -1,0 +1,122 @@
+//! The controller's hot-path promise: once constructed (and its solver set up), a control step
+//! — [`MpcController::prepare`] + [`MpcController::feedback`] — allocates nothing of its own, in
+//! the SQP and the RTI mode. Checked with a counting global allocator (per thread, so the test
+//! harness's threads do not interfere).
+//!
+//! The QP backend is excluded: every backend returns its solution as an owned
+//! [`fastslow_qp::QpSolution`] (two vectors per solve), which the backend trait fixes; the
+//! backend here is OSQP behind a wrapper that pauses the count while it solves. (The OSQP C
+//! library itself allocates nothing per solve once set up.)
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use common::static_model;
+use fastslow_mpc::{MpcConfig, MpcController};
+use fastslow_qp::{OsqpBackend, QpBackend, QpError, QpProblem, QpSolution, QpStats};
+use fastslow_sim::{Course, Plant, PlantConfig};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+    static PAUSED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if !PAUSED.with(|p| p.get()) {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+/// OSQP with the allocation count paused during its solves.
+struct Uncounted(OsqpBackend);
+
+impl QpBackend for Uncounted {
+    fn name(&self) -> &'static str {
+        self.0.name()
+    }
+    fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError> {
+        PAUSED.with(|p| p.set(true));
+        let r = self.0.solve(problem);
+        PAUSED.with(|p| p.set(false));
+        r
+    }
+    fn stats(&self) -> QpStats {
+        self.0.stats()
+    }
+}
+
+#[test]
+fn control_step_does_not_allocate() {
+    let course = Course::circle();
+    let model = static_model();
+    for rti in [false, true] {
+        for propagator in ["ekf", "sigma-point"] {
+            let cfg = MpcConfig {
+                rti,
+                propagator: propagator.into(),
+                ..MpcConfig::default()
+            };
+            let backend = Box::new(Uncounted(OsqpBackend::new(cfg.qp).unwrap()));
+            let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
+            let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+            let mut counted = 0;
+            for k in 0..40 {
+                let s = plant.measure();
+                let before = allocations();
+                mpc.prepare(&model).unwrap();
+                let out = mpc.feedback(&s, &model).unwrap();
+                let n = allocations() - before;
+                assert!(out.status.is_usable());
+                if k >= 2 {
+                    counted += n;
+                }
+                plant.step(out.command).unwrap();
+            }
+            assert_eq!(
+                counted, 0,
+                "rti {rti}, {propagator}: the control step allocated {counted} times"
+            );
+        }
+    }
+}
+
+/// The counter works: a step through `step` (which copies the plan into an owned output)
+/// is seen allocating.
+#[test]
+fn the_counter_sees_the_owned_output() {
+    let course = Course::circle();
+    let model = static_model();
+    let cfg = MpcConfig::default();
+    let backend = Box::new(Uncounted(OsqpBackend::new(cfg.qp).unwrap()));
+    let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
+    let plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    mpc.step(&plant.measure(), &model).unwrap();
+    let before = allocations();
+    mpc.step(&plant.measure(), &model).unwrap();
+    assert!(allocations() - before >= 5);
+}
