@@ -196,6 +196,23 @@ impl Default for TubeGains {
     }
 }
 
+/// What the controller does with a measurement that has a non-finite entry, or a learner model
+/// that is not valid ([`fastslow_dynamics::ActuatorModel::is_valid`]).
+///
+/// | value | behaviour |
+/// |---|---|
+/// | `error` (default) | the step returns [`MpcError::Input`] (the caller decides) |
+/// | `fallback` | the step never fails on such input: a non-finite measurement component is replaced by the state the last plan predicted for now (the step is solved from it, counted in [`crate::MpcStats::predicted_steps`]); after `max_predicted_steps` consecutive bad measurements, or with no plan to predict from, the command is a stop (both commands towards zero at their rate limits, no QP, counted in [`crate::MpcStats::stops`]). An invalid model is replaced by the last valid one (counted in [`crate::MpcStats::bad_models`]); without one, a stop |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InputFaultPolicy {
+    /// Bad input is an error.
+    #[default]
+    Error,
+    /// Bad input falls back to the prediction, the last valid model, or a stop.
+    Fallback,
+}
+
 /// Everything the controller needs besides the path.
 ///
 /// | field | default | meaning |
@@ -220,6 +237,8 @@ impl Default for TubeGains {
 /// | `qp` | [`QpSettings::default`] | backend settings: tolerances $10^{-6}$, 4000 iterations, no time limit, warm start on |
 /// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP only) |
 /// | `initial_cov_diag` | zeros | covariance $\Sigma_0$ of the measured state $[x, y, \theta, v, \omega]$ (localisation); zeros reproduce the paper's set-up, in which the first stage is never tightened although the simulated localisation is noisy (issue #10): a non-zero value tightens the first stage's input bounds (26) and, propagated, every contouring bound (24) |
+/// | `input_faults` | `"error"` | what a non-finite measurement or an invalid model does ([`InputFaultPolicy`]) |
+/// | `max_predicted_steps` | 5 | with `input_faults = "fallback"`: consecutive bad measurements bridged by the plan's prediction before a stop (at most `horizon`) |
 /// | `rti` | false | real-time iteration: one SQP iteration per step, linearised before the measurement ([`crate::MpcController::prepare`]) about the shifted plan, then [`crate::MpcController::feedback`] fixes the measured state and solves once (`sqp_iterations` then only counts for a cold start) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -276,6 +295,16 @@ pub struct MpcConfig {
     /// `false` (the default, and when absent from a scenario) runs `sqp_iterations` per step.
     #[serde(default)]
     pub rti: bool,
+    /// What bad input (a non-finite measurement, an invalid model) does; default `error`.
+    #[serde(default)]
+    pub input_faults: InputFaultPolicy,
+    /// Consecutive bad measurements bridged by prediction before a stop (`fallback` policy).
+    #[serde(default = "default_max_predicted_steps")]
+    pub max_predicted_steps: usize,
+}
+
+fn default_max_predicted_steps() -> usize {
+    5
 }
 
 impl Default for MpcConfig {
@@ -304,6 +333,8 @@ impl Default for MpcConfig {
             initial_cov_diag: [0.0; 5],
             progress_search: 5.0,
             rti: false,
+            input_faults: InputFaultPolicy::Error,
+            max_predicted_steps: default_max_predicted_steps(),
         }
     }
 }
@@ -394,6 +425,12 @@ impl MpcConfig {
         }
         if !(self.progress_search.is_finite() && self.progress_search > 0.0) {
             return bad("progress_search must be positive".into());
+        }
+        if self.max_predicted_steps > self.horizon {
+            return bad(format!(
+                "max_predicted_steps must be at most horizon = {}, got {}",
+                self.horizon, self.max_predicted_steps
+            ));
         }
         Ok(())
     }

@@ -54,7 +54,7 @@ use fastslow_qp::{QpBackend, QpStatus};
 use crate::assembly::{
     AssemblySettings, Linearisation, NU, NX, QpAssembly, StageData, is, islack, iu,
 };
-use crate::config::MpcConfig;
+use crate::config::{InputFaultPolicy, MpcConfig};
 use crate::error::MpcError;
 use crate::path_ref::{check_path, path_errors, unwrap_near};
 use crate::uncertainty::sigma_along;
@@ -120,6 +120,11 @@ pub struct ControlSummary {
     /// True when no QP of this step was usable and the command came from the shifted previous
     /// plan (or the stop command).
     pub fallback: bool,
+    /// True when a non-finite measurement was replaced by the plan's prediction
+    /// (`input_faults = "fallback"`).
+    pub measurement_predicted: bool,
+    /// True when the model was not valid and the last valid one was used (`fallback` policy).
+    pub model_replaced: bool,
     /// Time spent in this step.
     pub timing: StepTiming,
 }
@@ -168,6 +173,10 @@ pub struct ControlOutput {
     pub plan_inputs: Vec<Input>,
     /// Planned progress $d_1 \dots d_N$.
     pub plan_progress: Vec<f64>,
+    /// See [`ControlSummary::measurement_predicted`].
+    pub measurement_predicted: bool,
+    /// See [`ControlSummary::model_replaced`].
+    pub model_replaced: bool,
     /// Time spent in this step.
     pub timing: StepTiming,
 }
@@ -190,6 +199,13 @@ pub struct MpcStats {
     /// Steps whose QP behind the command had a relaxed input tightening
     /// ([`ControlSummary::tightening_relaxed`] > 0).
     pub relaxed_steps: u64,
+    /// Steps solved from the plan's prediction because the measurement had a non-finite entry
+    /// (`input_faults = "fallback"`).
+    pub predicted_steps: u64,
+    /// Steps that commanded a stop without solving because of bad input (`fallback` policy).
+    pub stops: u64,
+    /// Steps whose model was not valid and was replaced by the last valid one (or a stop).
+    pub bad_models: u64,
 }
 
 /// The controller's working memory: every buffer a control step writes, allocated once at
@@ -323,6 +339,10 @@ pub struct MpcController<P: PathGeometry = Path> {
     plan_is_current: bool,
     phase: Phase,
     last_input: [f64; NU],
+    /// The last valid model seen (the `fallback` policy's substitute for an invalid one).
+    last_model: Option<RobotModel>,
+    /// Consecutive non-finite measurements.
+    bad_streak: usize,
     stats: MpcStats,
 }
 
@@ -398,6 +418,8 @@ impl<P: PathGeometry> MpcController<P> {
             plan_is_current: false,
             phase: Phase::Idle,
             last_input: [0.0; NU],
+            last_model: None,
+            bad_streak: 0,
             stats: MpcStats::default(),
             config,
             path,
@@ -479,6 +501,8 @@ impl<P: PathGeometry> MpcController<P> {
         self.plan_is_current = false;
         self.phase = Phase::Idle;
         self.last_input = [0.0; NU];
+        self.last_model = None;
+        self.bad_streak = 0;
         self.stats = MpcStats::default();
         let x_warm = std::mem::take(&mut self.ws.x_warm);
         self.ws.clear();
@@ -540,12 +564,36 @@ impl<P: PathGeometry> MpcController<P> {
     /// until the next [`MpcController::feedback`]; [`MpcController::step`] calls both.
     ///
     /// # Errors
-    /// [`MpcError::Input`] when a model is not valid.
+    /// [`MpcError::Input`] when a model is not valid (with `input_faults = "fallback"` the last
+    /// valid model is used instead, and without one nothing is prepared).
     pub fn prepare(&mut self, model: &RobotModel) -> Result<(), MpcError> {
         if self.phase != Phase::Idle {
             return Ok(());
         }
-        check_model(model)?;
+        match self.screen_model(model)? {
+            Some(m) => self.prepare_with(&m),
+            None => {
+                self.phase = Phase::Prepared { linearised: false };
+                Ok(())
+            }
+        }
+    }
+
+    /// The model to use: `model` when valid; otherwise an error, or with the `fallback` policy
+    /// the last valid model (`None` without one). Counts nothing.
+    fn screen_model(&self, model: &RobotModel) -> Result<Option<RobotModel>, MpcError> {
+        match check_model(model) {
+            Ok(()) => Ok(Some(*model)),
+            Err(e) if self.config.input_faults == InputFaultPolicy::Error => Err(e),
+            Err(_) => Ok(self.last_model),
+        }
+    }
+
+    /// [`MpcController::prepare`] with a checked model.
+    fn prepare_with(&mut self, model: &RobotModel) -> Result<(), MpcError> {
+        if self.phase != Phase::Idle {
+            return Ok(());
+        }
         let t_start = Instant::now();
         self.ws.timing = StepTiming::default();
         let n = self.config.horizon;
@@ -585,8 +633,14 @@ impl<P: PathGeometry> MpcController<P> {
     /// [`MpcController::prepare`] was not called). Allocates nothing; the plan is in
     /// [`MpcController::plan`], [`MpcController::plan_inputs`], [`MpcController::plan_progress`].
     ///
+    /// With `input_faults = "fallback"` bad input is never an error: see
+    /// [`InputFaultPolicy`] (a non-finite measurement component is replaced by the plan's
+    /// prediction for now, an invalid model by the last valid one, and otherwise the command is a
+    /// stop within the rate limits; the command is finite and within the limits in every case).
+    ///
     /// # Errors
-    /// [`MpcError::Input`] when the state has a non-finite entry or a model is not valid
+    /// With the default `input_faults = "error"`: [`MpcError::Input`] when the state has a
+    /// non-finite entry or a model is not valid
     /// ([`fastslow_dynamics::ActuatorModel::is_valid`]). Solver failures are not errors: see
     /// [`ControlSummary::fallback`].
     pub fn feedback(
@@ -594,15 +648,102 @@ impl<P: PathGeometry> MpcController<P> {
         measured: &State,
         model: &RobotModel,
     ) -> Result<ControlSummary, MpcError> {
-        if let Some(i) = measured.iter().position(|v| !v.is_finite()) {
+        let t_start = Instant::now();
+        let fallback_policy = self.config.input_faults == InputFaultPolicy::Fallback;
+        let model_replaced = check_model(model).is_err();
+        let model = match self.screen_model(model)? {
+            Some(m) => m,
+            None => return Ok(self.stop(t_start, model_replaced, false)),
+        };
+        if model_replaced {
+            self.stats.bad_models += 1;
+        } else {
+            self.last_model = Some(model);
+        }
+        let mut state = *measured;
+        let predicted = state.iter().any(|v| !v.is_finite());
+        if !predicted {
+            self.bad_streak = 0;
+        } else if !fallback_policy {
+            let i = state.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(MpcError::Input(format!(
                 "measured state component {i} is {}",
                 measured[i]
             )));
+        } else {
+            self.bad_streak += 1;
+            if !self.has_plan || self.bad_streak > self.config.max_predicted_steps {
+                return Ok(self.stop(t_start, model_replaced, true));
+            }
+            // The plan of the last step predicted its first state for now.
+            let prediction = self.ws.plan[0];
+            for (s, p) in state.iter_mut().zip(prediction.iter()) {
+                if !s.is_finite() {
+                    *s = *p;
+                }
+            }
+            if state.iter().any(|v| !v.is_finite()) {
+                return Ok(self.stop(t_start, model_replaced, true));
+            }
+            self.stats.predicted_steps += 1;
         }
-        check_model(model)?;
-        self.prepare(model)?;
-        self.control(measured, model)
+        self.prepare_with(&model)?;
+        let mut summary = self.control(&state, &model)?;
+        summary.measurement_predicted = predicted;
+        summary.model_replaced = model_replaced;
+        Ok(summary)
+    }
+
+    /// The stop of the `fallback` policy: both commands towards zero at their rate limits, no
+    /// QP; the plan is dropped (the next good step starts cold). Errors of the state are NaN
+    /// (not measured).
+    fn stop(&mut self, t_start: Instant, model_replaced: bool, predicted: bool) -> ControlSummary {
+        let mut timing = if self.phase == Phase::Idle {
+            StepTiming::default()
+        } else {
+            self.ws.timing
+        };
+        self.phase = Phase::Idle;
+        let (dv, dw) = (self.settings.dv_max, self.settings.domega_max);
+        let raw = [
+            toward_zero(self.last_input[0], dv),
+            toward_zero(self.last_input[1], dw),
+            0.0,
+        ];
+        let command = self.clamp_command(&raw);
+        self.last_input = [command[0], command[1], 0.0];
+        self.has_plan = false;
+        self.plan_is_current = false;
+        self.ws.statuses.clear();
+        self.ws.iterations.clear();
+        self.stats.steps += 1;
+        self.stats.fallbacks += 1;
+        self.stats.stops += 1;
+        if model_replaced {
+            self.stats.bad_models += 1;
+        }
+        let lim = &self.config.limits;
+        timing.feedback = t_start.elapsed();
+        timing.total = timing.prepare + timing.feedback;
+        ControlSummary {
+            command,
+            status: QpStatus::NumericalError,
+            sqp_iterations: 0,
+            slack_used: 0.0,
+            tightening_relaxed: 0,
+            input_bound: [lim.v_max, lim.omega_max],
+            sigma_ec: 0.0,
+            sigma_ec_max: 0.0,
+            e_c: f64::NAN,
+            e_lag: f64::NAN,
+            e_heading: f64::NAN,
+            progress: self.tracker.progress().unwrap_or(0.0),
+            finished: false,
+            fallback: true,
+            measurement_predicted: predicted,
+            model_replaced,
+            timing,
+        }
     }
 
     /// One control step from the measured state and the learner's current model:
@@ -638,6 +779,8 @@ impl<P: PathGeometry> MpcController<P> {
             plan: self.ws.plan.clone(),
             plan_inputs: self.ws.plan_inputs.clone(),
             plan_progress: self.ws.plan_progress.clone(),
+            measurement_predicted: s.measurement_predicted,
+            model_replaced: s.model_replaced,
             timing: s.timing,
         })
     }
@@ -649,7 +792,7 @@ impl<P: PathGeometry> MpcController<P> {
         measured: &State,
         model: &RobotModel,
     ) -> Result<ControlSummary, MpcError> {
-        self.prepare(model)?;
+        self.prepare_with(model)?;
         let t_start = Instant::now();
         let linearised = matches!(self.phase, Phase::Prepared { linearised: true });
         self.phase = Phase::Idle;
@@ -837,6 +980,8 @@ impl<P: PathGeometry> MpcController<P> {
             progress: d0,
             finished: d0 >= self.path.length() - 0.05,
             fallback,
+            measurement_predicted: false,
+            model_replaced: false,
             timing,
         })
     }

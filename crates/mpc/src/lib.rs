@@ -33,6 +33,7 @@
 //! | input tightening relaxed | counted per step ([`ControlSummary::tightening_relaxed`]) and over the run ([`MpcStats::relaxed_steps`]), like the slack | the relaxation changes what (26) guarantees, so it must be visible |
 //! | real-time iteration | `rti = true`: [`MpcController::prepare`] linearises and propagates about the shifted plan before the measurement, [`MpcController::feedback`] fixes the measured state in the stage-0 dynamics and solves one QP | acados' RTI; `step` = prepare + feedback |
 //! | start of a run | [`MpcController::warm_up`] (optional, called by the driver before the first measurement) sets the solver up and makes the first plan | the first steps of a run were the tail of the step time |
+//! | bad input | `input_faults = "error"` (default): a non-finite measurement or an invalid model is an error; `"fallback"`: the plan's prediction replaces a non-finite measurement for up to `max_predicted_steps` steps, the last valid model an invalid one, otherwise a stop at the rate limits ([`InputFaultPolicy`]) | a controller in the loop must not fail on one bad sample; the default keeps the caller in charge |
 //! | failure | first input of the last usable SQP iterate; if none, the shifted previous plan; if no plan, both commands towards zero at their rate limits; always clamped to the limits | never a non-finite or out-of-limit command |
 //!
 //! ```
@@ -61,7 +62,7 @@ pub mod path_ref;
 pub mod uncertainty;
 
 pub use closed_loop::{ClosedLoopPlant, ClosedLoopRun, LoopContext, StepRecord, run_closed_loop};
-pub use config::{Limits, MpcConfig, MpcWeights, TubeGains};
+pub use config::{InputFaultPolicy, Limits, MpcConfig, MpcWeights, TubeGains};
 pub use controller::{ControlOutput, ControlSummary, MpcController, MpcStats, StepTiming};
 pub use error::MpcError;
 pub use fastslow_dynamics::RobotModel;
