@@ -238,7 +238,7 @@ pub enum InputFaultPolicy {
 /// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP only) |
 /// | `initial_cov_diag` | zeros | covariance $\Sigma_0$ of the measured state $[x, y, \theta, v, \omega]$ (localisation); zeros reproduce the paper's set-up, in which the first stage is never tightened although the simulated localisation is noisy (issue #10): a non-zero value tightens the first stage's input bounds (26) and, propagated, every contouring bound (24) |
 /// | `input_faults` | `"error"` | what a non-finite measurement or an invalid model does ([`InputFaultPolicy`]) |
-/// | `max_predicted_steps` | 5 | with `input_faults = "fallback"`: consecutive bad measurements bridged by the plan's prediction before a stop (at most `horizon`) |
+/// | `max_predicted_steps` | 5 | with `input_faults = "fallback"`: consecutive bad measurements bridged by the plan's prediction before a stop (then at most `horizon`; unused and unchecked with `"error"`) |
 /// | `rti` | false | real-time iteration: one SQP iteration per step, linearised before the measurement ([`crate::MpcController::prepare`]) about the shifted plan, then [`crate::MpcController::feedback`] fixes the measured state and solves once (`sqp_iterations` then only counts for a cold start) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -426,7 +426,9 @@ impl MpcConfig {
         if !(self.progress_search.is_finite() && self.progress_search > 0.0) {
             return bad("progress_search must be positive".into());
         }
-        if self.max_predicted_steps > self.horizon {
+        if self.input_faults == InputFaultPolicy::Fallback
+            && self.max_predicted_steps > self.horizon
+        {
             return bad(format!(
                 "max_predicted_steps must be at most horizon = {}, got {}",
                 self.horizon, self.max_predicted_steps

@@ -561,7 +561,9 @@ impl<P: PathGeometry> MpcController<P> {
     /// The preparation phase of a step, before the measurement arrives: shifts the previous plan
     /// by one step and, with `rti`, rolls it out from the state it predicted for now, linearises
     /// about it and propagates the covariance along it (see the [module docs](self)). Idempotent
-    /// until the next [`MpcController::feedback`]; [`MpcController::step`] calls both.
+    /// until the next [`MpcController::feedback`]; [`MpcController::step`] calls both. With RTI
+    /// the model given here is the one the step's QP is linearised with (the model given to
+    /// `feedback` serves a cold start).
     ///
     /// # Errors
     /// [`MpcError::Input`] when a model is not valid (with `input_faults = "fallback"` the last

@@ -169,8 +169,14 @@ fn invalid_models_are_replaced_or_stop() {
 fn max_predicted_steps_is_checked() {
     let cfg = MpcConfig {
         max_predicted_steps: 31,
-        ..MpcConfig::default()
+        ..config(5)
     };
     let err = cfg.check().unwrap_err().to_string();
     assert!(err.contains("max_predicted_steps"), "{err}");
+    // Unused (and so not checked) with the default policy: short horizons stay valid.
+    let short = MpcConfig {
+        horizon: 3,
+        ..MpcConfig::default()
+    };
+    short.check().unwrap();
 }
