@@ -78,6 +78,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut first_iters: Vec<Vec<u32>> = vec![Vec::new(); 5];
         let (mut sq, mut count) = (0.0, 0usize);
         let mut phases: Vec<(f64, f64)> = Vec::new();
+        let (mut not_solved, mut max_qp_iterations, mut relaxed) = (0usize, 0u32, 0usize);
+        // Solver iterations per step (all SQP iterations): a load-independent view of the tail.
+        let (mut iters_all, mut iters_rest) = (Vec::new(), Vec::new());
         for rep in 0..repeats {
             for (run, run_times) in times.iter_mut().enumerate() {
                 let plant_cfg = PlantConfig {
@@ -95,6 +98,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     let out = mpc.step(&plant.measure(), &model)?;
                     let dt = t.elapsed().as_secs_f64();
                     if rep == 0 {
+                        not_solved += out
+                            .statuses
+                            .iter()
+                            .filter(|s| **s != fastslow_qp::QpStatus::Solved)
+                            .count();
+                        max_qp_iterations = max_qp_iterations
+                            .max(out.iterations.iter().copied().max().unwrap_or(0));
+                        relaxed += usize::from(out.tightening_relaxed > 0);
+                        let it = f64::from(out.iterations.iter().sum::<u32>());
+                        iters_all.push(it);
+                        if k >= 5 {
+                            iters_rest.push(it);
+                        }
                         phases.push((
                             out.timing.prepare.as_secs_f64(),
                             out.timing.feedback.as_secs_f64(),
@@ -148,6 +164,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "  phases (first repetition, p50): prepare {:.3} ms, feedback {:.3} ms",
             1e3 * pct(&prep, 0.5),
             1e3 * pct(&feed, 0.5)
+        );
+        println!(
+            "  solver iterations per step: all p50 {} p99 {} max {}; steps 6.. p50 {} p99 {} max {}",
+            pct(&iters_all, 0.5),
+            pct(&iters_all, 0.99),
+            pct(&iters_all, 1.0),
+            pct(&iters_rest, 0.5),
+            pct(&iters_rest, 0.99),
+            pct(&iters_rest, 1.0)
+        );
+        println!(
+            "  QPs not `Solved`: {not_solved}; most solver iterations of one QP: {max_qp_iterations}; steps with relaxed (26): {relaxed}"
         );
         println!("  solver iterations (sum over SQP, median over runs) of steps 1-5: {med:?}");
     }

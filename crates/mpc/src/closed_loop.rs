@@ -64,6 +64,9 @@ pub struct StepRecord {
     pub sigma_ec: f64,
     /// Contouring slack used by the plan (m).
     pub slack_used: f64,
+    /// Input bounds whose tightening (26) was relaxed in the QP behind the command
+    /// ([`ControlOutput::tightening_relaxed`]).
+    pub tightening_relaxed: u32,
     /// Status of the last QP of the step.
     pub status: QpStatus,
     /// Whether the step used the fallback.
@@ -84,6 +87,7 @@ impl StepRecord {
             e_lag: out.e_lag,
             sigma_ec: out.sigma_ec,
             slack_used: out.slack_used,
+            tightening_relaxed: out.tightening_relaxed,
             status: out.status,
             fallback: out.fallback,
             step_time: out.timing.total.as_secs_f64(),
@@ -147,6 +151,14 @@ impl ClosedLoopRun {
     /// Steps whose plan used more than 1 mm of contouring slack.
     pub fn slack_steps(&self) -> usize {
         self.records.iter().filter(|r| r.slack_used > 1e-3).count()
+    }
+
+    /// Steps whose QP relaxed the input tightening (26) somewhere in the horizon.
+    pub fn relaxed_steps(&self) -> usize {
+        self.records
+            .iter()
+            .filter(|r| r.tightening_relaxed > 0)
+            .count()
     }
 
     /// Median and largest control step time (s).

@@ -180,3 +180,60 @@ fn max_predicted_steps_is_checked() {
     };
     short.check().unwrap();
 }
+
+mod random_faults {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// One step's fault: which measurement components are replaced (bit mask), by what
+    /// (NaN, +∞, −∞), and whether the model is corrupted.
+    fn arb_fault() -> impl Strategy<Value = (u8, u8, bool)> {
+        (0u8..32, 0u8..3, proptest::bool::weighted(0.2))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// Random bursts of non-finite measurement components and invalid models over a run:
+        /// with the fallback policy every step returns `Ok` with a finite command within the
+        /// actuator and rate limits.
+        #[test]
+        fn random_bad_input_never_fails(
+            faults in proptest::collection::vec(proptest::option::weighted(0.3, arb_fault()), 40),
+            max_predicted in 0usize..6,
+        ) {
+            let course = Course::circle();
+            let cfg = config(max_predicted);
+            let mut mpc = MpcController::new(cfg.clone(), course.path().clone()).unwrap();
+            let good = static_model();
+            let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+            let mut prev = Input::zeros();
+            for fault in &faults {
+                let mut s = plant.measure();
+                let mut model = good;
+                if let Some((mask, kind, bad_model)) = *fault {
+                    let v = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][kind as usize];
+                    for i in 0..5 {
+                        if mask & (1 << i) != 0 {
+                            s[i] = v;
+                        }
+                    }
+                    if bad_model {
+                        model.omega.w[1] = v;
+                    }
+                }
+                let out = mpc.step(&s, &model);
+                prop_assert!(out.is_ok(), "{:?}", out.err());
+                let out = out.unwrap();
+                let lim = &cfg.limits;
+                let u = out.command;
+                prop_assert!(u.iter().all(|x| x.is_finite()));
+                prop_assert!(u[0].abs() <= lim.v_max + 1e-12 && u[1].abs() <= lim.omega_max + 1e-12);
+                prop_assert!((u[0] - prev[0]).abs() <= lim.v_rate_max * cfg.dt + 1e-12);
+                prop_assert!((u[1] - prev[1]).abs() <= lim.omega_rate_max * cfg.dt + 1e-12);
+                prev = u;
+                plant.step(u).unwrap();
+            }
+        }
+    }
+}
