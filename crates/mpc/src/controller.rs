@@ -750,9 +750,11 @@ impl<P: PathGeometry> MpcController<P> {
 
     /// One control step from the measured state and the learner's current model:
     /// [`MpcController::prepare`] then [`MpcController::feedback`], with the plan copied into
-    /// the returned [`ControlOutput`].
+    /// the returned [`ControlOutput`] (allocates the output's vectors; see
+    /// [`MpcController::step_into`] to reuse them).
     ///
     /// # Errors
+    /// As [`MpcController::feedback`]: with the default `input_faults = "error"`,
     /// [`MpcError::Input`] when the state has a non-finite entry or a model is not valid
     /// ([`fastslow_dynamics::ActuatorModel::is_valid`]). Solver failures are not errors: see
     /// [`ControlOutput::fallback`].
@@ -785,6 +787,43 @@ impl<P: PathGeometry> MpcController<P> {
             model_replaced: s.model_replaced,
             timing: s.timing,
         })
+    }
+
+    /// [`MpcController::step`] into a caller-lent output: the vectors of `out` are overwritten
+    /// in place (no allocation once they have the capacity of one step's output, e.g. after the
+    /// first call), everything else is replaced. On error `out` is unchanged.
+    ///
+    /// # Errors
+    /// As [`MpcController::step`].
+    pub fn step_into(
+        &mut self,
+        measured: &State,
+        model: &RobotModel,
+        out: &mut ControlOutput,
+    ) -> Result<(), MpcError> {
+        let s = self.feedback(measured, model)?;
+        out.statuses.clone_from(&self.ws.statuses);
+        out.iterations.clone_from(&self.ws.iterations);
+        out.plan.clone_from(&self.ws.plan);
+        out.plan_inputs.clone_from(&self.ws.plan_inputs);
+        out.plan_progress.clone_from(&self.ws.plan_progress);
+        out.command = s.command;
+        out.status = s.status;
+        out.slack_used = s.slack_used;
+        out.tightening_relaxed = s.tightening_relaxed;
+        out.input_bound = s.input_bound;
+        out.sigma_ec = s.sigma_ec;
+        out.sigma_ec_max = s.sigma_ec_max;
+        out.e_c = s.e_c;
+        out.e_lag = s.e_lag;
+        out.e_heading = s.e_heading;
+        out.progress = s.progress;
+        out.finished = s.finished;
+        out.fallback = s.fallback;
+        out.measurement_predicted = s.measurement_predicted;
+        out.model_replaced = s.model_replaced;
+        out.timing = s.timing;
+        Ok(())
     }
 
     /// The step after the preparation (inputs already checked): progress, initial guess, SQP,

@@ -105,6 +105,39 @@ fn control_step_does_not_allocate() {
     }
 }
 
+/// `step_into` reuses the caller's output: after the first call it allocates nothing either,
+/// and it fills the output as `step` does.
+#[test]
+fn step_into_reuses_the_output() {
+    let course = Course::circle();
+    let model = static_model();
+    let cfg = MpcConfig::default();
+    let make = || {
+        let backend = Box::new(Uncounted(OsqpBackend::new(cfg.qp).unwrap()));
+        MpcController::with_backend(cfg.clone(), course.path().clone(), backend).unwrap()
+    };
+    let (mut a, mut b) = (make(), make());
+    let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let s = plant.measure();
+    let mut out = a.step(&s, &model).unwrap();
+    let mut first = b.step(&s, &model).unwrap();
+    first.timing = out.timing;
+    assert_eq!(out, first);
+    plant.step(out.command).unwrap();
+    let mut counted = 0;
+    for _ in 0..20 {
+        let s = plant.measure();
+        let before = allocations();
+        a.step_into(&s, &model, &mut out).unwrap();
+        counted += allocations() - before;
+        let mut expect = b.step(&s, &model).unwrap();
+        expect.timing = out.timing;
+        assert_eq!(out, expect);
+        plant.step(out.command).unwrap();
+    }
+    assert_eq!(counted, 0, "step_into allocated {counted} times");
+}
+
 /// The counter works: a step through `step` (which copies the plan into an owned output)
 /// is seen allocating.
 #[test]
