@@ -16,9 +16,8 @@
 //!   [`crate::aggregate::percentile`]). Percentile rather than BCa or studentised: with the 3-30
 //!   replicates of a sweep it needs no jackknife or inner bootstrap, is transformation-respecting
 //!   and is what the issue specifies. With $n = 1$ the interval collapses to the point (there is
-//!   nothing to resample); it is then no evidence of separation on its own, and a claim on it can
-//!   only be "reproduced" by a point that is not 0 — callers should require $n \ge 2$ (better 5+)
-//!   for a verdict they report.
+//!   nothing to resample), so any single non-zero difference "excludes 0": callers should require
+//!   $n \ge 2$ (better $\ge 5$) before they report a verdict.
 //! - **Random numbers**: a self-contained SplitMix64 generator (Steele, Lea & Flood 2014) seeded
 //!   with the caller's `seed`, and Lemire's unbiased multiply-and-reject mapping to an index in
 //!   $[0, n)$. Only `u64` arithmetic, so the same seed gives bit-identical intervals on every
@@ -43,8 +42,9 @@
 //! - **Proportions** ([`wilson_ci`], [`clopper_pearson_ci`]): scipy's
 //!   `binomtest(k, n).proportion_ci(level, method="wilson" | "exact")`, with the limits exactly 0
 //!   at $k = 0$ and exactly 1 at $k = n$. Clopper–Pearson is solved by bisection on the binomial
-//!   tail [`fastslow_learn::binomial_upper_tail`] (reused: $P(K \ge k) = I_p(k, n-k+1)$, the
-//!   regularised incomplete beta function the beta quantile inverts).
+//!   tail [`fastslow_learn::binomial_upper_tail`] (reused: $P(K \ge k) = I_p(k, n-k+1)$ is the
+//!   regularised incomplete beta function the beta quantile inverts; `fastslow-learn`'s own
+//!   continued-fraction `reg_inc_beta` is private to that crate, and this avoids a second copy).
 //! - **Normal distribution**: [`normal_cdf`] from the regularised incomplete gamma function
 //!   ($\operatorname{erfc} x = Q(\tfrac12, x^2)$, series and Lentz continued fraction, about
 //!   $10^{-15}$ relative); [`normal_quantile`] by Acklam's rational approximation and one Halley
@@ -52,7 +52,8 @@
 //!   its $1.2\cdot10^{-7}$ accuracy would cap the quantile's.
 //!
 //! The tests compare with reference values computed independently with scipy 1.17.1 / numpy
-//! 2.4.6 under Python 3.11; each value's comment gives the exact call.
+//! 2.4.6 (and, for the far normal tail where scipy itself is off by $10^{-13}$, mpmath 1.3.0)
+//! under Python 3.11; each value's comment gives the exact call.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -121,7 +122,7 @@ pub struct ConfidenceInterval {
 impl ConfidenceInterval {
     /// Whether $x$ lies in the closed interval.
     pub fn contains(&self, x: f64) -> bool {
-        self.low <= x && x <= self.high
+        (self.low..=self.high).contains(&x)
     }
 
     /// $\text{high} - \text{low}$.
@@ -268,6 +269,39 @@ pub fn bootstrap_mean_ci(
     Ok(BootstrapCi {
         low: quantile_linear(&means, 0.5 * alpha),
         high: quantile_linear(&means, 1.0 - 0.5 * alpha),
+    })
+}
+
+/// One row of an aggregate table: $n$, mean, sample std and bootstrap CI of the mean (see
+/// [`summarize`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Number of values.
+    pub n: usize,
+    /// [`mean`].
+    pub mean: f64,
+    /// [`sample_std`]; `None` for a single value.
+    pub std: Option<f64>,
+    /// [`bootstrap_mean_ci`] of the mean.
+    pub ci: BootstrapCi,
+}
+
+/// [`mean`], [`sample_std`] (`None` when $n = 1$) and [`bootstrap_mean_ci`] of `xs` in one call,
+/// e.g. for the `n, mean, std, ci_low, ci_high` columns of an aggregate table over replicates.
+///
+/// # Errors
+/// As [`bootstrap_mean_ci`].
+pub fn summarize(xs: &[f64], level: f64, resamples: usize, seed: u64) -> Result<Summary> {
+    let ci = bootstrap_mean_ci(xs, level, resamples, seed)?;
+    Ok(Summary {
+        n: xs.len(),
+        mean: mean(xs)?,
+        std: if xs.len() < 2 {
+            None
+        } else {
+            Some(sample_std(xs)?)
+        },
+        ci,
     })
 }
 
@@ -610,7 +644,10 @@ pub fn wilson_ci(successes: usize, n: usize, level: f64) -> Result<ProportionCi>
 ///
 /// Each limit is found by bisection on $[0, 1]$ to adjacent doubles, on
 /// [`fastslow_learn::binomial_upper_tail`] ($= I_p(k, n-k+1)$); $p_U$ through the mirror
-/// $p_U(k) = 1 - p_L(n - k)$. Agrees with scipy's `method="exact"` to its root-finder's tolerance.
+/// $p_U(k) = 1 - p_L(n - k)$. Agrees with scipy's `beta.ppf` to $10^{-13}$ at $n \le 1000$ and
+/// about $3\cdot10^{-11}$ relative at $n = 10^6$ (the log-gamma terms of the tail), and with
+/// `method="exact"` to its root-finder's tolerance ($\approx 4\cdot10^{-13}$); an interval at
+/// $n = 10^6$ costs about 70 ms.
 ///
 /// # Errors
 /// [`StatsError::Empty`] ($n = 0$), [`StatsError::SuccessesExceedTrials`],
@@ -749,7 +786,7 @@ fn lower_normal_quantile(p: f64) -> f64 {
         -3.969_683_028_665_376e1,
         2.209_460_984_245_205e2,
         -2.759_285_104_469_687e2,
-        1.383_577_518_672_690e2,
+        1.383_577_518_672_69e2,
         -3.066_479_806_614_716e1,
         2.506_628_277_459_239,
     ];

@@ -77,6 +77,17 @@ fn mean_and_sample_std_match_numpy() {
     assert_close(mean(&xs).unwrap(), 2.96, 1e-14);
     assert_close(sample_std(&xs).unwrap(), 1.272_006_289_292_627_8, 1e-14);
     assert_eq!(mean(&[4.0]).unwrap(), 4.0);
+    let s = summarize(&xs, 0.95, 1000, 1).unwrap();
+    assert_eq!(
+        (s.n, s.mean, s.std),
+        (5, mean(&xs).unwrap(), sample_std(&xs).ok())
+    );
+    assert_eq!(s.ci, bootstrap_mean_ci(&xs, 0.95, 1000, 1).unwrap());
+    let one = summarize(&[4.0], 0.95, 1000, 1).unwrap();
+    assert_eq!(
+        (one.n, one.std, one.ci.low, one.ci.high),
+        (1, None, 4.0, 4.0)
+    );
     assert_eq!(sample_std(&[1.0, 1.0, 1.0]).unwrap(), 0.0);
 }
 
@@ -435,6 +446,9 @@ fn verdicts() {
     assert_eq!(serde_json::to_string(&Direction::Less).unwrap(), "\"less\"");
 }
 
+/// `[low, high]` of a reference interval.
+type Limits = [f64; 2];
+
 #[test]
 fn proportion_intervals_match_scipy() {
     // bt = stats.binomtest(k, n); bt.proportion_ci(level, 'wilson'), bt.proportion_ci(level,
@@ -442,7 +456,7 @@ fn proportion_intervals_match_scipy() {
     // stats.beta.ppf(1-a/2, k+1, n-k) with a = 1 - level (which agree with 'exact' to ~4e-13,
     // brentq's tolerance; the beta.ppf values are listed).
     #[rustfmt::skip]
-    let cases: [(usize, usize, f64, [f64; 2], [f64; 2]); 8] = [
+    let cases: [(usize, usize, f64, Limits, Limits); 8] = [
         (0, 20, 0.95, [0.0, 0.161_125_158_052_819_35], [0.0, 0.168_433_470_983_085_3]),
         (20, 20, 0.95, [0.838_874_841_947_180_8, 1.0], [0.831_566_529_016_914_7, 1.0]),
         (3, 20, 0.95, [0.052_368_745_896_216_62, 0.360_418_864_740_756_9],
