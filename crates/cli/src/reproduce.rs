@@ -170,7 +170,11 @@ fn run_all(scenarios: &[Scenario], common: &CommonArgs) -> Result<Vec<Finished>>
 
 /// Fails when a run spent most of its steps on the fallback plan (the summary lists them).
 fn check_flagged(finished: &[Finished]) -> Result<()> {
-    let flagged: Vec<&String> = finished.iter().flat_map(|f| f.flagged.iter()).collect();
+    let flagged: Vec<&String> = finished
+        .iter()
+        .filter(|f| !f.scenario.expect_fallbacks)
+        .flat_map(|f| f.flagged.iter())
+        .collect();
     if let Some(first) = flagged.first() {
         bail!(
             "{} run(s) spent most control steps on the fallback plan (the controller failed to solve): {first}{}; see the summary",

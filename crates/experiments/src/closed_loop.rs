@@ -46,6 +46,9 @@ pub struct ClosedLoopRun {
     /// Steps whose learner failed (observe or model), so the static prior's model was used.
     #[serde(default)]
     pub learner_fallbacks: usize,
+    /// Steps whose input tightening (26) was relaxed to keep the rate-limited chain feasible.
+    #[serde(default)]
+    pub relaxed_steps: usize,
     /// The per-step log of the run (what the controller saw and did); empty in records written
     /// before it existed.
     #[serde(default)]

@@ -89,7 +89,16 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
         };
         let mut plant = Plant::new(&course, plant_cfg).map_err(|e| failed("plant", e))?;
         mpc.reset();
+        // Start the run warm: the solver set up and an initial plan made from the robot at rest
+        // before the first measurement (the flat-tail item of the performance issue: otherwise
+        // the first steps of every run are the slowest of the loop).
+        let start = plant.measure();
+        if start.iter().all(|x| x.is_finite()) {
+            mpc.warm_up(&start, &static_model)
+                .map_err(|e| failed("controller warm-up", e))?;
+        }
         learner.start_run();
+        let mut last_model = static_model;
         let mut rec = ClosedLoopRun {
             run,
             config: config.clone(),
@@ -100,6 +109,12 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
         for _ in 0..max_steps {
             if plant.finished() {
                 break;
+            }
+            // Real-time iteration: the preparation phase runs before the measurement arrives and
+            // is not part of the timed feedback step.
+            if mpc_cfg.rti {
+                mpc.prepare(&last_model)
+                    .map_err(|e| failed("controller preparation", e))?;
             }
             let t0 = Instant::now();
             let m = plant.measure();
@@ -129,8 +144,9 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
                     static_model
                 }
             };
+            last_model = model;
             let out = mpc
-                .step(&m, &model)
+                .feedback(&m, &model)
                 .map_err(|e| failed("controller step", e))?;
             let step_time = t0.elapsed().as_secs_f64();
             plant
@@ -146,6 +162,7 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
             rec.step_time.push(step_time);
             rec.slack_steps += usize::from(out.slack_used > 1e-6);
             rec.fallbacks += usize::from(out.fallback);
+            rec.relaxed_steps += usize::from(out.tightening_relaxed > 0);
             *rec.qp_status
                 .entry(out.status.name().to_string())
                 .or_default() += 1;

@@ -31,6 +31,8 @@
 //! | `[plant]` | table | any field of `fastslow_sim::PlantConfig` (`latency`, `process_noise_scale`, `measurement_noise.position`, `limits.v_max`, the robot's own `nominal.omega_gain`, …); the configuration, disturbance and seed come from the keys above |
 //! | `[sweep]` | table | dotted keys → lists of values, `mode = "product"` (default) or `"zip"` (see [`crate::sweep`]) |
 //! | `[[claims]]` | tables | the paper's claims as data (see [`crate::claims`]) |
+//! | `figures` | list | paper figures to draw (`fig4`…`fig7`, `timing`; default by kind) |
+//! | `expect_fallbacks` | bool | runs mostly on the fallback plan are expected (fault injection); otherwise they fail the command |
 //! | `[quick] runs, replicates, timing_steps, learners` | optional | reductions of `--quick` |
 //!
 //! # Units and seeds
@@ -238,6 +240,8 @@ struct Raw {
     #[serde(default)]
     figures: Option<Vec<String>>,
     #[serde(default)]
+    expect_fallbacks: bool,
+    #[serde(default)]
     quick: QuickMode,
 }
 
@@ -352,6 +356,9 @@ pub struct Scenario {
     pub claims: Vec<ClaimSpec>,
     /// The paper figures to draw (`figures`, default by kind: see [`Scenario::figure_names`]).
     pub figures: Option<Vec<String>>,
+    /// Whether runs that spend most steps on the fallback plan are expected (fault-injection
+    /// scenarios): otherwise they make `run`/`reproduce` exit non-zero.
+    pub expect_fallbacks: bool,
     pub quick: QuickMode,
 }
 
@@ -507,6 +514,7 @@ impl Scenario {
             settings,
             claims: raw.claims,
             figures: raw.figures,
+            expect_fallbacks: raw.expect_fallbacks,
             quick: raw.quick,
         })
     }
