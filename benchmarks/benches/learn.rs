@@ -95,10 +95,39 @@ fn bench_longterm(c: &mut Criterion) {
             g.sample_size(10).measurement_time(Duration::from_secs(3));
         }
         let mut l = learner_with_runs(BlrKind::FastSlow, n);
+        // The same state queried again and again (no new live point in between).
         g.bench_with_input(
             BenchmarkId::new("fastslow_model_both_axes", n),
             &n,
             |b, _| b.iter(|| black_box(l.model(black_box(&query)).unwrap())),
+        );
+        // One control step as the closed loop does it: observe the newest sample, then the
+        // model for the horizon ahead. The live run (condition of the even runs) cycles through
+        // its 300 samples and restarts, so the recent section moves as on the path (a new
+        // vertex every 6 steps) and the share of steps right after a restart (fewer than
+        // `min_live_points` live points, no selection) is 3 %.
+        let live = run_samples(0, &mut Lcg(99));
+        let mut k = 0usize;
+        l.start_run();
+        g.bench_with_input(
+            BenchmarkId::new("fastslow_observe_model_both_axes", n),
+            &n,
+            |b, _| {
+                b.iter(|| {
+                    if k == live.len() {
+                        l.start_run();
+                        k = 0;
+                    }
+                    let s = &live[k];
+                    l.observe(s).unwrap();
+                    k += 1;
+                    let q = ModelQuery {
+                        vertex: s.vertex,
+                        upcoming: 8,
+                    };
+                    black_box(l.model(black_box(&q)).unwrap())
+                })
+            },
         );
         drop(l);
     }

@@ -13,7 +13,9 @@ use fastslow_dynamics::{ActuatorModel, RobotModel};
 use nalgebra::Vector2;
 
 use crate::gp::Gp;
-use crate::selection::{DofCache, LiveWindow, Selection, SelectionParams, WeakPrior, select_runs};
+use crate::selection::{
+    DofCache, LiveWindow, RunIndex, Selection, SelectionParams, WeakPrior, select_runs_indexed,
+};
 use crate::store::{ExperienceStore, LivePoint, Section};
 use crate::{LearnError, LearnerConfig};
 
@@ -248,6 +250,7 @@ pub struct BlrLearner {
     live: LiveWindow,
     selection: Selection,
     cache: DofCache,
+    index: [RunIndex; 2],
     n0: f64,
     params: SelectionParams,
 }
@@ -281,6 +284,7 @@ impl BlrLearner {
             live: LiveWindow::default(),
             selection: Selection::default(),
             cache: DofCache::default(),
+            index: [RunIndex::default(), RunIndex::default()],
             n0: cfg.n0,
             params: SelectionParams {
                 alpha: cfg.alpha,
@@ -323,7 +327,7 @@ impl BlrLearner {
             Axis::V => &mut self.selection.v,
             Axis::Omega => &mut self.selection.omega,
         };
-        let stats = select_runs(
+        let stats = select_runs_indexed(
             &self.stores[i],
             &self.live,
             &base,
@@ -331,6 +335,7 @@ impl BlrLearner {
             query.section(),
             &self.params,
             &mut self.cache,
+            &mut self.index[i],
             out,
         )?;
         if stats.sum_w > 0.0 {
@@ -414,5 +419,17 @@ impl ActuatorLearner for BlrLearner {
 
     fn selection(&self) -> Option<&Selection> {
         self.kind.longterm().then_some(&self.selection)
+    }
+
+    /// Only the asked actuator's posterior: the evaluation scores one actuator, and the other's
+    /// run selection would double its cost. The other axis' [`Selection`] is left empty.
+    fn predictor(&mut self, query: &ModelQuery, axis: Axis) -> Result<Predictor<'_>, LearnError> {
+        let other = match axis {
+            Axis::V => &mut self.selection.omega,
+            Axis::Omega => &mut self.selection.v,
+        };
+        *other = Default::default();
+        let post = self.posterior(query, axis)?;
+        Ok(Predictor::Linear(to_model(&post)))
     }
 }

@@ -50,6 +50,6 @@ pub use learner::{
     ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, LEARNER_NAMES, ModelQuery,
     Predictor, learner_by_name,
 };
-pub use selection::{AxisSelection, DofCache, RunVerdict, Selection, Verdict, WeakPrior};
+pub use selection::{AxisSelection, DofCache, RunIndex, RunVerdict, Selection, Verdict, WeakPrior};
 pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
 pub use store::{ExperienceStore, LivePoint, Section};

@@ -166,6 +166,10 @@ pub struct DofCache {
     /// Per entry: $(n, k^*)$, the smallest count of $n$ live points that fails the binomial
     /// test (`usize::MAX` until needed).
     critical: Vec<(usize, usize)>,
+    /// Per entry: $(n, [P(K \ge c)]_{c=0..=n})$, the binomial p-values of every count of $n$
+    /// live points (NaN until needed): the same numbers [`binomial_upper_tail`] gives, computed
+    /// once per distinct $(\nu, n, c)$ instead of once per run and step.
+    p_values: Vec<(usize, Vec<f64>)>,
     /// Index of the last hit: consecutive runs mostly share $\nu$.
     last: usize,
 }
@@ -184,12 +188,14 @@ impl DofCache {
         if self.entries.len() >= Self::CAPACITY {
             self.entries.clear();
             self.critical.clear();
+            self.p_values.clear();
         }
         let c = ln_gamma(0.5 * (nu + 1.0))
             - ln_gamma(0.5 * nu)
             - 0.5 * (nu * std::f64::consts::PI).ln();
         self.entries.push((nu, c, f64::NAN));
         self.critical.push((usize::MAX, usize::MAX));
+        self.p_values.push((usize::MAX, Vec::new()));
         self.last = self.entries.len() - 1;
         self.last
     }
@@ -228,7 +234,22 @@ impl DofCache {
     /// `count` of `n` live points beyond the band of a model with $\nu$ degrees of freedom.
     fn binomial_tail(&mut self, nu: f64, k: f64, count: usize, n: usize) -> f64 {
         let p = self.tail(nu, k);
-        binomial_upper_tail(count, n, p)
+        let i = self.index(nu);
+        let (memo_n, memo) = &mut self.p_values[i];
+        if *memo_n != n {
+            *memo_n = n;
+            memo.clear();
+            memo.resize(n + 1, f64::NAN);
+        }
+        match memo.get_mut(count) {
+            Some(v) => {
+                if v.is_nan() {
+                    *v = binomial_upper_tail(count, n, p);
+                }
+                *v
+            }
+            None => binomial_upper_tail(count, n, p),
+        }
     }
 }
 
@@ -459,6 +480,344 @@ pub fn select_runs(
     Ok(stats)
 }
 
+/// A past run's local model with the per-model constants of the test, as the index keeps it.
+#[derive(Debug, Clone, Copy)]
+struct Tested {
+    m: Local,
+    /// $k^2 s^2\nu/(\nu-2)$: point $j$ is beyond the band iff $r_j^2 > \text{band}\cdot q_j$.
+    band: f64,
+    /// $1/(\nu s^2)$.
+    inv_nu_s2: f64,
+    /// $\ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi) - \tfrac12\ln s^2$.
+    c: f64,
+    /// Critical count $k^*$ for the window length the index last saw.
+    kc: usize,
+}
+
+impl Tested {
+    fn new(m: Local, k: f64, cache: &mut DofCache) -> Self {
+        let (s2, nu) = (m.s2, m.nu);
+        // The same expressions as `window_log_lik_cached`, so every number is bit-identical.
+        let band = if nu > 2.0 {
+            k * k * s2 * nu / (nu - 2.0)
+        } else {
+            f64::INFINITY
+        };
+        Self {
+            m,
+            band,
+            inv_nu_s2: 1.0 / (nu * s2),
+            c: cache.log_const(nu) - 0.5 * s2.ln(),
+            kc: 0,
+        }
+    }
+
+    /// Whether live point `j` is beyond the band (as counted by `window_log_lik_cached`).
+    #[inline]
+    fn outside(&self, live: &LiveWindow, j: usize) -> bool {
+        let [v00, v01, v11] = self.m.v;
+        let w = self.m.w;
+        let (a, b) = (live.x0[j], live.x1[j]);
+        let f = live.quad[j];
+        let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
+        let r = live.y[j] - w[0] * a - w[1] * b;
+        r * r > self.band * q1
+    }
+}
+
+/// One past run in the [`RunIndex`].
+#[derive(Debug, Clone, Copy)]
+struct IndexedRun {
+    /// Effective number of its points in the recent section.
+    n_local: f64,
+    /// Its local model, `None` when it has too little data there.
+    tested: Option<Tested>,
+    /// Bit $i$ set iff the $i$-th newest live point is beyond its band.
+    flags: u64,
+}
+
+/// Widest live window the index keeps excursion flags for (bits of a `u64`); wider windows
+/// are scored by the exhaustive loop, with the same result.
+const MAX_FLAGGED: usize = 64;
+
+/// Runs scored together by [`lanes_log_lik`]: independent products in flight hide the
+/// multiplication latency and let the compiler use SIMD across runs.
+const LANES: usize = 4;
+
+/// An index over the past runs' local models that makes run selection cheap per step while
+/// giving exactly the selection of [`select_runs`] (same verdicts, counts, p-values,
+/// log-likelihoods and weights, bit for bit; tested against it).
+///
+/// Why it is exact and what it saves:
+/// - **Local models** $\hat m_i$ depend only on the stored runs and the recent section
+///   $\mathcal D_i^-$, so they are fitted once per change of either (the store's
+///   [`ExperienceStore::generation`] and [`ExperienceStore::recent_section`]), not at every step:
+///   the section changes when the robot enters a new vertex, the window slides every step.
+/// - **Excursion flags**: for each run, one bit per live point, set iff the point lies beyond
+///   $\pm k\hat\sigma_{ij}$. While the local model is unchanged a point's bit never changes, so
+///   when the window slides by $d$ points only the $d$ new points are scored ($O(1)$ per run and
+///   step) and the count $K$ is a popcount. A run with $K \ge k^*$ fails the binomial test — the
+///   exhaustive loop reports exactly this (it stops at $k^*$, records $k^*$ and its p-value, no
+///   likelihood), so such runs cost a few nanoseconds.
+/// - **Log-likelihoods** (17) are needed only for runs that pass the test; they are computed by
+///   the exhaustive formula, four runs at a time ([`lanes_log_lik`]: per run the same operations
+///   in the same order, so the same bits).
+///
+/// Memory: 96 bytes per past run and actuator.
+#[derive(Debug, Clone, Default)]
+pub struct RunIndex {
+    /// (store generation, recent section) the local models were fitted for.
+    models_for: Option<(u64, Section)>,
+    /// (live serial, live pushes, window length) the flags are up to date with.
+    flags_for: Option<(u64, u64, usize)>,
+    /// Window length the critical counts are for.
+    kc_for: usize,
+    runs: Vec<IndexedRun>,
+    /// Scratch: runs that pass the binomial test this step, with their models.
+    pending: Vec<(usize, Tested)>,
+}
+
+impl RunIndex {
+    /// Brings local models, flags and critical counts up to date.
+    fn refresh(
+        &mut self,
+        store: &ExperienceStore,
+        live: &LiveWindow,
+        weak: &WeakPrior,
+        recent: Section,
+        params: &SelectionParams,
+        cache: &mut DofCache,
+    ) -> Result<(), LearnError> {
+        let k = params.sigma_bound;
+        let n = live.len();
+        let key = (store.generation(), recent);
+        if self.models_for != Some(key) || self.runs.len() != store.n_runs() {
+            self.models_for = None;
+            self.flags_for = None;
+            self.kc_for = usize::MAX;
+            self.runs.clear();
+            for run in 0..store.n_runs() {
+                let local = store.section(run, recent);
+                let tested = if local.sum_w >= params.min_local_points {
+                    let m = match weak.fit(&local) {
+                        Some(m) => m,
+                        None => Local::of(&weak.nig().posterior(&local)?),
+                    };
+                    Some(Tested::new(m, k, cache))
+                } else {
+                    None
+                };
+                self.runs.push(IndexedRun {
+                    n_local: local.sum_w,
+                    tested,
+                    flags: 0,
+                });
+            }
+            self.models_for = Some(key);
+        }
+        if self.kc_for != n {
+            for r in &mut self.runs {
+                if let Some(t) = &mut r.tested {
+                    t.kc = cache.critical_count(t.m.nu, k, n, params.alpha);
+                }
+            }
+            self.kc_for = n;
+        }
+        let (serial, pushes) = store.live_stamp();
+        let fresh = match self.flags_for {
+            Some((s, p, _)) if s == serial && p <= pushes && pushes - p <= n as u64 => {
+                Some((pushes - p) as usize)
+            }
+            _ => None,
+        };
+        let mask = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
+        match fresh {
+            Some(0) => {}
+            Some(d) => {
+                // The window slid by d points: shift the old bits up, score the d new points
+                // (window positions n-d..n, newest at bit 0).
+                for r in &mut self.runs {
+                    if let Some(t) = &r.tested {
+                        let mut bits = r.flags.checked_shl(d as u32).unwrap_or(0);
+                        for j in n - d..n {
+                            bits |= u64::from(t.outside(live, j)) << (n - 1 - j);
+                        }
+                        r.flags = bits & mask;
+                    }
+                }
+            }
+            None => {
+                for r in &mut self.runs {
+                    if let Some(t) = &r.tested {
+                        let mut bits = 0u64;
+                        for j in 0..n {
+                            bits |= u64::from(t.outside(live, j)) << (n - 1 - j);
+                        }
+                        r.flags = bits;
+                    }
+                }
+            }
+        }
+        self.flags_for = Some((serial, pushes, n));
+        Ok(())
+    }
+}
+
+/// The log-likelihood (17) of the live window under [`LANES`] local models at once: for each
+/// model exactly the operations of `window_log_lik_cached` in the same order (products of the
+/// factors, flushed to logs past $10^{100}$), without the excursion count (the caller knows it).
+fn lanes_log_lik(ts: &[Tested; LANES], live: &LiveWindow) -> [f64; LANES] {
+    let mut w0 = [0.0; LANES];
+    let mut w1 = [0.0; LANES];
+    let mut v00 = [0.0; LANES];
+    let mut v01 = [0.0; LANES];
+    let mut v11 = [0.0; LANES];
+    let mut inv = [0.0; LANES];
+    for (l, t) in ts.iter().enumerate() {
+        w0[l] = t.m.w[0];
+        w1[l] = t.m.w[1];
+        v00[l] = t.m.v[0];
+        v01[l] = t.m.v[1];
+        v11[l] = t.m.v[2];
+        inv[l] = t.inv_nu_s2;
+    }
+    let mut prod_q = [1.0f64; LANES];
+    let mut prod_r = [1.0f64; LANES];
+    let mut ln_q = [0.0f64; LANES];
+    let mut ln_r = [0.0f64; LANES];
+    for j in 0..live.y.len() {
+        let (a, b, y) = (live.x0[j], live.x1[j], live.y[j]);
+        let f = live.quad[j];
+        let mut big = false;
+        for l in 0..LANES {
+            let q1 = 1.0 + v00[l] * f[0] + v01[l] * f[1] + v11[l] * f[2];
+            let r = y - w0[l] * a - w1[l] * b;
+            let r2 = r * r;
+            prod_q[l] *= q1;
+            prod_r[l] *= q1 + r2 * inv[l];
+            big |= (prod_q[l] > 1e100) | (prod_r[l] > 1e100);
+        }
+        if big {
+            for l in 0..LANES {
+                if prod_q[l] > 1e100 {
+                    ln_q[l] += prod_q[l].ln();
+                    prod_q[l] = 1.0;
+                }
+                if prod_r[l] > 1e100 {
+                    ln_r[l] += prod_r[l].ln();
+                    prod_r[l] = 1.0;
+                }
+            }
+        }
+    }
+    let n = live.y.len() as f64;
+    let mut out = [0.0; LANES];
+    for (l, t) in ts.iter().enumerate() {
+        let lq = ln_q[l] + prod_q[l].ln();
+        let lr = ln_r[l] + prod_r[l].ln();
+        let nu = t.m.nu;
+        let half_nu1 = 0.5 * (nu + 1.0);
+        out[l] = t.c * n + 0.5 * nu * lq - half_nu1 * lr;
+    }
+    out
+}
+
+/// [`select_runs`] through a [`RunIndex`]: the same result, bit for bit, at a fraction of the
+/// cost per step (see [`RunIndex`]). The index must be used with one store, weak prior and
+/// `params` only (the learner keeps one per actuator).
+///
+/// # Errors
+/// As [`select_runs`].
+#[allow(clippy::too_many_arguments)]
+pub fn select_runs_indexed(
+    store: &ExperienceStore,
+    live: &LiveWindow,
+    prior: &Nig<2>,
+    weak: &WeakPrior,
+    upcoming: Section,
+    params: &SelectionParams,
+    cache: &mut DofCache,
+    index: &mut RunIndex,
+    out: &mut AxisSelection,
+) -> Result<SuffStats<2>, LearnError> {
+    if live.len() > MAX_FLAGGED {
+        return select_runs(store, live, prior, weak, upcoming, params, cache, out);
+    }
+    out.runs.clear();
+    out.n_live = live.len();
+    out.fit_points = 0.0;
+    out.prior_log_lik = f64::NEG_INFINITY;
+    if live.len() < params.min_live_points || store.n_runs() == 0 {
+        return Ok(SuffStats::zero());
+    }
+    let k = params.sigma_bound;
+    let (prior_ll, _) = window_log_lik_cached(&Local::of(prior), live, k, usize::MAX, cache);
+    out.prior_log_lik = prior_ll;
+    let recent = store.recent_section();
+    let n = live.len();
+    index.refresh(store, live, weak, recent, params, cache)?;
+    index.pending.clear();
+    for (run, r) in index.runs.iter().enumerate() {
+        let mut verdict = RunVerdict {
+            run,
+            n_local: r.n_local,
+            outside: 0,
+            p_value: 1.0,
+            log_lik: f64::NEG_INFINITY,
+            verdict: Verdict::TooLittleData,
+            weight: 0.0,
+        };
+        if let Some(t) = &r.tested {
+            let count = r.flags.count_ones() as usize;
+            if count >= t.kc {
+                // Where the exhaustive loop stops: at the critical count.
+                verdict.outside = t.kc;
+                verdict.p_value = cache.binomial_tail(t.m.nu, k, t.kc, n);
+                verdict.log_lik = f64::NAN;
+                verdict.verdict = Verdict::FailedBinomial;
+            } else {
+                verdict.outside = count;
+                if count > 0 {
+                    verdict.p_value = cache.binomial_tail(t.m.nu, k, count, n);
+                }
+                index.pending.push((run, *t));
+            }
+        }
+        out.runs.push(verdict);
+    }
+    let mut best = f64::NEG_INFINITY;
+    for chunk in index.pending.chunks(LANES) {
+        // A short last chunk repeats its last run in the spare lanes (scored, then ignored).
+        let pick = |l: usize| chunk[l.min(chunk.len() - 1)].1;
+        let ts = [pick(0), pick(1), pick(2), pick(3)];
+        let lls = lanes_log_lik(&ts, live);
+        for (&(run, _), &ll) in chunk.iter().zip(lls.iter()) {
+            let v = &mut out.runs[run];
+            v.log_lik = ll;
+            v.verdict = if ll < prior_ll || ll.is_nan() {
+                Verdict::LessLikelyThanPrior
+            } else {
+                best = best.max(ll);
+                Verdict::Accepted
+            };
+        }
+    }
+    let mut stats = SuffStats::zero();
+    if best > f64::NEG_INFINITY {
+        for r in out
+            .runs
+            .iter_mut()
+            .filter(|r| r.verdict == Verdict::Accepted)
+        {
+            r.weight = (r.log_lik - best).exp();
+            let s = store.section(r.run, upcoming);
+            out.fit_points += r.weight * s.sum_w;
+            stats += s.scaled(r.weight);
+        }
+    }
+    Ok(stats)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -556,5 +915,146 @@ mod weak_tests {
             assert!((a - b).abs() < 1e-10 * (1.0 + a.abs()), "{a} vs {b}");
         }
         assert!((exact.s2 - fast.s2).abs() < 1e-12 && exact.nu == fast.nu);
+    }
+}
+
+#[cfg(test)]
+mod index_tests {
+    use super::*;
+    use crate::store::LivePoint;
+    use nalgebra::{Matrix2, Vector2};
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+
+    fn same_bits(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    fn assert_same(a: &AxisSelection, b: &AxisSelection, sa: &SuffStats<2>, sb: &SuffStats<2>) {
+        assert_eq!(a.n_live, b.n_live);
+        assert!(same_bits(a.prior_log_lik, b.prior_log_lik));
+        assert!(same_bits(a.fit_points, b.fit_points));
+        assert_eq!(a.runs.len(), b.runs.len());
+        for (x, y) in a.runs.iter().zip(&b.runs) {
+            assert_eq!(
+                (x.run, x.outside, x.verdict),
+                (y.run, y.outside, y.verdict),
+                "{x:?} vs {y:?}"
+            );
+            assert!(same_bits(x.n_local, y.n_local), "{x:?} vs {y:?}");
+            assert!(same_bits(x.p_value, y.p_value), "{x:?} vs {y:?}");
+            assert!(same_bits(x.log_lik, y.log_lik), "{x:?} vs {y:?}");
+            assert!(same_bits(x.weight, y.weight), "{x:?} vs {y:?}");
+        }
+        let bits = |s: &SuffStats<2>| {
+            let mut v: Vec<u64> = s
+                .xtlx
+                .iter()
+                .chain(s.xtly.iter())
+                .map(|x| x.to_bits())
+                .collect();
+            v.push(s.ytly.to_bits());
+            v.push(s.sum_w.to_bits());
+            v
+        };
+        assert_eq!(bits(sa), bits(sb));
+    }
+
+    /// One point of a run in condition `gain` at step `k` (two-tone command, rate noise), with
+    /// occasional gross spikes so that some runs pass the test with excursions and some
+    /// products must be flushed.
+    fn point(rng: &mut StdRng, k: usize, gain: f64, spikes: bool) -> LivePoint {
+        let t = k as f64 * 0.1;
+        let x = Vector2::new(
+            0.4 * (0.3 * t).sin() + 0.2 * (1.1 * t).sin(),
+            0.3 * (0.2 * t + 0.4).sin(),
+        );
+        let mut y = 2.3 * gain * x[0] - 2.8 * x[1] + 0.2 * (rng.random::<f64>() - 0.5);
+        if spikes && rng.random::<f64>() < 0.02 {
+            y += 1e4 * (rng.random::<f64>() - 0.5);
+        }
+        LivePoint {
+            x,
+            y,
+            vertex: (rng.random::<f64>() < 0.97).then_some((k / 4) as u32),
+        }
+    }
+
+    /// The index gives the exhaustive selection bit for bit: over many steps of live runs in
+    /// several conditions against stores of up to 60 runs in four conditions, with gross
+    /// spikes, points without vertex, model calls after 0, 1 or several new points, run
+    /// restarts, a growing store, and windows of every length up to `n_recent`.
+    #[test]
+    fn indexed_selection_equals_exhaustive() {
+        let weak = WeakPrior::new(
+            Nig::from_strength(
+                Vector2::new(2.3, -2.8),
+                0.04,
+                2.0,
+                Matrix2::new(0.04, 0.036, 0.036, 0.04),
+            )
+            .unwrap(),
+        );
+        let prior = Nig::from_strength(
+            Vector2::new(2.0, -2.8),
+            0.04,
+            100.0,
+            Matrix2::new(0.04, 0.036, 0.036, 0.04),
+        )
+        .unwrap();
+        let gains = [1.0, 1.3, 0.7, 1.05];
+        let mut compared = [0usize; 4];
+        for (seed, n_recent) in [(1u64, 30usize), (2, 12), (3, 64), (4, 30)] {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let params = SelectionParams {
+                alpha: 0.05,
+                sigma_bound: 2.0,
+                min_live_points: 10.min(n_recent),
+                min_local_points: 10.0,
+            };
+            let mut store = ExperienceStore::new(n_recent);
+            let (mut c1, mut c2) = (DofCache::default(), DofCache::default());
+            let mut index = RunIndex::default();
+            let mut live = LiveWindow::default();
+            let (mut a, mut b) = (AxisSelection::default(), AxisSelection::default());
+            for run in 0..60usize {
+                store.start_run();
+                let gain = gains[run % gains.len()];
+                let len = 80 + (run * 37) % 200;
+                let spikes = run % 3 == 0;
+                let mut k = 0;
+                while k < len {
+                    // 0, 1 or several new points between model calls.
+                    let d = [1usize, 1, 1, 0, 2, 5][rng.random_range(0..6)];
+                    for _ in 0..d {
+                        store.push(point(&mut rng, k, gain, spikes)).unwrap();
+                        k += 1;
+                    }
+                    live.fill(&store);
+                    let upcoming = Section::Vertices((k / 4) as u32, (k / 4) as u32 + 9);
+                    let sa = select_runs(
+                        &store, &live, &prior, &weak, upcoming, &params, &mut c1, &mut a,
+                    )
+                    .unwrap();
+                    let sb = select_runs_indexed(
+                        &store, &live, &prior, &weak, upcoming, &params, &mut c2, &mut index,
+                        &mut b,
+                    )
+                    .unwrap();
+                    assert_same(&a, &b, &sa, &sb);
+                    for v in &a.runs {
+                        compared[match v.verdict {
+                            Verdict::Accepted => 0,
+                            Verdict::FailedBinomial => 1,
+                            Verdict::LessLikelyThanPrior => 2,
+                            Verdict::TooLittleData => 3,
+                        }] += 1;
+                    }
+                }
+                store.finish_run();
+            }
+        }
+        // Every verdict occurred many times, so each path of the index was compared.
+        assert!(compared.iter().all(|&c| c > 1000), "{compared:?}");
     }
 }

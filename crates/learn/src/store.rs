@@ -76,6 +76,12 @@ pub struct ExperienceStore {
     runs: Vec<StoredRun>,
     live: LiveRun,
     capacity: usize,
+    /// Bumped whenever the stored runs change, so caches over them know when to refit.
+    generation: u64,
+    /// Bumped at every start of a live run.
+    live_serial: u64,
+    /// Points pushed into the live run since it started.
+    live_pushes: u64,
 }
 
 impl ExperienceStore {
@@ -85,7 +91,23 @@ impl ExperienceStore {
             runs: Vec::new(),
             live: LiveRun::default(),
             capacity: n_recent.max(1),
+            generation: 0,
+            live_serial: 0,
+            live_pushes: 0,
         }
+    }
+
+    /// A counter that changes whenever the stored runs change (a run finished or imported):
+    /// anything computed from the stored runs alone stays valid while it is unchanged.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    /// `(live run serial, points pushed into it)`: the serial changes at every start of a live
+    /// run, the count at every accepted [`ExperienceStore::push`], so the recent window is the
+    /// newest `min(count, n_recent)` points of that run.
+    pub fn live_stamp(&self) -> (u64, u64) {
+        (self.live_serial, self.live_pushes)
     }
 
     /// Number of finished (stored) runs.
@@ -97,6 +119,8 @@ impl ExperienceStore {
     pub fn start_run(&mut self) {
         self.live = LiveRun::default();
         self.live.recent.reserve(self.capacity);
+        self.live_serial = self.live_serial.wrapping_add(1);
+        self.live_pushes = 0;
     }
 
     /// Records one live point.
@@ -131,6 +155,7 @@ impl ExperienceStore {
             live.recent[live.head] = p;
             live.head = (live.head + 1) % self.capacity;
         }
+        self.live_pushes += 1;
         Ok(())
     }
 
@@ -154,6 +179,7 @@ impl ExperienceStore {
             prefix,
             total: live.total,
         });
+        self.generation = self.generation.wrapping_add(1);
         self.start_run();
         self.runs.len() - 1
     }

@@ -366,3 +366,35 @@ fn quantiles_follow_numpy_linear() {
     assert!(Quantiles::of(&mut []).is_err());
     assert!(Quantiles::of(&mut [1.0, f64::NAN]).is_err());
 }
+
+/// The one-axis predictor of the BLR learners is the model of that axis (the evaluation asks
+/// for one actuator; the other axis' selection is not computed).
+#[test]
+fn predictor_is_the_model_of_its_axis() {
+    let mut cfg = LearnerConfig::default();
+    cfg.prior_omega.w0 = first_order_weights(1.0, 0.3);
+    let wa = first_order_weights(1.3, 0.3);
+    for kind in [BlrKind::Fast, BlrKind::LongTerm, BlrKind::FastSlow] {
+        let mut l = BlrLearner::new(kind, &cfg).unwrap();
+        for run in 0..3u64 {
+            l.start_run();
+            feed(&mut l, &simulate(300, |_| wa, 40 + run));
+            l.finish_run();
+        }
+        l.start_run();
+        feed(&mut l, &simulate(120, |_| wa, 5));
+        let q = ModelQuery {
+            vertex: Some(30),
+            upcoming: 8,
+        };
+        let full = l.model(&q).unwrap();
+        let Predictor::Linear(m) = l.predictor(&q, Axis::Omega).unwrap() else {
+            panic!("BLR learners predict linearly");
+        };
+        assert_eq!(m, full.omega);
+        if kind != BlrKind::Fast {
+            assert_eq!(l.selection().unwrap().omega.runs.len(), 3);
+            assert!(l.selection().unwrap().v.runs.is_empty());
+        }
+    }
+}
