@@ -492,6 +492,8 @@ struct Tested {
     c: f64,
     /// Critical count $k^*$ for the window length the index last saw.
     kc: usize,
+    /// Band half-width $k$ in standard deviations (`sigma_bound`).
+    k: f64,
 }
 
 impl Tested {
@@ -509,6 +511,7 @@ impl Tested {
             inv_nu_s2: 1.0 / (nu * s2),
             c: cache.log_const(nu) - 0.5 * s2.ln(),
             kc: 0,
+            k,
         }
     }
 
@@ -534,6 +537,10 @@ struct IndexedRun {
     tested: Option<Tested>,
     /// Bit $i$ set iff the $i$-th newest live point is beyond its band.
     flags: u64,
+    /// Its statistics over the upcoming section of [`RunIndex`]'s `upcoming_for`.
+    upcoming: SuffStats<2>,
+    /// `(count, n, p-value)` of the last binomial p-value computed for it.
+    p_memo: (usize, usize, f64),
 }
 
 /// Widest live window the index keeps excursion flags for (bits of a `u64`); wider windows
@@ -572,12 +579,28 @@ pub struct RunIndex {
     flags_for: Option<(u64, u64, usize)>,
     /// Window length the critical counts are for.
     kc_for: usize,
+    /// (store generation, upcoming section) the runs' `upcoming` statistics are for.
+    upcoming_for: Option<(u64, Section)>,
+    /// The prior's constants (its $\nu$ changes every step; kept apart so they do not crowd
+    /// the local models' entries out of the shared cache).
+    prior_cache: DofCache,
     runs: Vec<IndexedRun>,
     /// Scratch: runs that pass the binomial test this step, with their models.
     pending: Vec<(usize, Tested)>,
 }
 
 impl RunIndex {
+    /// The upcoming-section statistics of every run, refreshed when the section moved.
+    fn refresh_upcoming(&mut self, store: &ExperienceStore, upcoming: Section) {
+        let key = (store.generation(), upcoming);
+        if self.upcoming_for != Some(key) {
+            for (run, r) in self.runs.iter_mut().enumerate() {
+                r.upcoming = store.section(run, upcoming);
+            }
+            self.upcoming_for = Some(key);
+        }
+    }
+
     /// Brings local models, flags and critical counts up to date.
     fn refresh(
         &mut self,
@@ -611,9 +634,12 @@ impl RunIndex {
                     n_local: local.sum_w,
                     tested,
                     flags: 0,
+                    upcoming: SuffStats::zero(),
+                    p_memo: (usize::MAX, usize::MAX, f64::NAN),
                 });
             }
             self.models_for = Some(key);
+            self.upcoming_for = None;
         }
         if self.kc_for != n {
             for r in &mut self.runs {
@@ -663,10 +689,18 @@ impl RunIndex {
     }
 }
 
-/// The log-likelihood (17) of the live window under [`LANES`] local models at once: for each
-/// model exactly the operations of `window_log_lik_cached` in the same order (products of the
-/// factors, flushed to logs past $10^{100}$), without the excursion count (the caller knows it).
-fn lanes_log_lik(ts: &[Tested; LANES], live: &LiveWindow) -> [f64; LANES] {
+/// The log-likelihood (17) of the live window under [`LANES`] local models at once, bit for
+/// bit what `window_log_lik_cached` gives for each.
+///
+/// Why it can drop the per-point flush test of the scalar loop: every factor of the two
+/// products is at least 1 ($q_j = 1 + \mathbf x_j^TV\mathbf x_j \ge 1$ and $q_j + r_j^2/(\nu
+/// s^2) \ge q_j$; round-off can take $q_j$ below 1 by $10^{-16}$ at most), so the products grow
+/// monotonically and a final product below $10^{99}$ proves that no partial product exceeded
+/// the $10^{100}$ at which the scalar loop flushes: both then take one logarithm of the same
+/// product. The rare model whose product ends above $10^{99}$ (a bad fit that passed the
+/// binomial test with a few gross excursions) is recomputed by the scalar loop itself. The loop
+/// body is then branch-free, and the compiler runs the lanes in SIMD registers.
+fn lanes_log_lik(ts: &[Tested; LANES], live: &LiveWindow, cache: &mut DofCache) -> [f64; LANES] {
     let mut w0 = [0.0; LANES];
     let mut w1 = [0.0; LANES];
     let mut v00 = [0.0; LANES];
@@ -683,38 +717,26 @@ fn lanes_log_lik(ts: &[Tested; LANES], live: &LiveWindow) -> [f64; LANES] {
     }
     let mut prod_q = [1.0f64; LANES];
     let mut prod_r = [1.0f64; LANES];
-    let mut ln_q = [0.0f64; LANES];
-    let mut ln_r = [0.0f64; LANES];
-    for j in 0..live.y.len() {
-        let (a, b, y) = (live.x0[j], live.x1[j], live.y[j]);
-        let f = live.quad[j];
-        let mut big = false;
+    let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
+    for (((&a, &b), &y), f) in points {
         for l in 0..LANES {
             let q1 = 1.0 + v00[l] * f[0] + v01[l] * f[1] + v11[l] * f[2];
             let r = y - w0[l] * a - w1[l] * b;
             let r2 = r * r;
             prod_q[l] *= q1;
             prod_r[l] *= q1 + r2 * inv[l];
-            big |= (prod_q[l] > 1e100) | (prod_r[l] > 1e100);
-        }
-        if big {
-            for l in 0..LANES {
-                if prod_q[l] > 1e100 {
-                    ln_q[l] += prod_q[l].ln();
-                    prod_q[l] = 1.0;
-                }
-                if prod_r[l] > 1e100 {
-                    ln_r[l] += prod_r[l].ln();
-                    prod_r[l] = 1.0;
-                }
-            }
         }
     }
     let n = live.y.len() as f64;
     let mut out = [0.0; LANES];
     for (l, t) in ts.iter().enumerate() {
-        let lq = ln_q[l] + prod_q[l].ln();
-        let lr = ln_r[l] + prod_r[l].ln();
+        // `!(p <= 1e99)` also catches an overflow to infinity or a NaN.
+        if !(prod_q[l] <= 1e99 && prod_r[l] <= 1e99) {
+            out[l] = window_log_lik_cached(&t.m, live, t.k, usize::MAX, cache).0;
+            continue;
+        }
+        let lq = 0.0 + prod_q[l].ln();
+        let lr = 0.0 + prod_r[l].ln();
         let nu = t.m.nu;
         let half_nu1 = 0.5 * (nu + 1.0);
         out[l] = t.c * n + 0.5 * nu * lq - half_nu1 * lr;
@@ -751,13 +773,19 @@ pub fn select_runs_indexed(
         return Ok(SuffStats::zero());
     }
     let k = params.sigma_bound;
-    let (prior_ll, _) = window_log_lik_cached(&Local::of(prior), live, k, usize::MAX, cache);
+    let (prior_ll, _) = window_log_lik_cached(
+        &Local::of(prior),
+        live,
+        k,
+        usize::MAX,
+        &mut index.prior_cache,
+    );
     out.prior_log_lik = prior_ll;
     let recent = store.recent_section();
     let n = live.len();
     index.refresh(store, live, weak, recent, params, cache)?;
     index.pending.clear();
-    for (run, r) in index.runs.iter().enumerate() {
+    for (run, r) in index.runs.iter_mut().enumerate() {
         let mut verdict = RunVerdict {
             run,
             n_local: r.n_local,
@@ -769,17 +797,19 @@ pub fn select_runs_indexed(
         };
         if let Some(t) = &r.tested {
             let count = r.flags.count_ones() as usize;
+            // Where the exhaustive loop stops: at the critical count.
+            let reported = count.min(t.kc);
+            if reported > 0 {
+                if r.p_memo.0 != reported || r.p_memo.1 != n {
+                    r.p_memo = (reported, n, cache.binomial_tail(t.m.nu, k, reported, n));
+                }
+                verdict.p_value = r.p_memo.2;
+            }
+            verdict.outside = reported;
             if count >= t.kc {
-                // Where the exhaustive loop stops: at the critical count.
-                verdict.outside = t.kc;
-                verdict.p_value = cache.binomial_tail(t.m.nu, k, t.kc, n);
                 verdict.log_lik = f64::NAN;
                 verdict.verdict = Verdict::FailedBinomial;
             } else {
-                verdict.outside = count;
-                if count > 0 {
-                    verdict.p_value = cache.binomial_tail(t.m.nu, k, count, n);
-                }
                 index.pending.push((run, *t));
             }
         }
@@ -789,8 +819,8 @@ pub fn select_runs_indexed(
     for chunk in index.pending.chunks(LANES) {
         // A short last chunk repeats its last run in the spare lanes (scored, then ignored).
         let pick = |l: usize| chunk[l.min(chunk.len() - 1)].1;
-        let ts = [pick(0), pick(1), pick(2), pick(3)];
-        let lls = lanes_log_lik(&ts, live);
+        let ts: [Tested; LANES] = std::array::from_fn(pick);
+        let lls = lanes_log_lik(&ts, live, cache);
         for (&(run, _), &ll) in chunk.iter().zip(lls.iter()) {
             let v = &mut out.runs[run];
             v.log_lik = ll;
@@ -804,13 +834,14 @@ pub fn select_runs_indexed(
     }
     let mut stats = SuffStats::zero();
     if best > f64::NEG_INFINITY {
+        index.refresh_upcoming(store, upcoming);
         for r in out
             .runs
             .iter_mut()
             .filter(|r| r.verdict == Verdict::Accepted)
         {
             r.weight = (r.log_lik - best).exp();
-            let s = store.section(r.run, upcoming);
+            let s = index.runs[r.run].upcoming;
             out.fit_points += r.weight * s.sum_w;
             stats += s.scaled(r.weight);
         }
