@@ -27,6 +27,9 @@ pub enum BlrError {
         /// The value given.
         value: f64,
     },
+    /// A prior floor outside $[0, 1)$ ([`crate::Nig::adapt_with_floor`]).
+    #[error("prior floor {0} is outside [0, 1)")]
+    FloorOutOfRange(f64),
     /// Sufficient statistics that no weighted dataset can have (e.g. a negative weight sum after
     /// subtracting prefix sums, or a residual sum of squares far below zero).
     #[error("inconsistent sufficient statistics: {0}")]

@@ -341,6 +341,57 @@ impl<const D: usize> Nig<D> {
         Ok(())
     }
 
+    /// Fast adaptation with a *prior floor* $\phi \in [0, 1)$: [`Nig::adapt`], then, if the
+    /// static prior's share of the model has fallen below $\phi$, as much of the prior added
+    /// back as brings it to $\phi$.
+    ///
+    /// Why. Write the model as statistics $S_t = \alpha_t S_0 + D_t$: the static prior's
+    /// pseudo-statistics $S_0$ ([`Nig::as_pseudo_stats`]) with share $\alpha_t$, plus the data
+    /// $D_t$. Fast adaptation (14)-(15) is $S_{t+1} = c\,(S_t + s_t)$ with $c = N_0/(N_0+1)$ and
+    /// $s_t$ the new point's statistics, so $\alpha_t = c^t$: the prior is forgotten like data.
+    /// Along a direction of $\mathbf x$ that the data do not excite (a long straight: $\omega
+    /// \approx \omega^{cmd} \approx 0$) nothing replaces it, and $V$ grows like $c^{-t}$
+    /// (*prior windup*). The floor keeps
+    /// $$\alpha_{t+1} = \max(c\,\alpha_t, \phi), \qquad S_{t+1} = c\,(S_t + s_t) +
+    /// (\alpha_{t+1} - c\,\alpha_t)\,S_0,$$
+    /// so $\Lambda_t \succeq \phi\Lambda_0$ and $V_t \preceq V_0/\phi$ whatever the data.
+    /// It is a faithful variant: the data are weighted and forgotten exactly as in (14)-(15);
+    /// while $c^t \ge \phi$ (the first $\ln\phi/\ln c$ steps of a run, 230 steps for
+    /// $\phi = 0.1$, $N_0 = 100$) the result is bit for bit the paper's; afterwards the prior
+    /// counts as $\phi N_0$ points next to the data's $N_0$, so under rich excitation the mean
+    /// moves towards $\mathbf w_0$ by at most a share $\phi/(1+\phi)$ of its distance. The
+    /// addition is (8)-(11) with the pseudo-data $\beta S_0$, $\beta = \alpha_{t+1} - c\,\alpha_t$.
+    ///
+    /// `prior` is the static prior, `share` its current share $\alpha_t$ (1 at the start of a
+    /// run); returns $\alpha_{t+1}$. With $\phi = 0$ this is exactly [`Nig::adapt`].
+    ///
+    /// # Errors
+    /// As [`Nig::adapt`], and $\phi$ outside $[0, 1)$; the model is unchanged on error.
+    pub fn adapt_with_floor(
+        &mut self,
+        x: &SVector<f64, D>,
+        y: f64,
+        n0: f64,
+        prior: &Self,
+        floor: f64,
+        share: f64,
+    ) -> Result<f64, BlrError> {
+        if !(0.0..1.0).contains(&floor) {
+            return Err(BlrError::FloorOutOfRange(floor));
+        }
+        let mut next = *self;
+        next.adapt(x, y, n0)?;
+        let c = n0 / (n0 + 1.0);
+        let decayed = share * c;
+        if decayed >= floor {
+            *self = next;
+            return Ok(decayed);
+        }
+        let beta = floor - decayed;
+        *self = next.posterior(&prior.as_pseudo_stats().scaled(beta))?;
+        Ok(floor)
+    }
+
     /// $\ln p(\mathcal D)$, the log marginal likelihood (evidence) of a weighted dataset under
     /// this NIG as the prior, with the weighted likelihood (4):
     /// $\ln\Gamma(a_N) - \ln\Gamma(a_0) + a_0\ln b_0 - a_N\ln b_N + \tfrac12(\ln|V_N| - \ln|V_0|)

@@ -21,7 +21,7 @@ impl Lcg {
 
 /// The bench's runs: 50 vertices × 6 samples, yaw gain 1.3 or 0.7 alternating.
 fn run_samples(run: u64, rng: &mut Lcg) -> Vec<ActuatorSample> {
-    let gain = if run % 2 == 0 { 1.3 } else { 0.7 };
+    let gain = if run.is_multiple_of(2) { 1.3 } else { 0.7 };
     let (wv, ww) = (Vector2::new(1.8, -1.8), Vector2::new(2.8 * gain, -2.8));
     let (mut v, mut omega) = (0.0, 0.0);
     let mut out = Vec::new();

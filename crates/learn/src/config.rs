@@ -18,6 +18,9 @@
 //! | `min_local_points` | 10 | a past run with fewer points in $\mathcal D_i^-$ is no candidate | ≥ 1 |
 //! | `gp_v`, `gp_omega` | see [`GpHyper`] | fixed GP hyperparameters per actuator | > 0 |
 //! | `gp_max_points` | 300 | cap on the GP training set (evenly thinned beyond) | 1..=5000 |
+//! | `gate_z` | 0 (off) | reject a live sample whose predictive z-score exceeds this ([`crate::learner`], *Data gate*) | 0 or ≥ 1 |
+//! | `gate_run` | 3 | that many consecutive outliers are a change of the dynamics and are learnt | 1..=1000 |
+//! | `prior_floor` | 0 (off) | fraction $\phi$ of the static prior's information fast adaptation always keeps ([`fastslow_blr::Nig::adapt_with_floor`]) | $[0, 1)$ |
 //!
 //! The defaults of the static prior are a nominal identification of the Grizzly on concrete
 //! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
@@ -138,6 +141,24 @@ pub struct LearnerConfig {
     pub gp_omega: GpHyper,
     /// Cap on the GP training set size.
     pub gp_max_points: usize,
+    /// Outlier gate: a live sample with $|z| > $ `gate_z` under the current model is held back
+    /// (0 = no gate, the paper's method). See the *Data gate* section of [`crate::learner`].
+    /// (This and the fields below may be left out of a serialized config: configs written
+    /// before they existed keep loading, with the defaults.)
+    #[serde(default)]
+    pub gate_z: f64,
+    /// Consecutive outliers that are taken as a genuine change of the dynamics: the held-back
+    /// samples and every further outlier of the streak are learnt.
+    #[serde(default = "default_gate_run")]
+    pub gate_run: usize,
+    /// Prior floor $\phi$ of fast adaptation: the share of the static prior's information
+    /// (14)-(15) may never forget (0 = none, the paper's method).
+    #[serde(default)]
+    pub prior_floor: f64,
+}
+
+fn default_gate_run() -> usize {
+    3
 }
 
 impl Default for LearnerConfig {
@@ -171,6 +192,9 @@ impl Default for LearnerConfig {
                 noise_var: 0.04,
             },
             gp_max_points: 300,
+            gate_z: 0.0,
+            gate_run: default_gate_run(),
+            prior_floor: 0.0,
         }
     }
 }
@@ -294,6 +318,27 @@ impl LearnerConfig {
                 format!("must be in 1..=5000, got {}", self.gp_max_points),
             ));
         }
+        if !(self.gate_z == 0.0 || (self.gate_z.is_finite() && self.gate_z >= 1.0)) {
+            return Err(bad(
+                "gate_z",
+                format!(
+                    "must be 0 (off) or a finite z of at least 1, got {}",
+                    self.gate_z
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&self.gate_run) {
+            return Err(bad(
+                "gate_run",
+                format!("must be in 1..=1000, got {}", self.gate_run),
+            ));
+        }
+        if !(self.prior_floor >= 0.0 && self.prior_floor < 1.0) {
+            return Err(bad(
+                "prior_floor",
+                format!("must be in [0, 1), got {}", self.prior_floor),
+            ));
+        }
         Ok(())
     }
 
@@ -383,5 +428,69 @@ mod tests {
             c.check(),
             Err(LearnError::InvalidConfig { field: "n0", .. })
         ));
+        for (c, field) in [
+            (
+                LearnerConfig {
+                    gate_z: 0.5,
+                    ..Default::default()
+                },
+                "gate_z",
+            ),
+            (
+                LearnerConfig {
+                    gate_z: f64::NAN,
+                    ..Default::default()
+                },
+                "gate_z",
+            ),
+            (
+                LearnerConfig {
+                    gate_z: f64::INFINITY,
+                    ..Default::default()
+                },
+                "gate_z",
+            ),
+            (
+                LearnerConfig {
+                    gate_run: 0,
+                    ..Default::default()
+                },
+                "gate_run",
+            ),
+            (
+                LearnerConfig {
+                    prior_floor: 1.0,
+                    ..Default::default()
+                },
+                "prior_floor",
+            ),
+            (
+                LearnerConfig {
+                    prior_floor: -0.1,
+                    ..Default::default()
+                },
+                "prior_floor",
+            ),
+            (
+                LearnerConfig {
+                    prior_floor: f64::NAN,
+                    ..Default::default()
+                },
+                "prior_floor",
+            ),
+        ] {
+            match c.check() {
+                Err(LearnError::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+        LearnerConfig {
+            gate_z: 6.0,
+            gate_run: 1,
+            prior_floor: 0.2,
+            ..Default::default()
+        }
+        .check()
+        .unwrap();
     }
 }

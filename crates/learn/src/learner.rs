@@ -7,6 +7,31 @@
 //! [`ActuatorLearner::model`] for the horizon starting at $k$; finally
 //! [`ActuatorLearner::finish_run`], which moves the live run into the experience store. A
 //! learner never sees data of step $k$ or later before the model for step $k$ is built.
+//! [`ActuatorLearner::discard_run`] instead of `finish_run` drops a run that is known to be bad
+//! (a fault, a wrong payload log): it never becomes experience.
+//!
+//! # Data gate
+//! Long-term learning keeps every run for ever, so one gross outlier would bias every later
+//! prediction at its vertex. The BLR learners therefore check each live sample of each actuator
+//! before it enters fast adaptation or the experience store:
+//! 1. **Non-finite** values are refused ([`LearnError::NonFinite`], nothing learnt) and counted.
+//! 2. **Gross outliers** (only with `gate_z` $> 0$; default off, the paper's method): the
+//!    sample's z-score $z = (y - \mu)/\sigma$ under the current fast-adaptation model's
+//!    predictive (for `longterm` and `static`, which do not use one, a fast-adaptation model
+//!    kept for the gate alone) is computed *before* the sample updates it. $|z| \le$ `gate_z`:
+//!    learnt. $|z| >$ `gate_z`: held back.
+//! 3. **A genuine change is learnt.** A sudden change of the dynamics (a payload, ice) makes
+//!    *consecutive* samples outliers, whereas a spike or a glitch is isolated. When `gate_run`
+//!    consecutive samples are outliers, the held-back ones are learnt (in their order) and so is
+//!    every further outlier of the streak: a change is adopted `gate_run` − 1 samples late and
+//!    loses no data. A sample back inside the band ends the streak; the held-back outliers of a
+//!    streak shorter than `gate_run` are then dropped and counted as rejected (also when the run
+//!    ends first).
+//!
+//! With $z$ Student-t with $\nu = 2a \ge 100$ degrees of freedom, a clean sample is beyond
+//! $|z| = 6$ with probability below $10^{-7}$, so the gate practically never drops good data,
+//! while a block of wrong data longer than `gate_run` is taken as a change: such a run is
+//! what [`ActuatorLearner::discard_run`] is for. Counts: [`ActuatorLearner::gate_stats`].
 
 use fastslow_blr::Nig;
 use fastslow_dynamics::{ActuatorModel, RobotModel};
@@ -134,6 +159,25 @@ pub enum Predictor<'a> {
     Gp(&'a Gp),
 }
 
+/// What the data gate of one actuator did since the learner was built (see the module docs,
+/// *Data gate*). Counts are of samples of that actuator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GateStats {
+    /// Samples that entered learning.
+    pub accepted: u64,
+    /// Samples refused for a NaN or infinite value.
+    pub rejected_non_finite: u64,
+    /// Outliers dropped (isolated, or a streak shorter than `gate_run`).
+    pub rejected_outliers: u64,
+    /// Streaks of `gate_run` outliers taken as a change of the dynamics (their samples are in
+    /// `accepted`).
+    pub changes: u64,
+    /// Outliers held back right now (the current streak, shorter than `gate_run`).
+    pub held: u64,
+    /// Runs dropped by [`ActuatorLearner::discard_run`] (the same for both actuators).
+    pub discarded_runs: u64,
+}
+
 /// A learner of the two actuator models; see the module docs for the call protocol.
 pub trait ActuatorLearner: Send {
     /// The learner's name (as accepted by [`learner_by_name`]).
@@ -157,6 +201,20 @@ pub trait ActuatorLearner: Send {
 
     /// The run is over: its data become past experience.
     fn finish_run(&mut self);
+
+    /// The run is over and invalid (e.g. a fault was detected or its data are known to be
+    /// wrong): its data are dropped and never become past experience, and the learner is as
+    /// after [`ActuatorLearner::start_run`]. By default exactly `start_run` (which clears the
+    /// live data of every learner of this crate).
+    fn discard_run(&mut self) {
+        self.start_run();
+    }
+
+    /// What the data gate of `axis` did (zeros for learners without a gate).
+    fn gate_stats(&self, axis: Axis) -> GateStats {
+        let _ = axis;
+        GateStats::default()
+    }
 
     /// The run selection behind the latest [`ActuatorLearner::model`] call (long-term learners
     /// only).
@@ -253,6 +311,35 @@ pub struct BlrLearner {
     index: [RunIndex; 2],
     n0: f64,
     params: SelectionParams,
+    gate: [Gate; 2],
+    gate_z: f64,
+    gate_run: usize,
+    /// Fast-adaptation models kept for the gate of learners that do not use one.
+    gate_ref: [Nig<2>; 2],
+    prior_floor: f64,
+    /// Share $\alpha_t$ of the static prior in each fast model (see
+    /// [`Nig::adapt_with_floor`]).
+    prior_share: [f64; 2],
+}
+
+/// The gate's state and counts of one actuator.
+#[derive(Debug, Clone, Default)]
+struct Gate {
+    stats: GateStats,
+    /// Length of the current streak of outliers.
+    streak: usize,
+    /// The streak's samples while it is shorter than `gate_run`.
+    held: Vec<LivePoint>,
+}
+
+impl Gate {
+    /// The streak ended or the run did: its held-back outliers are dropped.
+    fn drop_held(&mut self) {
+        self.stats.rejected_outliers += self.held.len() as u64;
+        self.stats.held = 0;
+        self.held.clear();
+        self.streak = 0;
+    }
 }
 
 impl BlrLearner {
@@ -292,7 +379,91 @@ impl BlrLearner {
                 min_live_points: cfg.min_live_points,
                 min_local_points: cfg.min_local_points,
             },
+            gate: [Gate::default(), Gate::default()],
+            gate_z: cfg.gate_z,
+            gate_run: cfg.gate_run,
+            gate_ref: static_prior,
+            prior_floor: cfg.prior_floor,
+            prior_share: [1.0; 2],
         })
+    }
+
+    /// One accepted sample of actuator `i` into fast adaptation and the store.
+    fn learn(&mut self, i: usize, p: LivePoint) -> Result<(), LearnError> {
+        if self.kind.fast() {
+            // Checked finite before; adapting can then only fail on round-off overflow.
+            if self.prior_floor > 0.0 {
+                self.prior_share[i] = self.fast[i].adapt_with_floor(
+                    &p.x,
+                    p.y,
+                    self.n0,
+                    &self.static_prior[i],
+                    self.prior_floor,
+                    self.prior_share[i],
+                )?;
+            } else {
+                self.fast[i].adapt(&p.x, p.y, self.n0)?;
+            }
+        } else if self.gate_z > 0.0 {
+            self.gate_ref[i].adapt(&p.x, p.y, self.n0)?;
+        }
+        if self.kind.longterm() {
+            self.stores[i].push(p)?;
+        }
+        self.gate[i].stats.accepted += 1;
+        Ok(())
+    }
+
+    /// The gate of actuator `i` (module docs, *Data gate*) and then [`BlrLearner::learn`].
+    fn gated(&mut self, i: usize, p: LivePoint) -> Result<(), LearnError> {
+        if self.gate_z <= 0.0 {
+            return self.learn(i, p);
+        }
+        let reference = if self.kind.fast() {
+            &self.fast[i]
+        } else {
+            &self.gate_ref[i]
+        };
+        let t = reference.predictive(&p.x);
+        let z = (p.y - t.loc) / t.std_dev();
+        // A NaN z (cannot happen for finite data and a proper model) counts as an outlier.
+        if z.abs() <= self.gate_z {
+            self.gate[i].drop_held();
+            return self.learn(i, p);
+        }
+        let g = &mut self.gate[i];
+        g.streak += 1;
+        if g.streak < self.gate_run {
+            g.held.push(p);
+            g.stats.held = g.held.len() as u64;
+            return Ok(());
+        }
+        if g.streak == self.gate_run {
+            g.stats.changes += 1;
+            g.stats.held = 0;
+            let held = std::mem::take(&mut g.held);
+            for q in &held {
+                self.learn(i, *q)?;
+            }
+            // Keep the buffer's allocation for the next streak.
+            self.gate[i].held = held;
+            self.gate[i].held.clear();
+        }
+        self.learn(i, p)
+    }
+
+    /// Clears the live state of a new or discarded run.
+    fn reset_live(&mut self) {
+        self.fast = self.static_prior;
+        self.gate_ref = self.static_prior;
+        self.prior_share = [1.0; 2];
+        for s in &mut self.stores {
+            s.start_run();
+        }
+        for g in &mut self.gate {
+            g.drop_held();
+        }
+        self.selection = Selection::default();
     }
 
     /// Which learner this is.
@@ -346,15 +517,12 @@ impl BlrLearner {
     }
 }
 
-fn check_sample(s: &ActuatorSample) -> Result<(), LearnError> {
-    for (x, y) in [s.v, s.omega].into_iter().flatten() {
-        if !(x.iter().all(|v| v.is_finite()) && y.is_finite()) {
-            return Err(LearnError::NonFinite {
-                what: "live sample",
-            });
-        }
-    }
-    Ok(())
+/// The actuators (by index) whose part of `s` holds a NaN or infinity.
+fn non_finite(s: &ActuatorSample) -> [bool; 2] {
+    let bad = |a: Option<(Vector2<f64>, f64)>| {
+        a.is_some_and(|(x, y)| !(x.iter().all(|v| v.is_finite()) && y.is_finite()))
+    };
+    [bad(s.v), bad(s.omega)]
 }
 
 fn to_model(n: &Nig<2>) -> ActuatorModel {
@@ -371,31 +539,29 @@ impl ActuatorLearner for BlrLearner {
     }
 
     fn start_run(&mut self) {
-        self.fast = self.static_prior;
-        for s in &mut self.stores {
-            s.start_run();
-        }
-        self.selection = Selection::default();
+        self.reset_live();
     }
 
     fn observe(&mut self, sample: &ActuatorSample) -> Result<(), LearnError> {
-        check_sample(sample)?;
+        let bad = non_finite(sample);
+        if bad.iter().any(|&b| b) {
+            for (g, b) in self.gate.iter_mut().zip(bad) {
+                g.stats.rejected_non_finite += u64::from(b);
+            }
+            return Err(LearnError::NonFinite {
+                what: "live sample",
+            });
+        }
         for axis in Axis::BOTH {
             let Some((x, y)) = sample.axis(axis) else {
                 continue;
             };
-            let i = axis.index();
-            if self.kind.fast() {
-                // Checked finite above; adapt can then only fail on round-off overflow.
-                self.fast[i].adapt(&x, y, self.n0)?;
-            }
-            if self.kind.longterm() {
-                self.stores[i].push(LivePoint {
-                    x,
-                    y,
-                    vertex: sample.vertex,
-                })?;
-            }
+            let p = LivePoint {
+                x,
+                y,
+                vertex: sample.vertex,
+            };
+            self.gated(axis.index(), p)?;
         }
         Ok(())
     }
@@ -410,11 +576,25 @@ impl ActuatorLearner for BlrLearner {
     }
 
     fn finish_run(&mut self) {
+        for g in &mut self.gate {
+            g.drop_held();
+        }
         if self.kind.longterm() {
             for s in &mut self.stores {
                 s.finish_run();
             }
         }
+    }
+
+    fn discard_run(&mut self) {
+        for g in &mut self.gate {
+            g.stats.discarded_runs += 1;
+        }
+        self.reset_live();
+    }
+
+    fn gate_stats(&self, axis: Axis) -> GateStats {
+        self.gate[axis.index()].stats
     }
 
     fn selection(&self) -> Option<&Selection> {

@@ -47,8 +47,8 @@ pub use error::LearnError;
 pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
 pub use gp::{Gp, GpLearner};
 pub use learner::{
-    ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, LEARNER_NAMES, ModelQuery,
-    Predictor, learner_by_name,
+    ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, GateStats, LEARNER_NAMES,
+    ModelQuery, Predictor, learner_by_name,
 };
 pub use selection::{AxisSelection, DofCache, RunIndex, RunVerdict, Selection, Verdict, WeakPrior};
 pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
