@@ -44,6 +44,18 @@ pub enum LearnError {
         /// What is wrong.
         reason: String,
     },
+    /// Imported experience ([`crate::store::StoreExport`], [`crate::ExperienceExport`]) is
+    /// malformed or of another schema version.
+    #[error("invalid experience{}: {reason}", run.map(|r| format!(" (run {r})")).unwrap_or_default())]
+    InvalidExperience {
+        /// The run id concerned, if one.
+        run: Option<u64>,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The learner keeps no experience that could be exported or imported.
+    #[error("learner `{0}` has no experience store to export or import")]
+    NoExperience(&'static str),
     /// A bad argument to the evaluation (horizon, dt, empty quantile input...).
     #[error("invalid argument `{name}`: {reason}")]
     InvalidArgument {

@@ -41,7 +41,7 @@ use crate::gp::Gp;
 use crate::selection::{
     DofCache, LiveWindow, RunIndex, Selection, SelectionParams, WeakPrior, select_runs_indexed,
 };
-use crate::store::{ExperienceStore, LivePoint, Section};
+use crate::store::{EXPERIENCE_SCHEMA_VERSION, ExperienceStore, LivePoint, Section, StoreExport};
 use crate::{LearnError, LearnerConfig};
 
 /// One of the two actuators.
@@ -178,6 +178,19 @@ pub struct GateStats {
     pub discarded_runs: u64,
 }
 
+/// A learner's past experience, both actuators, as plain arrays (for a file format outside this
+/// crate; see [`StoreExport`]). Importing it into a fresh learner of the same configuration
+/// gives the models an uninterrupted learner would give (tested bit for bit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperienceExport {
+    /// [`EXPERIENCE_SCHEMA_VERSION`] of the writer.
+    pub schema_version: u32,
+    /// Translational actuator.
+    pub v: StoreExport,
+    /// Rotational actuator.
+    pub omega: StoreExport,
+}
+
 /// A learner of the two actuator models; see the module docs for the call protocol.
 pub trait ActuatorLearner: Send {
     /// The learner's name (as accepted by [`learner_by_name`]).
@@ -208,6 +221,23 @@ pub trait ActuatorLearner: Send {
     /// live data of every learner of this crate).
     fn discard_run(&mut self) {
         self.start_run();
+    }
+
+    /// The past experience as plain arrays, for learners that keep one (`longterm`,
+    /// `fastslow`); `None` otherwise.
+    fn export_experience(&self) -> Option<ExperienceExport> {
+        None
+    }
+
+    /// Replaces the past experience by `e` (validated first: on error nothing changes) and
+    /// starts a new live run.
+    ///
+    /// # Errors
+    /// [`LearnError::InvalidExperience`] for a malformed export or another schema version;
+    /// [`LearnError::NoExperience`] for a learner without an experience store.
+    fn import_experience(&mut self, e: &ExperienceExport) -> Result<(), LearnError> {
+        let _ = e;
+        Err(LearnError::NoExperience(self.name()))
     }
 
     /// What the data gate of `axis` did (zeros for learners without a gate).
@@ -590,7 +620,42 @@ impl ActuatorLearner for BlrLearner {
         for g in &mut self.gate {
             g.stats.discarded_runs += 1;
         }
+        for s in &mut self.stores {
+            s.discard_run();
+        }
         self.reset_live();
+    }
+
+    fn export_experience(&self) -> Option<ExperienceExport> {
+        self.kind.longterm().then(|| ExperienceExport {
+            schema_version: EXPERIENCE_SCHEMA_VERSION,
+            v: self.stores[0].export(),
+            omega: self.stores[1].export(),
+        })
+    }
+
+    fn import_experience(&mut self, e: &ExperienceExport) -> Result<(), LearnError> {
+        if !self.kind.longterm() {
+            return Err(LearnError::NoExperience(self.name()));
+        }
+        let bad = |reason: String| LearnError::InvalidExperience { run: None, reason };
+        if e.schema_version != EXPERIENCE_SCHEMA_VERSION {
+            return Err(bad(format!(
+                "schema version {} (this build reads version {EXPERIENCE_SCHEMA_VERSION})",
+                e.schema_version
+            )));
+        }
+        let ids = |s: &StoreExport| s.runs.iter().map(|r| r.id).collect::<Vec<_>>();
+        if ids(&e.v) != ids(&e.omega) || e.v.next_id != e.omega.next_id {
+            return Err(bad("the two actuators' stores hold different runs".into()));
+        }
+        // Import into copies, so that a bad second axis leaves the learner unchanged.
+        let mut stores = self.stores.clone();
+        stores[0].import(&e.v)?;
+        stores[1].import(&e.omega)?;
+        self.stores = stores;
+        self.reset_live();
+        Ok(())
     }
 
     fn gate_stats(&self, axis: Axis) -> GateStats {

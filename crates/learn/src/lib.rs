@@ -47,9 +47,12 @@ pub use error::LearnError;
 pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
 pub use gp::{Gp, GpLearner};
 pub use learner::{
-    ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, GateStats, LEARNER_NAMES,
-    ModelQuery, Predictor, learner_by_name,
+    ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, ExperienceExport, GateStats,
+    LEARNER_NAMES, ModelQuery, Predictor, learner_by_name,
 };
 pub use selection::{AxisSelection, DofCache, RunIndex, RunVerdict, Selection, Verdict, WeakPrior};
 pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
-pub use store::{ExperienceStore, LivePoint, Section};
+pub use store::{
+    EXPERIENCE_SCHEMA_VERSION, ExperienceStore, LivePoint, RunExport, STATS_FIELDS, Section,
+    StoreExport,
+};

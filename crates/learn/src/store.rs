@@ -48,6 +48,8 @@ struct Line(SuffStats<2>);
 /// A finished run's statistics.
 #[derive(Debug, Clone, PartialEq)]
 struct StoredRun {
+    /// Run id: the number of runs finished or discarded before it ([`ExperienceStore::run_id`]).
+    id: u64,
     /// First vertex of the span (`prefix[0]` is the empty sum before it).
     offset: u32,
     /// Prefix sums over the vertex span; empty when the run had no vertex at all.
@@ -82,6 +84,8 @@ pub struct ExperienceStore {
     live_serial: u64,
     /// Points pushed into the live run since it started.
     live_pushes: u64,
+    /// Id of the next run to finish (runs finished or discarded so far).
+    next_id: u64,
 }
 
 impl ExperienceStore {
@@ -94,6 +98,7 @@ impl ExperienceStore {
             generation: 0,
             live_serial: 0,
             live_pushes: 0,
+            next_id: 0,
         }
     }
 
@@ -175,13 +180,62 @@ impl ExperienceStore {
             }
         }
         self.runs.push(StoredRun {
+            id: self.next_id,
             offset: live.offset,
             prefix,
             total: live.total,
         });
+        self.next_id += 1;
         self.generation = self.generation.wrapping_add(1);
         self.start_run();
         self.runs.len() - 1
+    }
+
+    /// Drops the live run without storing it (it was invalid); its id is used up, so the ids
+    /// of later runs still count every run driven.
+    pub fn discard_run(&mut self) {
+        self.next_id += 1;
+        self.start_run();
+    }
+
+    /// Id of past run `run` (its position among all runs finished or discarded), if stored.
+    pub fn run_id(&self, run: usize) -> Option<u64> {
+        self.runs.get(run).map(|r| r.id)
+    }
+
+    /// The stored runs as plain arrays (see [`StoreExport`]); the live run is not included.
+    pub fn export(&self) -> StoreExport {
+        StoreExport {
+            schema_version: EXPERIENCE_SCHEMA_VERSION,
+            next_id: self.next_id,
+            runs: self
+                .runs
+                .iter()
+                .map(|r| RunExport {
+                    id: r.id,
+                    first_vertex: r.offset,
+                    prefix: r.prefix.iter().map(|l| stats_to_array(&l.0)).collect(),
+                    total: stats_to_array(&r.total),
+                })
+                .collect(),
+        }
+    }
+
+    /// Replaces the stored runs by those of `e` (validated first; on error the store is
+    /// unchanged) and starts an empty live run.
+    ///
+    /// # Errors
+    /// [`crate::LearnError::InvalidExperience`] naming the run and what is wrong: another
+    /// schema version, ids not increasing or not below `next_id`, a non-finite value, prefix
+    /// sums that do not start at zero or whose point count decreases, a negative total count, a
+    /// vertex span past `u32::MAX`.
+    pub fn import(&mut self, e: &StoreExport) -> Result<(), crate::LearnError> {
+        let runs = validate_export(e)?;
+        self.runs = runs;
+        self.next_id = e.next_id;
+        self.generation = self.generation.wrapping_add(1);
+        self.start_run();
+        Ok(())
     }
 
     /// Statistics of past run `run` at vertices $[v_0, v_1)$; zero for an empty window, a window
@@ -255,6 +309,130 @@ impl ExperienceStore {
             Section::Vertices(lo, hi.saturating_add(1))
         }
     }
+}
+
+/// Version of the layout of [`StoreExport`] and [`RunExport`]; bumped whenever a field or its
+/// meaning changes, so a reader can refuse files it does not understand.
+pub const EXPERIENCE_SCHEMA_VERSION: u32 = 1;
+
+/// Names of the eight numbers of one [`SuffStats`] in the arrays of [`RunExport`], in order:
+/// $X^TX$ row-major, $X^T\mathbf y$, $\mathbf y^T\mathbf y$, the point count.
+pub const STATS_FIELDS: [&str; 8] = [
+    "xtx_00", "xtx_01", "xtx_10", "xtx_11", "xty_0", "xty_1", "yty", "n",
+];
+
+/// One stored run of one actuator as plain numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunExport {
+    /// Run id ([`ExperienceStore::run_id`]).
+    pub id: u64,
+    /// First vertex of the run's span.
+    pub first_vertex: u32,
+    /// Prefix sums over the span ([`STATS_FIELDS`] each): `prefix[j]` is the statistics of the
+    /// run's points at vertices `first_vertex .. first_vertex + j`, so `prefix[0]` is zero and
+    /// vertex `first_vertex + j` holds `prefix[j + 1] - prefix[j]`. Empty for a run without
+    /// vertices. Kept as the prefix sums the store holds (not per-vertex differences), so that a
+    /// round trip is bit-exact.
+    pub prefix: Vec<[f64; 8]>,
+    /// Statistics of all of the run's points, with or without vertex.
+    pub total: [f64; 8],
+}
+
+/// The contents of one actuator's [`ExperienceStore`]: everything past runs contribute to
+/// learning. Only valid runs are in a store (a discarded run never enters it; its id is
+/// skipped). Live data are not exported: a run becomes experience when it finishes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoreExport {
+    /// [`EXPERIENCE_SCHEMA_VERSION`] of the writer.
+    pub schema_version: u32,
+    /// Id the next finished run gets.
+    pub next_id: u64,
+    /// The runs in store order.
+    pub runs: Vec<RunExport>,
+}
+
+fn stats_to_array(s: &SuffStats<2>) -> [f64; 8] {
+    [
+        s.xtlx[(0, 0)],
+        s.xtlx[(0, 1)],
+        s.xtlx[(1, 0)],
+        s.xtlx[(1, 1)],
+        s.xtly[0],
+        s.xtly[1],
+        s.ytly,
+        s.sum_w,
+    ]
+}
+
+fn array_to_stats(a: &[f64; 8]) -> SuffStats<2> {
+    SuffStats {
+        xtlx: nalgebra::Matrix2::new(a[0], a[1], a[2], a[3]),
+        xtly: Vector2::new(a[4], a[5]),
+        ytly: a[6],
+        sum_w: a[7],
+    }
+}
+
+fn validate_export(e: &StoreExport) -> Result<Vec<StoredRun>, crate::LearnError> {
+    let bad =
+        |run: Option<u64>, reason: String| crate::LearnError::InvalidExperience { run, reason };
+    if e.schema_version != EXPERIENCE_SCHEMA_VERSION {
+        return Err(bad(
+            None,
+            format!(
+                "schema version {} (this build reads version {EXPERIENCE_SCHEMA_VERSION})",
+                e.schema_version
+            ),
+        ));
+    }
+    let mut out = Vec::with_capacity(e.runs.len());
+    let mut prev: Option<u64> = None;
+    for r in &e.runs {
+        let id = Some(r.id);
+        if prev.is_some_and(|p| r.id <= p) {
+            return Err(bad(id, "run ids are not increasing".into()));
+        }
+        if r.id >= e.next_id {
+            return Err(bad(id, format!("id is not below next_id {}", e.next_id)));
+        }
+        prev = Some(r.id);
+        if !r.total.iter().all(|v| v.is_finite()) {
+            return Err(bad(id, "non-finite total statistics".into()));
+        }
+        if r.total[7] < 0.0 {
+            return Err(bad(id, format!("negative point count {}", r.total[7])));
+        }
+        if let Some((j, _)) = r
+            .prefix
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.iter().all(|v| v.is_finite()))
+        {
+            return Err(bad(id, format!("non-finite prefix sum at index {j}")));
+        }
+        if let Some(first) = r.prefix.first()
+            && first.iter().any(|&v| v != 0.0)
+        {
+            return Err(bad(id, "the first prefix sum is not zero".into()));
+        }
+        if let Some(j) = r.prefix.windows(2).position(|w| w[1][7] < w[0][7]) {
+            return Err(bad(
+                id,
+                format!("point count decreases at prefix index {}", j + 1),
+            ));
+        }
+        let span = r.prefix.len().saturating_sub(1) as u64;
+        if u64::from(r.first_vertex) + span > u64::from(u32::MAX) + 1 {
+            return Err(bad(id, "vertex span past u32::MAX".into()));
+        }
+        out.push(StoredRun {
+            id: r.id,
+            offset: r.first_vertex,
+            prefix: r.prefix.iter().map(|p| Line(array_to_stats(p))).collect(),
+            total: array_to_stats(&r.total),
+        });
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
