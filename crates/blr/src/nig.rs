@@ -487,4 +487,81 @@ mod tests {
         let lml = p.log_marginal_likelihood(&s).unwrap();
         assert!((lml - p.predictive(&x).ln_pdf(1.3)).abs() < 1e-10, "{lml}");
     }
+
+    /// Largest eigenvalue of a symmetric 2×2 matrix.
+    fn lambda_max(m: &Matrix2<f64>) -> f64 {
+        let (a, b, d) = (m[(0, 0)], m[(0, 1)], m[(1, 1)]);
+        0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt()
+    }
+
+    /// Zero excitation ($\mathbf x = 0$, only noise in $y$): without a floor the weight
+    /// covariance factor grows like $(1 + 1/N_0)^t$; with floor $\phi$ it stays below
+    /// $V_0/\phi$ at every step, and until $c^t < \phi$ the floored model is the paper's, bit
+    /// for bit.
+    #[test]
+    fn prior_floor_bounds_the_covariance_under_zero_excitation() {
+        let p = prior();
+        for floor in [0.05f64, 0.2, 0.5] {
+            let (mut plain, mut floored, mut share) = (p, p, 1.0);
+            let t_star = floor.ln() / (100.0f64 / 101.0).ln();
+            for t in 0..3000 {
+                let y = 0.2 * ((t as f64) * 0.7).sin();
+                plain.adapt(&Vector2::zeros(), y, 100.0).unwrap();
+                share = floored
+                    .adapt_with_floor(&Vector2::zeros(), y, 100.0, &p, floor, share)
+                    .unwrap();
+                // Λ ⪰ φΛ0 (the gap is positive semi-definite), i.e. V ⪯ V0/φ.
+                let gap = floored.precision() - p.precision() * floor;
+                let min_eig = 0.5 * (gap[(0, 0)] + gap[(1, 1)])
+                    - (0.25 * (gap[(0, 0)] - gap[(1, 1)]).powi(2) + gap[(0, 1)].powi(2)).sqrt();
+                assert!(
+                    min_eig >= -1e-9 * lambda_max(p.precision()),
+                    "t={t}: {gap:?}"
+                );
+                if (t as f64) + 1.0 < t_star {
+                    assert_eq!(floored, plain, "t={t}");
+                }
+            }
+            assert!(lambda_max(plain.cov_factor()) > 1e10 * lambda_max(p.cov_factor()));
+            assert!(lambda_max(floored.cov_factor()) <= lambda_max(p.cov_factor()) / floor * 1.001);
+            assert_eq!(share, floor);
+        }
+        let mut m = p;
+        assert!(matches!(
+            m.adapt_with_floor(&Vector2::zeros(), 0.0, 100.0, &p, 1.0, 1.0),
+            Err(BlrError::FloorOutOfRange(_))
+        ));
+        assert_eq!(m, p);
+    }
+
+    /// Rich excitation: the floored mean differs from the paper's exactly by the prior's
+    /// pull, $\mathbf w_f - \mathbf w_p = \Lambda_f^{-1}(\phi - c^t)\Lambda_0(\mathbf w_0 -
+    /// \mathbf w_p)$ (both keep the same data statistics), which for $\phi = 0.05$ is under 2 %
+    /// of the weights when the truth is 30 % away from the prior.
+    #[test]
+    fn prior_floor_leaves_a_richly_excited_estimate_nearly_unchanged() {
+        let p = prior();
+        let truth = p.mean() * 1.3;
+        let floor = 0.05;
+        let (mut plain, mut floored, mut share) = (p, p, 1.0);
+        let c: f64 = 100.0 / 101.0;
+        for t in 0..2000 {
+            let tf = t as f64;
+            let x = Vector2::new(
+                (0.37 * tf).sin() + 0.5 * (1.3 * tf).cos(),
+                (0.23 * tf).cos(),
+            );
+            let y = truth.dot(&x) + 0.2 * (2.9 * tf).sin();
+            plain.adapt(&x, y, 100.0).unwrap();
+            share = floored
+                .adapt_with_floor(&x, y, 100.0, &p, floor, share)
+                .unwrap();
+        }
+        let wp = *plain.mean();
+        let wf = *floored.mean();
+        let pull = floored.cov_factor() * p.precision() * (floor - c.powi(2000)) * (p.mean() - wp);
+        assert!((wf - wp - pull).amax() < 1e-8, "{wf:?} {wp:?} {pull:?}");
+        assert!((wf - wp).norm() < 0.02 * wp.norm(), "{wf:?} vs {wp:?}");
+        assert!((wf - wp).norm() > 0.0);
+    }
 }
