@@ -1,9 +1,15 @@
-//! Cost of one step of run selection against the number of past runs: the exhaustive
-//! selection and the indexed one, on the bench's data (`cargo run --release --example
-//! select_profile -p fastslow-learn -- 1000`).
+//! Cost of one step of the long-term model against the number of past runs, on the learn
+//! bench's data, as medians of per-step times (robust to a loaded machine, unlike a mean):
+//! `cargo run --release --example select_profile -p fastslow-learn -- RUNS [REPS]
+//! [exhaustive]`. With `exhaustive`, only the exhaustive run selection of both actuators is
+//! timed (what `model` cost before the index, less the cheap posterior); without, the
+//! learner's `model` (indexed selection and posterior).
 
+use fastslow_blr::Nig;
+use fastslow_learn::selection::{LiveWindow, SelectionParams, select_runs};
 use fastslow_learn::{
-    ActuatorLearner, ActuatorSample, BlrKind, BlrLearner, LearnerConfig, ModelQuery,
+    ActuatorLearner, ActuatorSample, Axis, AxisSelection, BlrKind, BlrLearner, DofCache,
+    LearnerConfig, ModelQuery, WeakPrior,
 };
 use nalgebra::Vector2;
 use std::time::Instant;
@@ -61,6 +67,26 @@ fn main() {
         }
         l.finish_run();
     }
+    let cfg = LearnerConfig::default();
+    let exhaustive = std::env::args().nth(3).is_some_and(|a| a == "exhaustive");
+    let weak = Axis::BOTH.map(|axis| {
+        let p = cfg.prior_config(axis);
+        WeakPrior::new(
+            Nig::from_strength(p.w0, p.noise_var, cfg.local_prior_strength, p.second_moment)
+                .unwrap(),
+        )
+    });
+    let params = SelectionParams {
+        alpha: cfg.alpha,
+        sigma_bound: cfg.sigma_bound,
+        min_live_points: cfg.min_live_points,
+        min_local_points: cfg.min_local_points,
+    };
+    let (mut window, mut cache, mut out) = (
+        LiveWindow::default(),
+        DofCache::default(),
+        AxisSelection::default(),
+    );
     let live = run_samples(0, &mut Lcg(99));
     l.start_run();
     let mut times = Vec::new();
@@ -78,7 +104,29 @@ fn main() {
                 upcoming: 8,
             };
             let t = Instant::now();
-            std::hint::black_box(l.model(&q).unwrap());
+            if exhaustive {
+                // The selection as before the index: exhaustive, both axes.
+                for axis in Axis::BOTH {
+                    let store = l.store(axis);
+                    window.fill(store);
+                    let prior = *l.fast_model(axis);
+                    std::hint::black_box(
+                        select_runs(
+                            store,
+                            &window,
+                            &prior,
+                            &weak[axis.index()],
+                            q.section(),
+                            &params,
+                            &mut cache,
+                            &mut out,
+                        )
+                        .unwrap(),
+                    );
+                }
+            } else {
+                std::hint::black_box(l.model(&q).unwrap());
+            }
             if k >= 10 && rep > 0 {
                 let us = t.elapsed().as_secs_f64() * 1e6;
                 times.push(us);
@@ -101,7 +149,12 @@ fn main() {
     );
     let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
     println!(
-        "{n} runs: observe+model step median {:.1} µs, p90 {:.1}, p99 {:.1}, max {:.1}",
+        "{n} runs{}: model step median {:.1} µs, p90 {:.1}, p99 {:.1}, max {:.1}",
+        if exhaustive {
+            " (exhaustive selection only)"
+        } else {
+            ""
+        },
         p(0.5),
         p(0.9),
         p(0.99),

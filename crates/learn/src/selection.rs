@@ -547,8 +547,8 @@ struct IndexedRun {
 /// are scored by the exhaustive loop, with the same result.
 const MAX_FLAGGED: usize = 64;
 
-/// Runs scored together by [`lanes_log_lik`]: independent products in flight hide the
-/// multiplication latency and let the compiler use SIMD across runs.
+/// Runs scored together by [`lanes_flags`]: independent computations in flight hide the
+/// latency and let the compiler use SIMD across runs.
 const LANES: usize = 4;
 
 /// An index over the past runs' local models that makes run selection cheap per step while
@@ -567,8 +567,8 @@ const LANES: usize = 4;
 ///   exhaustive loop reports exactly this (it stops at $k^*$, records $k^*$ and its p-value, no
 ///   likelihood), so such runs cost a few nanoseconds.
 /// - **Log-likelihoods** (17) are needed only for runs that pass the test; they are computed by
-///   the exhaustive formula, four runs at a time ([`lanes_log_lik`]: per run the same operations
-///   in the same order, so the same bits).
+///   the exhaustive formula over all passing runs at once (`SoaModels::log_liks`: per run the
+///   same operations in the same order, so the same bits).
 ///
 /// Memory: 96 bytes per past run and actuator.
 #[derive(Debug, Clone, Default)]
@@ -585,6 +585,10 @@ pub struct RunIndex {
     /// the local models' entries out of the shared cache).
     prior_cache: DofCache,
     runs: Vec<IndexedRun>,
+    /// Scratch: the pending runs' models as arrays, for [`SoaModels::log_liks`].
+    soa: SoaModels,
+    /// Scratch: the runs' statistics in the recent section while refitting.
+    locals: Vec<SuffStats<2>>,
     /// Scratch: runs that pass the binomial test this step, with their models.
     pending: Vec<(usize, Tested)>,
 }
@@ -619,8 +623,14 @@ impl RunIndex {
             self.flags_for = None;
             self.kc_for = usize::MAX;
             self.runs.clear();
-            for run in 0..store.n_runs() {
-                let local = store.section(run, recent);
+            // First every run's window alone: a tight loop of independent loads keeps many
+            // cache misses in flight (the runs' statistics are far apart in memory), which the
+            // fits interleaved with them would serialise.
+            self.locals.clear();
+            self.locals
+                .extend((0..store.n_runs()).map(|run| store.section(run, recent)));
+            for local in &self.locals {
+                let local = *local;
                 let tested = if local.sum_w >= params.min_local_points {
                     let m = match weak.fit(&local) {
                         Some(m) => m,
@@ -673,13 +683,19 @@ impl RunIndex {
                 }
             }
             None => {
-                for r in &mut self.runs {
+                // Every point under every model, LANES runs at a time.
+                self.pending.clear();
+                for (run, r) in self.runs.iter().enumerate() {
                     if let Some(t) = &r.tested {
-                        let mut bits = 0u64;
-                        for j in 0..n {
-                            bits |= u64::from(t.outside(live, j)) << (n - 1 - j);
-                        }
-                        r.flags = bits;
+                        self.pending.push((run, *t));
+                    }
+                }
+                for chunk in self.pending.chunks(LANES) {
+                    let pick = |l: usize| chunk[l.min(chunk.len() - 1)].1;
+                    let ts: [Tested; LANES] = std::array::from_fn(pick);
+                    let bits = lanes_flags(&ts, live);
+                    for (&(run, _), &b) in chunk.iter().zip(bits.iter()) {
+                        self.runs[run].flags = b;
                     }
                 }
             }
@@ -689,59 +705,121 @@ impl RunIndex {
     }
 }
 
-/// The log-likelihood (17) of the live window under [`LANES`] local models at once, bit for
-/// bit what `window_log_lik_cached` gives for each.
-///
-/// Why it can drop the per-point flush test of the scalar loop: every factor of the two
-/// products is at least 1 ($q_j = 1 + \mathbf x_j^TV\mathbf x_j \ge 1$ and $q_j + r_j^2/(\nu
-/// s^2) \ge q_j$; round-off can take $q_j$ below 1 by $10^{-16}$ at most), so the products grow
-/// monotonically and a final product below $10^{99}$ proves that no partial product exceeded
-/// the $10^{100}$ at which the scalar loop flushes: both then take one logarithm of the same
-/// product. The rare model whose product ends above $10^{99}$ (a bad fit that passed the
-/// binomial test with a few gross excursions) is recomputed by the scalar loop itself. The loop
-/// body is then branch-free, and the compiler runs the lanes in SIMD registers.
-fn lanes_log_lik(ts: &[Tested; LANES], live: &LiveWindow, cache: &mut DofCache) -> [f64; LANES] {
+/// The excursion bits of every live point under [`LANES`] local models at once (bit
+/// $n-1-j$ for point $j$, as [`Tested::outside`] decides it: the same expressions).
+fn lanes_flags(ts: &[Tested; LANES], live: &LiveWindow) -> [u64; LANES] {
     let mut w0 = [0.0; LANES];
     let mut w1 = [0.0; LANES];
     let mut v00 = [0.0; LANES];
     let mut v01 = [0.0; LANES];
     let mut v11 = [0.0; LANES];
-    let mut inv = [0.0; LANES];
+    let mut band = [0.0; LANES];
     for (l, t) in ts.iter().enumerate() {
         w0[l] = t.m.w[0];
         w1[l] = t.m.w[1];
         v00[l] = t.m.v[0];
         v01[l] = t.m.v[1];
         v11[l] = t.m.v[2];
-        inv[l] = t.inv_nu_s2;
+        band[l] = t.band;
     }
-    let mut prod_q = [1.0f64; LANES];
-    let mut prod_r = [1.0f64; LANES];
+    let mut bits = [0u64; LANES];
     let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
     for (((&a, &b), &y), f) in points {
         for l in 0..LANES {
             let q1 = 1.0 + v00[l] * f[0] + v01[l] * f[1] + v11[l] * f[2];
             let r = y - w0[l] * a - w1[l] * b;
-            let r2 = r * r;
-            prod_q[l] *= q1;
-            prod_r[l] *= q1 + r2 * inv[l];
+            // Oldest point first: after all n points, point j sits at bit n-1-j.
+            bits[l] = (bits[l] << 1) | u64::from(r * r > band[l] * q1);
         }
     }
-    let n = live.y.len() as f64;
-    let mut out = [0.0; LANES];
-    for (l, t) in ts.iter().enumerate() {
-        // `!(p <= 1e99)` also catches an overflow to infinity or a NaN.
-        if !(prod_q[l] <= 1e99 && prod_r[l] <= 1e99) {
-            out[l] = window_log_lik_cached(&t.m, live, t.k, usize::MAX, cache).0;
-            continue;
+    bits
+}
+
+/// Local models as structure-of-arrays, so the log-likelihood loop over runs is a plain loop
+/// over slices that the compiler vectorises.
+#[derive(Debug, Clone, Default)]
+struct SoaModels {
+    w0: Vec<f64>,
+    w1: Vec<f64>,
+    v00: Vec<f64>,
+    v01: Vec<f64>,
+    v11: Vec<f64>,
+    inv: Vec<f64>,
+    prod_q: Vec<f64>,
+    prod_r: Vec<f64>,
+    /// Output: the log-likelihoods, in the order of the models given.
+    ll: Vec<f64>,
+}
+
+impl SoaModels {
+    /// The log-likelihood (17) of the live window under each model of `ts`, bit for bit what
+    /// `window_log_lik_cached` gives, with one pass over the models per live point.
+    ///
+    /// Why it can drop the per-point flush test of the scalar loop: every factor of the two
+    /// products is at least 1 ($q_j = 1 + \mathbf x_j^TV\mathbf x_j \ge 1$ and $q_j +
+    /// r_j^2/(\nu s^2) \ge q_j$; round-off can take $q_j$ below 1 by $10^{-16}$ at most), so the
+    /// products grow monotonically and a final product below $10^{99}$ proves that no partial
+    /// product exceeded the $10^{100}$ at which the scalar loop flushes: both then take one
+    /// logarithm of the same product. The rare model whose product ends above $10^{99}$ (a bad
+    /// fit that passed the binomial test with a few gross excursions) is recomputed by the
+    /// scalar loop itself. The loop body is then branch-free and vectorises.
+    fn log_liks(&mut self, ts: &[(usize, Tested)], live: &LiveWindow, cache: &mut DofCache) {
+        let m = ts.len();
+        for v in [
+            &mut self.w0,
+            &mut self.w1,
+            &mut self.v00,
+            &mut self.v01,
+            &mut self.v11,
+            &mut self.inv,
+        ] {
+            v.clear();
         }
-        let lq = 0.0 + prod_q[l].ln();
-        let lr = 0.0 + prod_r[l].ln();
-        let nu = t.m.nu;
-        let half_nu1 = 0.5 * (nu + 1.0);
-        out[l] = t.c * n + 0.5 * nu * lq - half_nu1 * lr;
+        for (_, t) in ts {
+            self.w0.push(t.m.w[0]);
+            self.w1.push(t.m.w[1]);
+            self.v00.push(t.m.v[0]);
+            self.v01.push(t.m.v[1]);
+            self.v11.push(t.m.v[2]);
+            self.inv.push(t.inv_nu_s2);
+        }
+        self.prod_q.clear();
+        self.prod_q.resize(m, 1.0);
+        self.prod_r.clear();
+        self.prod_r.resize(m, 1.0);
+        let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
+        for (((&a, &b), &y), f) in points {
+            let runs = self
+                .prod_q
+                .iter_mut()
+                .zip(self.prod_r.iter_mut())
+                .zip(self.w0.iter().zip(&self.w1))
+                .zip(self.v00.iter().zip(&self.v01))
+                .zip(self.v11.iter().zip(&self.inv));
+            for ((((pq, pr), (w0, w1)), (v00, v01)), (v11, inv)) in runs {
+                let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
+                let r = y - w0 * a - w1 * b;
+                let r2 = r * r;
+                *pq *= q1;
+                *pr *= q1 + r2 * inv;
+            }
+        }
+        let n = live.y.len() as f64;
+        self.ll.clear();
+        for (((_, t), &pq), &pr) in ts.iter().zip(&self.prod_q).zip(&self.prod_r) {
+            // `!(p <= 1e99)` also catches an overflow to infinity or a NaN.
+            let ll = if !(pq <= 1e99 && pr <= 1e99) {
+                window_log_lik_cached(&t.m, live, t.k, usize::MAX, cache).0
+            } else {
+                let lq = 0.0 + pq.ln();
+                let lr = 0.0 + pr.ln();
+                let nu = t.m.nu;
+                let half_nu1 = 0.5 * (nu + 1.0);
+                t.c * n + 0.5 * nu * lq - half_nu1 * lr
+            };
+            self.ll.push(ll);
+        }
     }
-    out
 }
 
 /// [`select_runs`] through a [`RunIndex`]: the same result, bit for bit, at a fraction of the
@@ -816,21 +894,16 @@ pub fn select_runs_indexed(
         out.runs.push(verdict);
     }
     let mut best = f64::NEG_INFINITY;
-    for chunk in index.pending.chunks(LANES) {
-        // A short last chunk repeats its last run in the spare lanes (scored, then ignored).
-        let pick = |l: usize| chunk[l.min(chunk.len() - 1)].1;
-        let ts: [Tested; LANES] = std::array::from_fn(pick);
-        let lls = lanes_log_lik(&ts, live, cache);
-        for (&(run, _), &ll) in chunk.iter().zip(lls.iter()) {
-            let v = &mut out.runs[run];
-            v.log_lik = ll;
-            v.verdict = if ll < prior_ll || ll.is_nan() {
-                Verdict::LessLikelyThanPrior
-            } else {
-                best = best.max(ll);
-                Verdict::Accepted
-            };
-        }
+    index.soa.log_liks(&index.pending, live, cache);
+    for (&(run, _), &ll) in index.pending.iter().zip(&index.soa.ll) {
+        let v = &mut out.runs[run];
+        v.log_lik = ll;
+        v.verdict = if ll < prior_ll || ll.is_nan() {
+            Verdict::LessLikelyThanPrior
+        } else {
+            best = best.max(ll);
+            Verdict::Accepted
+        };
     }
     let mut stats = SuffStats::zero();
     if best > f64::NEG_INFINITY {
