@@ -490,8 +490,6 @@ struct Tested {
     inv_nu_s2: f64,
     /// $\ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi) - \tfrac12\ln s^2$.
     c: f64,
-    /// Critical count $k^*$ for the window length the index last saw.
-    kc: usize,
     /// Band half-width $k$ in standard deviations (`sigma_bound`).
     k: f64,
 }
@@ -510,38 +508,124 @@ impl Tested {
             band,
             inv_nu_s2: 1.0 / (nu * s2),
             c: cache.log_const(nu) - 0.5 * s2.ln(),
-            kc: 0,
             k,
         }
     }
+}
 
-    /// Whether live point `j` is beyond the band (as counted by `window_log_lik_cached`).
-    #[inline]
-    fn outside(&self, live: &LiveWindow, j: usize) -> bool {
-        let [v00, v01, v11] = self.m.v;
-        let w = self.m.w;
-        let (a, b) = (live.x0[j], live.x1[j]);
-        let f = live.quad[j];
-        let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
-        let r = live.y[j] - w[0] * a - w[1] * b;
-        r * r > self.band * q1
+/// Whether live point `j` is beyond the band of a model (as `window_log_lik_cached` counts:
+/// the same expressions, so the same decision).
+#[inline]
+fn outside(fm: &FlagModel, live: &LiveWindow, j: usize) -> bool {
+    let [w0, w1, v00, v01, v11, band] = *fm;
+    let (a, b) = (live.x0[j], live.x1[j]);
+    let f = live.quad[j];
+    let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
+    let r = live.y[j] - w0 * a - w1 * b;
+    r * r > band * q1
+}
+
+/// The past runs' prefix sums vertex-major: `rows[v][run]` = [`ExperienceStore::prefix_at`]
+/// `(run, v)`. A window of every run is then two sequential rows instead of two cache misses
+/// per run (the runs' own arrays are kilobytes apart). Runs are appended as the store grows;
+/// the copy is rebuilt only when the store's runs are replaced. Not kept (`usable` false) when
+/// it would exceed [`VertexMajor::MAX_ENTRIES`] statistics.
+#[derive(Debug, Clone, Default)]
+struct VertexMajor {
+    /// False until the first sync.
+    synced: bool,
+    epoch: u64,
+    n_runs: usize,
+    usable: bool,
+    rows: Vec<Vec<SuffStats<2>>>,
+    has_vertices: Vec<bool>,
+    totals: Vec<SuffStats<2>>,
+}
+
+impl VertexMajor {
+    /// 2²⁵ statistics (2 GiB would be 2²⁵ · 64 B): enough for 10,000 runs of a 3,000-vertex
+    /// path; beyond it the index reads the store directly.
+    const MAX_ENTRIES: u64 = 1 << 25;
+
+    fn sync(&mut self, store: &ExperienceStore) {
+        if !self.synced || self.epoch != store.epoch() || self.n_runs > store.n_runs() {
+            *self = Self {
+                synced: true,
+                epoch: store.epoch(),
+                usable: true,
+                ..Self::default()
+            };
+        }
+        if !self.usable {
+            return;
+        }
+        let n = store.n_runs();
+        let end = (0..n).filter_map(|r| store.span_end(r)).max().unwrap_or(0);
+        if (end + 1).saturating_mul(n as u64) > Self::MAX_ENTRIES {
+            self.usable = false;
+            self.rows = Vec::new();
+            return;
+        }
+        for run in self.n_runs..n {
+            for (v, row) in self.rows.iter_mut().enumerate() {
+                row.push(store.prefix_at(run, v as u32));
+            }
+            self.has_vertices.push(store.has_vertices(run));
+            self.totals.push(store.total(run));
+        }
+        // New rows (a run reached further along the path) hold every run.
+        let end = end as usize;
+        while self.rows.len() <= end {
+            let v = self.rows.len() as u32;
+            self.rows
+                .push((0..n).map(|run| store.prefix_at(run, v)).collect());
+        }
+        self.n_runs = n;
+    }
+
+    /// [`ExperienceStore::section`] of every run, in run order, into `out`.
+    fn sections(&self, store: &ExperienceStore, section: Section, out: &mut Vec<SuffStats<2>>) {
+        out.clear();
+        match section {
+            Section::Vertices(v0, v1) if self.usable && !self.rows.is_empty() => {
+                let last = self.rows.len() - 1;
+                let row = |v: u32| &self.rows[(v as usize).min(last)];
+                let (a, b) = (row(v0), row(v1));
+                let it = a.iter().zip(b).zip(&self.has_vertices).zip(&self.totals);
+                out.extend(it.map(|(((pa, pb), &hv), tot)| {
+                    if !hv {
+                        *tot
+                    } else if v0 >= v1 {
+                        SuffStats::zero()
+                    } else {
+                        *pb - *pa
+                    }
+                }));
+            }
+            _ => out.extend((0..store.n_runs()).map(|run| store.section(run, section))),
+        }
     }
 }
 
-/// One past run in the [`RunIndex`].
+/// What the index reads of one past run at every step (kept small: at 10,000 runs the
+/// per-step passes stream this array, the models are read only for runs that pass).
 #[derive(Debug, Clone, Copy)]
 struct IndexedRun {
     /// Effective number of its points in the recent section.
     n_local: f64,
-    /// Its local model, `None` when it has too little data there.
-    tested: Option<Tested>,
     /// Bit $i$ set iff the $i$-th newest live point is beyond its band.
     flags: u64,
-    /// Its statistics over the upcoming section of [`RunIndex`]'s `upcoming_for`.
-    upcoming: SuffStats<2>,
+    /// Its local model's $\nu$ (NaN when it has too little data in the recent section).
+    nu: f64,
+    /// Critical count $k^*$ for the window length the index last saw.
+    kc: usize,
     /// `(count, n, p-value)` of the last binomial p-value computed for it.
     p_memo: (usize, usize, f64),
 }
+
+/// What scoring one new live point needs of a local model: $w_0, w_1, V_{00}, V_{01}, V_{11}$
+/// and the band.
+type FlagModel = [f64; 6];
 
 /// Widest live window the index keeps excursion flags for (bits of a `u64`); wider windows
 /// are scored by the exhaustive loop, with the same result.
@@ -587,8 +671,16 @@ pub struct RunIndex {
     runs: Vec<IndexedRun>,
     /// Scratch: the pending runs' models as arrays, for [`SoaModels::log_liks`].
     soa: SoaModels,
-    /// Scratch: the runs' statistics in the recent section while refitting.
+    /// Per run: its local model (`None`: too little data in the recent section).
+    models: Vec<Option<Tested>>,
+    /// Per run: what scoring a new point needs of its model (compact, read every step).
+    flag_models: Vec<FlagModel>,
+    /// Per run: its statistics over the upcoming section of `upcoming_for`.
+    upcoming: Vec<SuffStats<2>>,
+    /// Scratch: the runs' statistics in the recent or upcoming section.
     locals: Vec<SuffStats<2>>,
+    /// The store's prefix sums vertex-major.
+    vm: VertexMajor,
     /// Scratch: runs that pass the binomial test this step, with their models.
     pending: Vec<(usize, Tested)>,
 }
@@ -598,9 +690,9 @@ impl RunIndex {
     fn refresh_upcoming(&mut self, store: &ExperienceStore, upcoming: Section) {
         let key = (store.generation(), upcoming);
         if self.upcoming_for != Some(key) {
-            for (run, r) in self.runs.iter_mut().enumerate() {
-                r.upcoming = store.section(run, upcoming);
-            }
+            self.vm.sync(store);
+            self.vm.sections(store, upcoming, &mut self.locals);
+            self.upcoming.clone_from(&self.locals);
             self.upcoming_for = Some(key);
         }
     }
@@ -623,12 +715,11 @@ impl RunIndex {
             self.flags_for = None;
             self.kc_for = usize::MAX;
             self.runs.clear();
-            // First every run's window alone: a tight loop of independent loads keeps many
-            // cache misses in flight (the runs' statistics are far apart in memory), which the
-            // fits interleaved with them would serialise.
-            self.locals.clear();
-            self.locals
-                .extend((0..store.n_runs()).map(|run| store.section(run, recent)));
+            self.models.clear();
+            self.flag_models.clear();
+            // Every run's window first, from the vertex-major copy (two sequential rows).
+            self.vm.sync(store);
+            self.vm.sections(store, recent, &mut self.locals);
             for local in &self.locals {
                 let local = *local;
                 let tested = if local.sum_w >= params.min_local_points {
@@ -642,19 +733,23 @@ impl RunIndex {
                 };
                 self.runs.push(IndexedRun {
                     n_local: local.sum_w,
-                    tested,
                     flags: 0,
-                    upcoming: SuffStats::zero(),
+                    nu: tested.map_or(f64::NAN, |t| t.m.nu),
+                    kc: usize::MAX,
                     p_memo: (usize::MAX, usize::MAX, f64::NAN),
                 });
+                self.flag_models.push(tested.map_or([0.0; 6], |t| {
+                    [t.m.w[0], t.m.w[1], t.m.v[0], t.m.v[1], t.m.v[2], t.band]
+                }));
+                self.models.push(tested);
             }
             self.models_for = Some(key);
             self.upcoming_for = None;
         }
         if self.kc_for != n {
             for r in &mut self.runs {
-                if let Some(t) = &mut r.tested {
-                    t.kc = cache.critical_count(t.m.nu, k, n, params.alpha);
+                if !r.nu.is_nan() {
+                    r.kc = cache.critical_count(r.nu, k, n, params.alpha);
                 }
             }
             self.kc_for = n;
@@ -672,11 +767,11 @@ impl RunIndex {
             Some(d) => {
                 // The window slid by d points: shift the old bits up, score the d new points
                 // (window positions n-d..n, newest at bit 0).
-                for r in &mut self.runs {
-                    if let Some(t) = &r.tested {
+                for (r, fm) in self.runs.iter_mut().zip(&self.flag_models) {
+                    if !r.nu.is_nan() {
                         let mut bits = r.flags.checked_shl(d as u32).unwrap_or(0);
                         for j in n - d..n {
-                            bits |= u64::from(t.outside(live, j)) << (n - 1 - j);
+                            bits |= u64::from(outside(fm, live, j)) << (n - 1 - j);
                         }
                         r.flags = bits & mask;
                     }
@@ -685,8 +780,8 @@ impl RunIndex {
             None => {
                 // Every point under every model, LANES runs at a time.
                 self.pending.clear();
-                for (run, r) in self.runs.iter().enumerate() {
-                    if let Some(t) = &r.tested {
+                for (run, m) in self.models.iter().enumerate() {
+                    if let Some(t) = m {
                         self.pending.push((run, *t));
                     }
                 }
@@ -706,7 +801,7 @@ impl RunIndex {
 }
 
 /// The excursion bits of every live point under [`LANES`] local models at once (bit
-/// $n-1-j$ for point $j$, as [`Tested::outside`] decides it: the same expressions).
+/// $n-1-j$ for point $j$, as [`outside`] decides it: the same expressions).
 fn lanes_flags(ts: &[Tested; LANES], live: &LiveWindow) -> [u64; LANES] {
     let mut w0 = [0.0; LANES];
     let mut w1 = [0.0; LANES];
@@ -873,22 +968,23 @@ pub fn select_runs_indexed(
             verdict: Verdict::TooLittleData,
             weight: 0.0,
         };
-        if let Some(t) = &r.tested {
+        // A NaN ν marks a run with too little data (no model).
+        if !r.nu.is_nan() {
             let count = r.flags.count_ones() as usize;
             // Where the exhaustive loop stops: at the critical count.
-            let reported = count.min(t.kc);
+            let reported = count.min(r.kc);
             if reported > 0 {
                 if r.p_memo.0 != reported || r.p_memo.1 != n {
-                    r.p_memo = (reported, n, cache.binomial_tail(t.m.nu, k, reported, n));
+                    r.p_memo = (reported, n, cache.binomial_tail(r.nu, k, reported, n));
                 }
                 verdict.p_value = r.p_memo.2;
             }
             verdict.outside = reported;
-            if count >= t.kc {
+            if count >= r.kc {
                 verdict.log_lik = f64::NAN;
                 verdict.verdict = Verdict::FailedBinomial;
-            } else {
-                index.pending.push((run, *t));
+            } else if let Some(t) = index.models[run] {
+                index.pending.push((run, t));
             }
         }
         out.runs.push(verdict);
@@ -914,7 +1010,7 @@ pub fn select_runs_indexed(
             .filter(|r| r.verdict == Verdict::Accepted)
         {
             r.weight = (r.log_lik - best).exp();
-            let s = index.runs[r.run].upcoming;
+            let s = index.upcoming[r.run];
             out.fit_points += r.weight * s.sum_w;
             stats += s.scaled(r.weight);
         }

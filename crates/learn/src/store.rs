@@ -86,6 +86,8 @@ pub struct ExperienceStore {
     live_pushes: u64,
     /// Id of the next run to finish (runs finished or discarded so far).
     next_id: u64,
+    /// Bumped when the stored runs are replaced (import), not when one is appended.
+    epoch: u64,
 }
 
 impl ExperienceStore {
@@ -99,7 +101,38 @@ impl ExperienceStore {
             live_serial: 0,
             live_pushes: 0,
             next_id: 0,
+            epoch: 0,
         }
+    }
+
+    /// A counter that changes only when the stored runs are replaced
+    /// ([`ExperienceStore::import`]): while it is unchanged, runs are only ever appended, so a
+    /// cache over runs `0..n` stays valid for them.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// Past run `run`'s prefix sum at vertex `v` clamped to its span: the statistics of its
+    /// points at vertices below `v` (zero for a run without vertices or an unknown run).
+    /// [`ExperienceStore::window`]`(run, v0, v1)` is `prefix_at(run, v1) - prefix_at(run, v0)`
+    /// for `v0 < v1` (bit for bit: an empty clamped window is `x - x = 0`).
+    pub fn prefix_at(&self, run: usize, v: u32) -> SuffStats<2> {
+        match self.runs.get(run) {
+            Some(r) if !r.prefix.is_empty() => {
+                let last = r.prefix.len() - 1;
+                r.prefix[(v.saturating_sub(r.offset) as usize).min(last)].0
+            }
+            _ => SuffStats::zero(),
+        }
+    }
+
+    /// The vertex just past past run `run`'s span (`None` without vertices): for every
+    /// `v >= ` it, [`ExperienceStore::prefix_at`] is the run's whole span.
+    pub fn span_end(&self, run: usize) -> Option<u64> {
+        self.runs
+            .get(run)
+            .filter(|r| !r.prefix.is_empty())
+            .map(|r| u64::from(r.offset) + (r.prefix.len() - 1) as u64)
     }
 
     /// A counter that changes whenever the stored runs change (a run finished or imported):
@@ -234,6 +267,7 @@ impl ExperienceStore {
         self.runs = runs;
         self.next_id = e.next_id;
         self.generation = self.generation.wrapping_add(1);
+        self.epoch = self.epoch.wrapping_add(1);
         self.start_run();
         Ok(())
     }
