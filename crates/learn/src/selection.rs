@@ -538,6 +538,8 @@ struct VertexMajor {
     n_runs: usize,
     usable: bool,
     rows: Vec<Vec<SuffStats<2>>>,
+    /// Largest [`ExperienceStore::span_end`] of the runs so far.
+    end: u64,
     has_vertices: Vec<bool>,
     totals: Vec<SuffStats<2>>,
 }
@@ -560,7 +562,14 @@ impl VertexMajor {
             return;
         }
         let n = store.n_runs();
-        let end = (0..n).filter_map(|r| store.span_end(r)).max().unwrap_or(0);
+        if n == self.n_runs && !self.rows.is_empty() {
+            return;
+        }
+        // Only the new runs can move the end of the covered vertices.
+        let end = (self.n_runs..n)
+            .filter_map(|r| store.span_end(r))
+            .fold(self.end, u64::max);
+        self.end = end;
         if (end + 1).saturating_mul(n as u64) > Self::MAX_ENTRIES {
             self.usable = false;
             self.rows = Vec::new();
