@@ -47,12 +47,22 @@ fn block(run: i64, rng: &mut Lcg) -> Block {
 }
 
 fn main() {
-    let n: i64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(400);
+    let n: i64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(400);
     let mut rng = Lcg(3);
     let blocks: Vec<Block> = (0..n).map(|r| block(r, &mut rng)).collect();
     let t = Instant::now();
-    let m = evaluate_sequence(&blocks, "fastslow", &LearnerConfig::default(), Axis::Omega, 30, 0.1)
-        .unwrap();
+    let m = evaluate_sequence(
+        &blocks,
+        "fastslow",
+        &LearnerConfig::default(),
+        Axis::Omega,
+        30,
+        0.1,
+    )
+    .unwrap();
     let last = m.last().unwrap();
     println!(
         "{n} runs: eval {:.1} s; last run mean accepted {:.0}, M-RMSE {:.4}",
