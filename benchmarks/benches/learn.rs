@@ -1,8 +1,9 @@
 //! Learners: long-term model construction per control step against the number of past runs
-//! (target: ≤ 50 µs with 100 runs, linear in runs), and the GP baseline's fit + predict
+//! (targets: ≤ 50 µs with 100 runs, ≤ 0.5 ms with 10,000), and the GP baseline's fit + predict
 //! against the BLR equivalent (target: BLR ≥ 100× cheaper at 300 points).
 //!
-//! Measured (2-core machine shared with other builds, load average 7-8, so upper bounds):
+//! Measured before the run index (2-core machine shared with other builds, load average 7-8,
+//! so upper bounds):
 //!
 //! | bench | median |
 //! |---|---|
@@ -12,6 +13,21 @@
 //! | `learn_step/fastslow_model_both_axes/10000` | 11.8 ms (65 MB of statistics: cache misses) |
 //! | `learn_fit_predict/gp/30`, `/100`, `/300` | 15 µs, 0.24 ms, 3.0 ms |
 //! | `learn_fit_predict/blr/300` | 0.88 µs (3,500× cheaper than the GP) |
+//!
+//! With the run index (2026-12-15, load average 15-19 on the 2 cores, so criterion's means are
+//! dominated by preemption; the per-step medians of `crates/learn/examples/select_profile.rs`,
+//! exhaustive selection and indexed `model` timed back to back, are the fair comparison):
+//!
+//! | past runs | exhaustive selection, median per step | indexed `model`, median | steps that refit (new vertex) |
+//! |---|---|---|---|
+//! | 100 | 24.5 µs | 10.0 µs | 23 µs |
+//! | 1,000 | 261 µs | 92 µs | 243 µs |
+//! | 10,000 | 19–35 ms | 1.1–1.9 ms on steps that keep the section | 7–18 ms |
+//!
+//! The floor of the exact method here is the log-likelihood of every run that passes the
+//! binomial test (in this data every run does for $v$, half for $\omega$: 15,000 per step at
+//! 10,000 runs, about 40 ns each). `fastslow_observe_model_both_axes` is the streaming step
+//! (observe, then model) the closed loop runs; `fastslow_model_both_axes` re-queries one state.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fastslow_blr::{Nig, SuffStats};
