@@ -24,6 +24,11 @@
 //! | 1,000 | 261 µs | 92 µs | 243 µs |
 //! | 10,000 | 19–35 ms | 1.1–1.9 ms on steps that keep the section | 7–18 ms |
 //!
+//! Criterion means, the binaries before and after run back to back (load average 16):
+//! `fastslow_model_both_axes` 582 → 296 µs at 1,000 runs and 8.96 → 6.22 ms at 10,000;
+//! `fastslow_observe_model_both_axes` 742 → 454 µs and 14.1 → 7.2 ms (means include the
+//! preemption and memory-bandwidth contention of the loaded machine).
+//!
 //! The floor of the exact method here is the log-likelihood of every run that passes the
 //! binomial test (in this data every run does for $v$, half for $\omega$: 15,000 per step at
 //! 10,000 runs, about 40 ns each). `fastslow_observe_model_both_axes` is the streaming step
