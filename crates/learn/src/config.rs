@@ -22,6 +22,9 @@
 //! | `gp_mean` | `"prior"` | GP mean function: `prior` (the static prior's $\mathbf w_0^T\mathbf x$, the paper's), `zero` or `linear-fit` ([`GpMean`]) | `prior`, `zero`, `linear-fit` |
 //! | `gp_restarts` | 4 | ML-II starts: the hand-set values, then fixed Halton points of the bounds | 1..=64 |
 //! | `gp_fit_max_points` | 200 | cap on the ML-II fitting set (evenly thinned beyond; O(n³) per iteration) | 10..=5000 |
+//! | `gate_z` | 0 (off) | reject a live sample whose predictive z-score exceeds this ([`crate::learner`], *Data gate*) | 0 or ≥ 1 |
+//! | `gate_run` | 3 | that many consecutive outliers are a change of the dynamics and are learnt | 1..=1000 |
+//! | `prior_floor` | 0 (off) | fraction $\phi$ of the static prior's information fast adaptation always keeps ([`fastslow_blr::Nig::adapt_with_floor`]) | $[0, 1)$ |
 //!
 //! The defaults of the static prior are a nominal identification of the Grizzly on concrete
 //! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
@@ -185,6 +188,24 @@ pub struct LearnerConfig {
     pub gp_restarts: usize,
     /// Cap on the number of points the ML-II fit uses.
     pub gp_fit_max_points: usize,
+    /// Outlier gate: a live sample with $|z| > $ `gate_z` under the current model is held back
+    /// (0 = no gate, the paper's method). See the *Data gate* section of [`crate::learner`].
+    /// (This and the fields below may be left out of a serialized config: configs written
+    /// before they existed keep loading, with the defaults.)
+    #[serde(default)]
+    pub gate_z: f64,
+    /// Consecutive outliers that are taken as a genuine change of the dynamics: the held-back
+    /// samples and every further outlier of the streak are learnt.
+    #[serde(default = "default_gate_run")]
+    pub gate_run: usize,
+    /// Prior floor $\phi$ of fast adaptation: the share of the static prior's information
+    /// (14)-(15) may never forget (0 = none, the paper's method).
+    #[serde(default)]
+    pub prior_floor: f64,
+}
+
+fn default_gate_run() -> usize {
+    3
 }
 
 impl Default for LearnerConfig {
@@ -222,6 +243,9 @@ impl Default for LearnerConfig {
             gp_mean: GpMean::Prior,
             gp_restarts: 4,
             gp_fit_max_points: 200,
+            gate_z: 0.0,
+            gate_run: default_gate_run(),
+            prior_floor: 0.0,
         }
     }
 }
@@ -357,6 +381,27 @@ impl LearnerConfig {
                 format!("must be in 10..=5000, got {}", self.gp_fit_max_points),
             ));
         }
+        if !(self.gate_z == 0.0 || (self.gate_z.is_finite() && self.gate_z >= 1.0)) {
+            return Err(bad(
+                "gate_z",
+                format!(
+                    "must be 0 (off) or a finite z of at least 1, got {}",
+                    self.gate_z
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&self.gate_run) {
+            return Err(bad(
+                "gate_run",
+                format!("must be in 1..=1000, got {}", self.gate_run),
+            ));
+        }
+        if !(self.prior_floor >= 0.0 && self.prior_floor < 1.0) {
+            return Err(bad(
+                "prior_floor",
+                format!("must be in [0, 1), got {}", self.prior_floor),
+            ));
+        }
         Ok(())
     }
 
@@ -468,5 +513,69 @@ mod tests {
             c.check(),
             Err(LearnError::InvalidConfig { field: "n0", .. })
         ));
+        for (c, field) in [
+            (
+                LearnerConfig {
+                    gate_z: 0.5,
+                    ..Default::default()
+                },
+                "gate_z",
+            ),
+            (
+                LearnerConfig {
+                    gate_z: f64::NAN,
+                    ..Default::default()
+                },
+                "gate_z",
+            ),
+            (
+                LearnerConfig {
+                    gate_z: f64::INFINITY,
+                    ..Default::default()
+                },
+                "gate_z",
+            ),
+            (
+                LearnerConfig {
+                    gate_run: 0,
+                    ..Default::default()
+                },
+                "gate_run",
+            ),
+            (
+                LearnerConfig {
+                    prior_floor: 1.0,
+                    ..Default::default()
+                },
+                "prior_floor",
+            ),
+            (
+                LearnerConfig {
+                    prior_floor: -0.1,
+                    ..Default::default()
+                },
+                "prior_floor",
+            ),
+            (
+                LearnerConfig {
+                    prior_floor: f64::NAN,
+                    ..Default::default()
+                },
+                "prior_floor",
+            ),
+        ] {
+            match c.check() {
+                Err(LearnError::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+        LearnerConfig {
+            gate_z: 6.0,
+            gate_run: 1,
+            prior_floor: 0.2,
+            ..Default::default()
+        }
+        .check()
+        .unwrap();
     }
 }
