@@ -95,17 +95,18 @@ pub const BUILTIN_NAMES: [&str; 5] = ["fig4", "fig5", "fig6", "fig7", "timing"];
 
 /// Names of the shipped ablation scenarios (`crates/experiments/scenarios/ablation/`), run by
 /// `fastslow reproduce ablations`.
-pub const ABLATION_NAMES: [&str; 6] = [
+pub const ABLATION_NAMES: [&str; 7] = [
     "ablation-n0-predictive",
     "ablation-n0-closed-loop",
     "ablation-selection",
     "ablation-horizon-sqp",
     "ablation-gp",
     "ablation-gp-hyper",
+    "ablation-prior-floor",
 ];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 11] = [
+const BUILTIN_FILES: [(&str, &str); 12] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -131,6 +132,10 @@ const BUILTIN_FILES: [(&str, &str); 11] = [
     (
         "ablation-gp-hyper",
         include_str!("../scenarios/ablation/gp-hyper.toml"),
+    ),
+    (
+        "ablation-prior-floor",
+        include_str!("../scenarios/ablation/prior-floor.toml"),
     ),
 ];
 
