@@ -45,8 +45,8 @@ use clarabel::solver::{
 
 use crate::csc::CscMatrix;
 use crate::problem::{
-    QpBackend, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus, is_infinite_bound,
-    objective_value,
+    QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
+    is_infinite_bound, objective_value,
 };
 
 /// Which sides of a row $l_i \le a_i^T z \le u_i$ are real constraints.
@@ -429,6 +429,14 @@ impl QpBackend for ClarabelBackend {
 
     fn stats(&self) -> QpStats {
         self.stats
+    }
+
+    fn capabilities(&self) -> QpCapabilities {
+        // No warm start (see the module docs): only generic sparse input.
+        QpCapabilities {
+            sparse: true,
+            ..QpCapabilities::default()
+        }
     }
 }
 

@@ -6,11 +6,17 @@
 //! A solver's outcome (solved, infeasible, out of iterations, …) is a [`QpStatus`], not an
 //! error; [`QpError`] is for malformed problems only.
 //!
+//! Stage-structured optimal-control QPs have their own description, [`OcpQp`], which derives
+//! the sparse form ([`OcpQp::to_qp_problem`]) so that every backend solves the same problem.
+//!
 //! Two backends, one file each:
 //! - [`ClarabelBackend`]: interior point, accurate, **no warm start** (every solve starts from
 //!   its own central point); reuses its set-up in place when the pattern is unchanged.
 //! - [`OsqpBackend`]: ADMM (OSQP 0.6.3), warm-started from the previous solution, matrices
 //!   updated in place when the pattern is unchanged.
+//!
+//! A backend says what it supports through [`QpBackend::capabilities`] (warm start, reset of
+//! the warm start, stage-structured input), so callers never test its name.
 //!
 //! Both validate the problem ([`QpProblem::validate`]) before touching the solver, report the
 //! duals in one sign convention (see [`QpSolution::y`]) and count set-ups versus in-place
@@ -18,16 +24,18 @@
 
 pub mod clarabel_backend;
 pub mod csc;
+pub mod ocp;
 pub mod osqp_backend;
 pub mod problem;
 pub mod synthetic;
 
 pub use clarabel_backend::ClarabelBackend;
 pub use csc::CscMatrix;
+pub use ocp::{OcpQp, OcpStage, StageOffsets};
 pub use osqp_backend::OsqpBackend;
 pub use problem::{
-    INFINITE_BOUND, QpBackend, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
-    is_infinite_bound, objective_value,
+    INFINITE_BOUND, QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats,
+    QpStatus, is_infinite_bound, objective_value,
 };
 
 /// The names [`backend_by_name`] accepts.

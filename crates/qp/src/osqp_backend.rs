@@ -49,8 +49,8 @@ use osqp::{Problem, Settings, Status};
 
 use crate::csc::CscMatrix;
 use crate::problem::{
-    QpBackend, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus, is_infinite_bound,
-    objective_value,
+    QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
+    is_infinite_bound, objective_value,
 };
 
 /// OSQP's infinity (`OSQP_INFTY` in its `constants.h`).
@@ -231,6 +231,19 @@ impl QpBackend for OsqpBackend {
 
     fn stats(&self) -> QpStats {
         self.stats
+    }
+
+    fn capabilities(&self) -> QpCapabilities {
+        QpCapabilities {
+            warm_start: self.settings.warm_start,
+            reset_warm_start: true,
+            stage_structured: false,
+            sparse: true,
+        }
+    }
+
+    fn reset_warm_start(&mut self) {
+        OsqpBackend::reset_warm_start(self);
     }
 }
 

@@ -1,6 +1,7 @@
 //! The QP description, the solve outcome, and the backend trait.
 
 use crate::csc::CscMatrix;
+use crate::ocp::OcpQp;
 
 /// Errors for malformed problems. A solver that runs and fails to converge is not an error:
 /// see [`QpStatus`].
@@ -22,8 +23,17 @@ pub enum QpError {
         reason: String,
     },
     /// No backend has that name.
-    #[error("unknown QP backend '{0}' (expected one of: clarabel, osqp)")]
+    #[error("unknown QP backend '{0}' (expected one of: clarabel, osqp, riccati)")]
     UnknownBackend(String),
+    /// The backend cannot take this form of the problem (e.g. the Riccati backend given a
+    /// generic sparse [`QpProblem`]; see [`QpCapabilities`]).
+    #[error("QP backend {backend} does not support {what}")]
+    Unsupported {
+        /// Backend name.
+        backend: &'static str,
+        /// What it was asked to do.
+        what: &'static str,
+    },
 }
 
 /// $\min \tfrac12 z^T P z + q^T z$ s.t. $l \le A z \le u$. `P` holds the upper triangle only.
@@ -244,6 +254,47 @@ pub trait QpBackend: Send {
     fn stats(&self) -> QpStats {
         QpStats::default()
     }
+
+    /// What this backend supports, so that callers never test its name. The default: a generic
+    /// sparse solver without warm start.
+    fn capabilities(&self) -> QpCapabilities {
+        QpCapabilities::default()
+    }
+
+    /// Forgets the warm start (the next solve starts cold), keeping the set-up. The default
+    /// does nothing, which is right for a backend without warm start.
+    fn reset_warm_start(&mut self) {}
+
+    /// Solves a stage-structured problem. The solution's `x` and `y` are laid out as in
+    /// [`OcpQp::to_qp_problem`], whichever backend solves it.
+    ///
+    /// The default converts with [`OcpQp::to_qp_problem`] (allocating) and calls
+    /// [`QpBackend::solve`]; a backend with [`QpCapabilities::stage_structured`] works on the
+    /// stages directly.
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve`]; [`QpError::Dimension`]/[`QpError::Data`] from
+    /// [`OcpQp::validate`].
+    fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        self.solve(&ocp.to_qp_problem()?)
+    }
+}
+
+/// What a [`QpBackend`] supports ([`QpBackend::capabilities`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct QpCapabilities {
+    /// Each solve starts from the backend's last usable solution (when
+    /// [`QpSettings::warm_start`] is on): a caller may translate the variables so that this
+    /// point stands for its own initial guess (the MPC's warm-start shift).
+    pub warm_start: bool,
+    /// [`QpBackend::reset_warm_start`] does something.
+    pub reset_warm_start: bool,
+    /// [`QpBackend::solve_ocp`] exploits the stage structure (and [`QpBackend::solve`] may
+    /// refuse a generic problem with [`QpError::Unsupported`]): callers with an [`OcpQp`]
+    /// should hand it over rather than its sparse form.
+    pub stage_structured: bool,
+    /// [`QpBackend::solve`] accepts any valid sparse [`QpProblem`].
+    pub sparse: bool,
 }
 
 /// Counters of a backend's set-up work: evidence for the controller's "allocate once" claim.

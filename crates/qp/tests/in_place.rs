@@ -69,7 +69,7 @@ fn check_update_path(mut b: Box<dyn QpBackend>, first: &QpProblem, second: &QpPr
     );
     // The updated solver answers the new problem, not the old one: compare with fresh solves
     // of the new problem by both backends.
-    for other in fastslow_qp::BACKEND_NAMES {
+    for other in common::sparse_backend_names() {
         let x = fresh_solution(other, second);
         let scale = 1.0 + x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let d = max_abs_diff(&s.x, &x);
@@ -87,7 +87,7 @@ fn same_pattern_updates_in_place_and_stays_right_random() {
     for seed in 0..5 {
         let first = random_feasible_qp(seed, 6, 8, 0.5);
         let second = new_values(&first);
-        for name in fastslow_qp::BACKEND_NAMES {
+        for name in common::sparse_backend_names() {
             check_update_path(backend_by_name(name, tight()).unwrap(), &first, &second);
         }
     }
@@ -105,7 +105,7 @@ fn same_pattern_updates_in_place_and_stays_right_mpc() {
             *v *= 1.002;
         }
     }
-    for name in fastslow_qp::BACKEND_NAMES {
+    for name in common::sparse_backend_names() {
         check_update_path(backend_by_name(name, tight()).unwrap(), &first, &second);
     }
 }
@@ -114,7 +114,7 @@ fn same_pattern_updates_in_place_and_stays_right_mpc() {
 fn many_steps_allocate_once() {
     // The MPC's claim: one set-up, then only in-place updates, step after step.
     let base = mpc_like_qp(10);
-    for name in fastslow_qp::BACKEND_NAMES {
+    for name in common::sparse_backend_names() {
         let mut b = backend_by_name(name, tight()).unwrap();
         for step in 0..20 {
             let mut p = base.clone();
@@ -212,7 +212,7 @@ fn recovers_after_an_infeasible_update() {
         .expect("a speed-range row");
     bad.l[row] = 5.0;
     bad.u[row] = 6.0;
-    for name in fastslow_qp::BACKEND_NAMES {
+    for name in common::sparse_backend_names() {
         let mut b = backend_by_name(name, tight()).unwrap();
         let s1 = b.solve(&good).unwrap();
         let s2 = b.solve(&bad).unwrap();

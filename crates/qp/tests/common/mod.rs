@@ -126,3 +126,188 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
 }
+
+/// Dimensions of a random stage-structured QP.
+#[derive(Debug, Clone, Copy)]
+pub struct OcpDims {
+    /// Number of stages.
+    pub stages: usize,
+    /// Largest state dimension.
+    pub nx_max: usize,
+    /// Largest input dimension.
+    pub nu_max: usize,
+}
+
+/// A random strictly convex, feasible stage-structured QP: per stage
+/// $[[Q, S^T], [S, R]] = M^T M + \delta I$, random dynamics, and bounds drawn around a
+/// trajectory of those dynamics (so that it is feasible), some of them tight enough to be
+/// active at the optimum; general rows likewise; soft rows with bands that the trajectory may
+/// violate (the slack takes it), a linear slack penalty ≥ 0.2 and a quadratic one ≥ 0.5
+/// (strictly convex). Random data makes exact degeneracy a zero-probability event; near
+/// degeneracy is possible (see [`strict_complementarity_margin`]). `x_0` is free with probability
+/// 1/2, otherwise the first stage has no state (as the MPC's).
+#[allow(clippy::needless_range_loop)] // index loops over dense blocks, as the formulas
+pub fn random_ocp(seed: u64, dims: OcpDims) -> fastslow_qp::OcpQp {
+    use fastslow_qp::{OcpQp, OcpStage};
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut unif = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
+    let n = dims.stages.max(1);
+    let mut nxs = Vec::with_capacity(n);
+    let mut nus = Vec::with_capacity(n);
+    for k in 0..n {
+        let nx = if k == 0 && unif(0.0, 1.0) < 0.5 {
+            0
+        } else {
+            1 + (unif(0.0, dims.nx_max as f64) as usize).min(dims.nx_max - 1)
+        };
+        let nu = if k == n - 1 && n > 1 && unif(0.0, 1.0) < 0.5 {
+            0
+        } else {
+            1 + (unif(0.0, dims.nu_max as f64) as usize).min(dims.nu_max - 1)
+        };
+        nxs.push(nx);
+        nus.push(nu);
+    }
+    let mut stages = Vec::with_capacity(n);
+    // Reference trajectory: x_0 random, u random, rolled out.
+    let mut x: Vec<f64> = (0..nxs[0]).map(|_| unif(-1.0, 1.0)).collect();
+    let inf = f64::INFINITY;
+    for k in 0..n {
+        let (nx, nu) = (nxs[k], nus[k]);
+        let nx1 = if k + 1 < n { nxs[k + 1] } else { 0 };
+        let ng = (unif(0.0, 3.0) as usize).min(2);
+        let ns = (unif(0.0, 3.0) as usize).min(2);
+        let mut st = OcpStage::new(nx, nu, nx1, ng, ns);
+        let nw = nx + nu;
+        let mm: Vec<f64> = (0..nw * nw).map(|_| unif(-1.0, 1.0)).collect();
+        let mut h = vec![0.0; nw * nw];
+        for i in 0..nw {
+            for j in 0..nw {
+                let mut s = 0.0;
+                for p in 0..nw {
+                    s += mm[p * nw + i] * mm[p * nw + j];
+                }
+                h[i * nw + j] = s + if i == j { 0.5 } else { 0.0 };
+            }
+        }
+        for i in 0..nx {
+            for j in 0..nx {
+                st.q_mat[i * nx + j] = h[i * nw + j];
+            }
+            st.q_vec[i] = unif(-3.0, 3.0);
+        }
+        for i in 0..nu {
+            for j in 0..nx {
+                st.s_mat[i * nx + j] = h[(nx + i) * nw + j];
+            }
+            for j in 0..nu {
+                st.r_mat[i * nu + j] = h[(nx + i) * nw + nx + j];
+            }
+            st.r_vec[i] = unif(-3.0, 3.0);
+        }
+        let u: Vec<f64> = (0..nu).map(|_| unif(-1.0, 1.0)).collect();
+        // Bounds around the reference: finite with probability 0.7 each side.
+        let bound = |v: f64, lo: &mut f64, hi: &mut f64, unif: &mut dyn FnMut(f64, f64) -> f64| {
+            if unif(0.0, 1.0) < 0.7 {
+                *lo = v - unif(0.05, 1.0);
+            }
+            if unif(0.0, 1.0) < 0.7 {
+                *hi = v + unif(0.05, 1.0);
+            }
+        };
+        for i in 0..nx {
+            bound(x[i], &mut st.lbx[i], &mut st.ubx[i], &mut unif);
+        }
+        for i in 0..nu {
+            bound(u[i], &mut st.lbu[i], &mut st.ubu[i], &mut unif);
+        }
+        for j in 0..ng {
+            let mut a = 0.0;
+            for i in 0..nx {
+                st.c[j * nx + i] = unif(-1.0, 1.0);
+                a += st.c[j * nx + i] * x[i];
+            }
+            for i in 0..nu {
+                st.d[j * nu + i] = unif(-1.0, 1.0);
+                a += st.d[j * nu + i] * u[i];
+            }
+            bound(a, &mut st.lg[j], &mut st.ug[j], &mut unif);
+        }
+        for j in 0..ns {
+            let mut a = 0.0;
+            for i in 0..nx {
+                st.cs[j * nx + i] = unif(-1.0, 1.0);
+                a += st.cs[j * nx + i] * x[i];
+            }
+            for i in 0..nu {
+                st.ds[j * nu + i] = unif(-1.0, 1.0);
+                a += st.ds[j * nu + i] * u[i];
+            }
+            let c = a + unif(-1.0, 1.0);
+            let w = unif(0.1, 0.8);
+            st.ls[j] = if unif(0.0, 1.0) < 0.8 { c - w } else { -inf };
+            st.us[j] = if unif(0.0, 1.0) < 0.8 { c + w } else { inf };
+            // Bounded away from 0: an unused slack's bound σ ≥ 0 then has a multiplier of at
+            // least 0.2 (z^l = 0 would make it degenerate).
+            st.z_lin[j] = unif(0.2, 2.0);
+            st.z_quad[j] = unif(0.5, 2.0);
+        }
+        let mut xn = vec![0.0; nx1];
+        for i in 0..nx1 {
+            let mut s = unif(-0.5, 0.5);
+            st.b_vec[i] = s;
+            for j in 0..nx {
+                st.a[i * nx + j] = unif(-0.8, 0.8);
+                s += st.a[i * nx + j] * x[j];
+            }
+            for j in 0..nu {
+                st.b[i * nu + j] = unif(-1.0, 1.0);
+                s += st.b[i * nu + j] * u[j];
+            }
+            xn[i] = s;
+        }
+        stages.push(st);
+        x = xn;
+    }
+    OcpQp { stages }
+}
+
+/// The smallest, over the rows of `problem` that are inequalities, of
+/// $\max(\text{distance to the nearer finite bound}, |y_i|)$ at a solution $(x, y)$: how far the
+/// solution is from degenerate (an active row with a vanishing multiplier, at which the
+/// solution's accuracy is limited by the complementarity tolerance, not the solver).
+pub fn strict_complementarity_margin(problem: &QpProblem, x: &[f64], y: &[f64]) -> f64 {
+    let az = problem.a.mul_vec(x);
+    let mut margin = f64::INFINITY;
+    for i in 0..problem.m() {
+        let (l, u) = (problem.l[i], problem.u[i]);
+        if l == u {
+            continue;
+        }
+        let mut dist = f64::INFINITY;
+        if !fastslow_qp::is_infinite_bound(l) {
+            dist = dist.min(az[i] - l);
+        }
+        if !fastslow_qp::is_infinite_bound(u) {
+            dist = dist.min(u - az[i]);
+        }
+        if dist.is_finite() {
+            margin = margin.min(dist.max(y[i].abs()));
+        }
+    }
+    margin
+}
+
+/// The names in `BACKEND_NAMES` whose backend takes a generic sparse `QpProblem`
+/// ([`fastslow_qp::QpCapabilities::sparse`]).
+pub fn sparse_backend_names() -> Vec<&'static str> {
+    fastslow_qp::BACKEND_NAMES
+        .into_iter()
+        .filter(|n| {
+            fastslow_qp::backend_by_name(n, QpSettings::default())
+                .expect("a listed name")
+                .capabilities()
+                .sparse
+        })
+        .collect()
+}
