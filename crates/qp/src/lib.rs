@@ -9,11 +9,14 @@
 //! Stage-structured optimal-control QPs have their own description, [`OcpQp`], which derives
 //! the sparse form ([`OcpQp::to_qp_problem`]) so that every backend solves the same problem.
 //!
-//! Two backends, one file each:
+//! Three backends, one file each:
 //! - [`ClarabelBackend`]: interior point, accurate, **no warm start** (every solve starts from
 //!   its own central point); reuses its set-up in place when the pattern is unchanged.
 //! - [`OsqpBackend`]: ADMM (OSQP 0.6.3), warm-started from the previous solution, matrices
 //!   updated in place when the pattern is unchanged.
+//! - [`RiccatiBackend`]: interior point (Mehrotra) on an [`OcpQp`], Newton systems by a
+//!   Riccati recursion over the stages; takes only stage-structured input
+//!   ([`QpBackend::solve_ocp`]).
 //!
 //! A backend says what it supports through [`QpBackend::capabilities`] (warm start, reset of
 //! the warm start, stage-structured input), so callers never test its name.
@@ -24,9 +27,11 @@
 
 pub mod clarabel_backend;
 pub mod csc;
+mod dense;
 pub mod ocp;
 pub mod osqp_backend;
 pub mod problem;
+pub mod riccati_backend;
 pub mod synthetic;
 
 pub use clarabel_backend::ClarabelBackend;
@@ -37,11 +42,13 @@ pub use problem::{
     INFINITE_BOUND, QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats,
     QpStatus, is_infinite_bound, objective_value,
 };
+pub use riccati_backend::RiccatiBackend;
 
 /// The names [`backend_by_name`] accepts.
-pub const BACKEND_NAMES: [&str; 2] = ["clarabel", "osqp"];
+pub const BACKEND_NAMES: [&str; 3] = ["clarabel", "osqp", "riccati"];
 
-/// Builds a backend from its name: `"clarabel"` or `"osqp"` (see [`BACKEND_NAMES`]).
+/// Builds a backend from its name: `"clarabel"`, `"osqp"` or `"riccati"` (see
+/// [`BACKEND_NAMES`]).
 ///
 /// # Errors
 /// [`QpError::UnknownBackend`] for any other name; [`QpError::Data`] for out-of-range settings.
@@ -49,6 +56,7 @@ pub fn backend_by_name(name: &str, settings: QpSettings) -> Result<Box<dyn QpBac
     match name {
         "clarabel" => Ok(Box::new(ClarabelBackend::new(settings)?)),
         "osqp" => Ok(Box::new(OsqpBackend::new(settings)?)),
+        "riccati" => Ok(Box::new(RiccatiBackend::new(settings)?)),
         other => Err(QpError::UnknownBackend(other.to_string())),
     }
 }

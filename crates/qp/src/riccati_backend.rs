@@ -1,0 +1,1400 @@
+//! The Riccati backend: a primal-dual interior-point method on an [`OcpQp`] whose Newton
+//! systems are solved stage by stage with a Riccati recursion, as HPIPM does.
+//!
+//! # The method
+//! Collect the inequalities of all stages (finite box bounds, finite general bounds, both sides
+//! of each soft row and $\sigma \ge 0$) as $G z - h \ge 0$ and the dynamics as
+//! $E z + e = 0$ ($A_k x_k + B_k u_k + b_k - x_{k+1} = 0$). With slacks $t \ge 0$ and
+//! multipliers $\lambda \ge 0$, $\pi$ the KKT conditions are
+//! $$
+//! \begin{aligned}
+//! r_d &= H z + f + E^T \pi - G^T \lambda = 0, &
+//! r_e &= E z + e = 0, \\
+//! r_g &= G z - h - t = 0, &
+//! t \circ \lambda &= 0,\ t, \lambda \ge 0 .
+//! \end{aligned}
+//! $$
+//! Each iteration (Mehrotra predictor–corrector) linearises them. Eliminating
+//! $\Delta t = G \Delta z + r_g$ and $\Delta\lambda = -T^{-1}(r_c + \Lambda \Delta t)$ (with
+//! $r_c = t \circ \lambda$ for the predictor and
+//! $r_c = t\circ\lambda + \Delta t^{a}\circ\Delta\lambda^{a} - \sigma\mu$ for the corrector) leaves
+//! $$
+//! \begin{bmatrix} H + G^T D G & E^T \\ E & 0 \end{bmatrix}
+//! \begin{bmatrix} \Delta z \\ \Delta\pi \end{bmatrix}
+//! = -\begin{bmatrix} r_d + G^T T^{-1}(r_c + \Lambda r_g) \\ r_e \end{bmatrix},
+//! \qquad D = \Lambda T^{-1},
+//! $$
+//! the KKT system of an equality-constrained QP with the stage structure of the original.
+//! The condensed barrier Hessian $G^T D G$ adds to the stage cost blocks: a box row to a
+//! diagonal entry, a general row $j$ the rank-one term $D_j [C_j\ D_j]^T [C_j\ D_j]$. A soft
+//! row's slack $\sigma_j$ appears only in that row's three inequalities and its own cost, so it
+//! is eliminated first (a scalar Schur complement): its row then adds
+//! $\big(D^l_j + D^u_j - (D^l_j - D^u_j)^2 / (z^q_j + D^l_j + D^u_j + D^\sigma_j)\big)
+//! [C^s_j\ D^s_j]^T [C^s_j\ D^s_j]$.
+//!
+//! # The Riccati recursion
+//! With the condensed stage blocks $\tilde Q_k, \tilde S_k, \tilde R_k$, gradients
+//! $\tilde q_k, \tilde r_k$ and the dynamics residual $\beta_k$ (so that
+//! $\Delta x_{k+1} = A_k \Delta x_k + B_k \Delta u_k + \beta_k$), the cost-to-go
+//! $V_k(\Delta x) = \tfrac12 \Delta x^T P_k \Delta x + p_k^T \Delta x$ runs backwards from
+//! $P_N = \tilde Q_N$, $p_N = \tilde q_N$ (after minimising out $u_N$, if any):
+//! $$
+//! \begin{aligned}
+//! R^e_k &= \tilde R_k + B_k^T P_{k+1} B_k, &
+//! S^e_k &= \tilde S_k + B_k^T P_{k+1} A_k, &
+//! Q^e_k &= \tilde Q_k + A_k^T P_{k+1} A_k, \\
+//! K_k &= -(R^e_k)^{-1} S^e_k, &
+//! P_k &= Q^e_k + (S^e_k)^T K_k, \\
+//! k_k &= -(R^e_k)^{-1}\big(\tilde r_k + B_k^T (P_{k+1}\beta_k + p_{k+1})\big), &
+//! p_k &= \tilde q_k + A_k^T (P_{k+1}\beta_k + p_{k+1}) + (S^e_k)^T k_k,
+//! \end{aligned}
+//! $$
+//! and forwards $\Delta x_0 = -P_0^{-1} p_0$ (no-op for $n_{x,0} = 0$),
+//! $\Delta u_k = K_k \Delta x_k + k_k$, $\Delta x_{k+1} = A_k\Delta x_k + B_k\Delta u_k + \beta_k$,
+//! $\Delta\pi_{k+1} = P_{k+1}\Delta x_{k+1} + p_{k+1}$. The matrix part (one Cholesky
+//! factorisation of $R^e_k$ per stage) is done once per iteration; the predictor and the
+//! corrector share it and only repeat the vector part. The cost is
+//! $O(N (n_x + n_u)^3)$ per iteration, linear in the horizon.
+//!
+//! $R^e_k$ and $P_0$ get a regularisation of $10^{-10}$ on the diagonal: it lets the recursion
+//! run through problems that are only convex (and the unbounded ones, which are detected
+//! below). The residuals are always computed exactly, so this only makes each Newton step
+//! slightly inexact, not the answer.
+//!
+//! # Termination and status
+//! - `Solved` when $\|r_e\|_\infty, \|r_g\|_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
+//!   \max(\|e\|_\infty, \|h\|_\infty, 1)$,
+//!   $\|r_d\|_\infty \le \varepsilon_{abs} + \varepsilon_{rel}\max(\|f\|_\infty, 1)$ and
+//!   $\max_i t_i \lambda_i \le \varepsilon_{abs} + \varepsilon_{rel}\max(|J(z)|, 1)$ (with
+//!   `eps_abs`, `eps_rel` from [`QpSettings`], $J$ the objective).
+//! - `AlmostSolved` when the iteration limit is hit, or the factorisation breaks down near the
+//!   solution, with all three within $10^3$ times those tolerances.
+//! - `PrimalInfeasible` when the dual step $(\Delta\pi, \Delta\lambda)$, normalised to
+//!   $\|\cdot\|_\infty = 1$, is a Farkas certificate: $\|E^T\Delta\pi - G^T\Delta\lambda\|_\infty
+//!   \le 10^{-7}$, $\Delta\lambda \ge -10^{-7}$ and $h^T\Delta\lambda + e^T\Delta\pi > 10^{-7}$
+//!   (for a feasible $z$, $E^T\pi = G^T\lambda$ with $\lambda \ge 0$ would give
+//!   $-e^T\pi = \lambda^T G z \ge \lambda^T h$).
+//! - `DualInfeasible` when the primal step $\Delta z$, normalised, is an unbounded direction:
+//!   $\|H \Delta z\|_\infty$, $\|E\Delta z\|_\infty \le 10^{-7}$, $G\Delta z \ge -10^{-7}$ and
+//!   $f^T\Delta z < -10^{-7}$.
+//! - `MaxIterations` after `max_iter` iterations; `TimeLimit` past `time_limit`;
+//!   `NumericalError` when a factorisation fails (a non-convex stage) or an iterate stops being
+//!   finite.
+//!
+//! # Warm start
+//! An interior-point method cannot start *on* the previous solution: its active constraints
+//! have $t = 0$, where the barrier is undefined, and a point pushed just inside them with the
+//! old multipliers makes the first steps tiny. What carries over is the primal point: with
+//! [`RiccatiBackend::set_initial_guess`] (or, with [`QpSettings::warm_start`] on, the last
+//! usable solution) the primal iterate starts there and the slacks and multipliers start at
+//! $t = \max(G z - h, 1)$, $\lambda = 1$, as for a cold start. That saves iterations only when
+//! the guess is good; it never changes the answer. [`QpCapabilities::warm_start`] is therefore
+//! reported `false`: the MPC's warm-start shift (which moves the problem so that the previous
+//! solution stands for the new guess) is for ADMM, where the iterate is the state of the method.
+//!
+//! # Allocation
+//! Everything is sized at the first solve of a given shape (stage dimensions and which bounds
+//! are finite) and kept in a workspace; later solves of the same shape allocate nothing in
+//! [`RiccatiBackend::solve_ocp_into`] (tested with a counting allocator). A change of shape
+//! rebuilds the workspace and counts as a rebuild in [`QpStats`].
+//!
+//! # Sparse input
+//! [`QpBackend::solve`] with a generic [`QpProblem`] returns [`QpError::Unsupported`]: finding
+//! the stage structure in an arbitrary sparse matrix is not this backend's job. Hand it the
+//! [`OcpQp`] through [`QpBackend::solve_ocp`] ([`QpCapabilities::stage_structured`]).
+
+// Index loops over small dense row-major blocks read like the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+use std::time::Instant;
+
+use crate::dense::{cholesky, cholesky_solve, gemm, gemm_tn_add, gemv_add, gemv_t_add, norm_inf};
+use crate::ocp::{OcpQp, OcpStage};
+use crate::problem::{
+    QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
+    is_infinite_bound,
+};
+
+/// Diagonal regularisation of $R^e_k$ and $P_0$ (see the module docs).
+const REG: f64 = 1e-10;
+/// Tolerance of the infeasibility certificates on normalised directions.
+const INF_TOL: f64 = 1e-7;
+/// Factor on the tolerances for `AlmostSolved` (as clarabel's reduced tolerances).
+const REDUCED: f64 = 1e3;
+/// Most refinement steps per Newton solve.
+const REFINE_STEPS: usize = 3;
+/// Fraction of the step to the boundary that is taken.
+const STEP_FRACTION: f64 = 0.995;
+
+/// What one inequality row constrains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// State component `idx`.
+    X,
+    /// Input component `idx`.
+    U,
+    /// General row `idx`: $C x + D u$.
+    G,
+    /// Soft row `idx`: $C^s x + D^s u$, plus its slack.
+    Soft,
+    /// The slack of soft row `idx` itself ($\sigma \ge 0$).
+    Slack,
+}
+
+/// One inequality $\text{sign}\cdot a(z) + [\sigma] - h \ge 0$.
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    kind: Kind,
+    idx: usize,
+    /// +1 for a lower bound, −1 for an upper bound.
+    sign: f64,
+    /// Row of the sparse form this inequality belongs to (for the duals).
+    csc_row: usize,
+}
+
+/// Working memory of one stage.
+#[derive(Debug, Clone)]
+struct StageWs {
+    nx: usize,
+    nu: usize,
+    ng: usize,
+    ns: usize,
+    nx1: usize,
+    rows: Vec<Row>,
+    /// $h$ of each row (refreshed every solve).
+    h: Vec<f64>,
+    t: Vec<f64>,
+    lam: Vec<f64>,
+    dt: Vec<f64>,
+    dlam: Vec<f64>,
+    dt_aff: Vec<f64>,
+    dlam_aff: Vec<f64>,
+    rg: Vec<f64>,
+    rc: Vec<f64>,
+    // Iterate and direction.
+    x: Vec<f64>,
+    u: Vec<f64>,
+    sg: Vec<f64>,
+    /// Costate of $x_k$ (multiplier of the dynamics leading into stage $k$; unused for $k=0$).
+    pi: Vec<f64>,
+    dx: Vec<f64>,
+    du: Vec<f64>,
+    dsg: Vec<f64>,
+    dpi: Vec<f64>,
+    // Residuals.
+    rx: Vec<f64>,
+    ru: Vec<f64>,
+    rsg: Vec<f64>,
+    rdyn: Vec<f64>,
+    // Row values of the general and soft rows at the iterate / direction.
+    gval: Vec<f64>,
+    sval: Vec<f64>,
+    // Condensed system.
+    qt: Vec<f64>,
+    st: Vec<f64>,
+    rt: Vec<f64>,
+    gx: Vec<f64>,
+    gu: Vec<f64>,
+    /// Per-row weights of the rank-one terms (general rows, then soft rows).
+    wg: Vec<f64>,
+    ws: Vec<f64>,
+    hss: Vec<f64>,
+    beta: Vec<f64>,
+    gs: Vec<f64>,
+    /// Scratch per general / soft row.
+    cg: Vec<f64>,
+    cs: Vec<f64>,
+    // Riccati.
+    p: Vec<f64>,
+    pv: Vec<f64>,
+    se: Vec<f64>,
+    k: Vec<f64>,
+    kff: Vec<f64>,
+    lr: Vec<f64>,
+    pa: Vec<f64>,
+    pb: Vec<f64>,
+    v: Vec<f64>,
+    // Iterative refinement: the linear system's residual, and the saved direction.
+    ex: Vec<f64>,
+    eu: Vec<f64>,
+    esg: Vec<f64>,
+    edyn: Vec<f64>,
+    sdx: Vec<f64>,
+    sdu: Vec<f64>,
+    sdsg: Vec<f64>,
+    sdpi: Vec<f64>,
+    sdt: Vec<f64>,
+    sdlam: Vec<f64>,
+    srg: Vec<f64>,
+    src: Vec<f64>,
+}
+
+impl StageWs {
+    fn new(st: &OcpStage, row0: usize) -> Self {
+        let (nx, nu, ng, ns, nx1) = (st.nx, st.nu, st.ng(), st.ns(), st.nx_next());
+        let mut rows = Vec::new();
+        let mut r = row0 + nx1;
+        let push_box = |rows: &mut Vec<Row>, kind, lo: &[f64], hi: &[f64], r: &mut usize| {
+            for i in 0..lo.len() {
+                if !is_infinite_bound(lo[i]) {
+                    rows.push(Row {
+                        kind,
+                        idx: i,
+                        sign: 1.0,
+                        csc_row: *r + i,
+                    });
+                }
+                if !is_infinite_bound(hi[i]) {
+                    rows.push(Row {
+                        kind,
+                        idx: i,
+                        sign: -1.0,
+                        csc_row: *r + i,
+                    });
+                }
+            }
+            *r += lo.len();
+        };
+        push_box(&mut rows, Kind::X, &st.lbx, &st.ubx, &mut r);
+        push_box(&mut rows, Kind::U, &st.lbu, &st.ubu, &mut r);
+        push_box(&mut rows, Kind::G, &st.lg, &st.ug, &mut r);
+        for j in 0..ns {
+            // Sparse-form rows: a − σ ≤ us (r), a + σ ≥ ls (r + 1), σ ≥ 0 (r + 2).
+            if !is_infinite_bound(st.us[j]) {
+                rows.push(Row {
+                    kind: Kind::Soft,
+                    idx: j,
+                    sign: -1.0,
+                    csc_row: r,
+                });
+            }
+            if !is_infinite_bound(st.ls[j]) {
+                rows.push(Row {
+                    kind: Kind::Soft,
+                    idx: j,
+                    sign: 1.0,
+                    csc_row: r + 1,
+                });
+            }
+            rows.push(Row {
+                kind: Kind::Slack,
+                idx: j,
+                sign: 1.0,
+                csc_row: r + 2,
+            });
+            r += 3;
+        }
+        let nr = rows.len();
+        let z = |n: usize| vec![0.0; n];
+        Self {
+            nx,
+            nu,
+            ng,
+            ns,
+            nx1,
+            rows,
+            h: z(nr),
+            t: z(nr),
+            lam: z(nr),
+            dt: z(nr),
+            dlam: z(nr),
+            dt_aff: z(nr),
+            dlam_aff: z(nr),
+            rg: z(nr),
+            rc: z(nr),
+            x: z(nx),
+            u: z(nu),
+            sg: z(ns),
+            pi: z(nx),
+            dx: z(nx),
+            du: z(nu),
+            dsg: z(ns),
+            dpi: z(nx),
+            rx: z(nx),
+            ru: z(nu),
+            rsg: z(ns),
+            rdyn: z(nx1),
+            gval: z(ng),
+            sval: z(ns),
+            qt: z(nx * nx),
+            st: z(nu * nx),
+            rt: z(nu * nu),
+            gx: z(nx),
+            gu: z(nu),
+            wg: z(ng),
+            ws: z(ns),
+            hss: z(ns),
+            beta: z(ns),
+            gs: z(ns),
+            cg: z(ng),
+            cs: z(ns),
+            p: z(nx * nx),
+            pv: z(nx),
+            se: z(nu * nx),
+            k: z(nu * nx),
+            kff: z(nu),
+            lr: z(nu * nu),
+            pa: z(nx1 * nx),
+            pb: z(nx1 * nu),
+            v: z(nx1),
+            ex: z(nx),
+            eu: z(nu),
+            esg: z(ns),
+            edyn: z(nx1),
+            sdx: z(nx),
+            sdu: z(nu),
+            sdsg: z(ns),
+            sdpi: z(nx),
+            sdt: z(nr),
+            sdlam: z(nr),
+            srg: z(nr),
+            src: z(nr),
+        }
+    }
+
+    /// Does this workspace fit `st` (dimensions and which bounds are finite)?
+    fn fits(&self, st: &OcpStage) -> bool {
+        if (self.nx, self.nu, self.ng, self.ns, self.nx1)
+            != (st.nx, st.nu, st.ng(), st.ns(), st.nx_next())
+        {
+            return false;
+        }
+        let mut it = self.rows.iter();
+        let mut expect = |kind: Kind, i: usize, sign: f64, finite: bool| -> bool {
+            if !finite {
+                return true;
+            }
+            matches!(it.next(), Some(r) if r.kind == kind && r.idx == i && r.sign == sign)
+        };
+        for (kind, lo, hi) in [
+            (Kind::X, &st.lbx, &st.ubx),
+            (Kind::U, &st.lbu, &st.ubu),
+            (Kind::G, &st.lg, &st.ug),
+        ] {
+            for i in 0..lo.len() {
+                if !expect(kind, i, 1.0, !is_infinite_bound(lo[i]))
+                    || !expect(kind, i, -1.0, !is_infinite_bound(hi[i]))
+                {
+                    return false;
+                }
+            }
+        }
+        for j in 0..st.ns() {
+            if !expect(Kind::Soft, j, -1.0, !is_infinite_bound(st.us[j]))
+                || !expect(Kind::Soft, j, 1.0, !is_infinite_bound(st.ls[j]))
+                || !expect(Kind::Slack, j, 1.0, true)
+            {
+                return false;
+            }
+        }
+        it.next().is_none()
+    }
+
+    /// Refreshes $h$ from the stage's bounds.
+    fn load_bounds(&mut self, st: &OcpStage) {
+        for (r, h) in self.rows.iter().zip(self.h.iter_mut()) {
+            let (lo, hi) = match r.kind {
+                Kind::X => (st.lbx[r.idx], st.ubx[r.idx]),
+                Kind::U => (st.lbu[r.idx], st.ubu[r.idx]),
+                Kind::G => (st.lg[r.idx], st.ug[r.idx]),
+                Kind::Soft => (st.ls[r.idx], st.us[r.idx]),
+                Kind::Slack => (0.0, f64::INFINITY),
+            };
+            *h = if r.sign > 0.0 { lo } else { -hi };
+        }
+    }
+}
+
+/// $\text{sign}\cdot a(z) + [\sigma]$ of a row, from the stage's values $a$ of the general and
+/// soft rows.
+#[inline]
+fn row_value(r: &Row, x: &[f64], u: &[f64], gval: &[f64], sval: &[f64], sg: &[f64]) -> f64 {
+    match r.kind {
+        Kind::X => r.sign * x[r.idx],
+        Kind::U => r.sign * u[r.idx],
+        Kind::G => r.sign * gval[r.idx],
+        Kind::Soft => r.sign * sval[r.idx] + sg[r.idx],
+        Kind::Slack => sg[r.idx],
+    }
+}
+
+/// `gval = C x + D u`, `sval = Cs x + Ds u`.
+fn general_values(st: &OcpStage, x: &[f64], u: &[f64], gval: &mut [f64], sval: &mut [f64]) {
+    let (nx, nu) = (st.nx, st.nu);
+    gval.iter_mut().for_each(|v| *v = 0.0);
+    sval.iter_mut().for_each(|v| *v = 0.0);
+    gemv_add(&st.c, st.ng(), nx, x, gval);
+    gemv_add(&st.d, st.ng(), nu, u, gval);
+    gemv_add(&st.cs, st.ns(), nx, x, sval);
+    gemv_add(&st.ds, st.ns(), nu, u, sval);
+}
+
+/// Adds $G^T v$ (one stage, `v` per row) to `(ox, ou, os)`; `cg`, `cs` are scratch.
+#[allow(clippy::too_many_arguments)]
+fn scatter_rows(
+    st: &OcpStage,
+    rows: &[Row],
+    v: &[f64],
+    ox: &mut [f64],
+    ou: &mut [f64],
+    os: &mut [f64],
+    cg: &mut [f64],
+    cs: &mut [f64],
+) {
+    cg.iter_mut().for_each(|c| *c = 0.0);
+    cs.iter_mut().for_each(|c| *c = 0.0);
+    for (r, &vi) in rows.iter().zip(v) {
+        match r.kind {
+            Kind::X => ox[r.idx] += r.sign * vi,
+            Kind::U => ou[r.idx] += r.sign * vi,
+            Kind::G => cg[r.idx] += r.sign * vi,
+            Kind::Soft => {
+                cs[r.idx] += r.sign * vi;
+                os[r.idx] += vi;
+            }
+            Kind::Slack => os[r.idx] += vi,
+        }
+    }
+    let (nx, nu) = (st.nx, st.nu);
+    gemv_t_add(&st.c, st.ng(), nx, cg, ox);
+    gemv_t_add(&st.d, st.ng(), nu, cg, ou);
+    gemv_t_add(&st.cs, st.ns(), nx, cs, ox);
+    gemv_t_add(&st.ds, st.ns(), nu, cs, ou);
+}
+
+/// Why the Riccati factorisation failed.
+#[derive(Debug, Clone, Copy)]
+struct FactorFailed;
+
+/// The workspace for one problem shape.
+#[derive(Debug, Clone)]
+struct Workspace {
+    stages: Vec<StageWs>,
+    /// Cholesky factor of $P_0$ (when $n_{x,0} > 0$).
+    lp0: Vec<f64>,
+    nrows: usize,
+}
+
+impl Workspace {
+    fn new(ocp: &OcpQp) -> Self {
+        let mut stages = Vec::with_capacity(ocp.len());
+        let mut row0 = 0;
+        for st in &ocp.stages {
+            stages.push(StageWs::new(st, row0));
+            row0 += st.nrow();
+        }
+        let nx0 = ocp.stages[0].nx;
+        let nrows = stages.iter().map(|s| s.rows.len()).sum();
+        Self {
+            stages,
+            lp0: vec![0.0; nx0 * nx0],
+            nrows,
+        }
+    }
+
+    fn fits(&self, ocp: &OcpQp) -> bool {
+        self.stages.len() == ocp.len()
+            && self.stages.iter().zip(&ocp.stages).all(|(w, s)| w.fits(s))
+    }
+
+    /// Starts from the primal point in `w` (slacks and multipliers as for a cold start).
+    fn initialise(&mut self, ocp: &OcpQp, guess: Option<&[f64]>) {
+        let mut at = 0;
+        for (ws, st) in self.stages.iter_mut().zip(&ocp.stages) {
+            ws.load_bounds(st);
+            match guess {
+                Some(g) => {
+                    ws.x.copy_from_slice(&g[at..at + ws.nx]);
+                    ws.u.copy_from_slice(&g[at + ws.nx..at + ws.nx + ws.nu]);
+                    ws.sg
+                        .copy_from_slice(&g[at + ws.nx + ws.nu..at + ws.nx + ws.nu + ws.ns]);
+                }
+                None => {
+                    ws.x.iter_mut().for_each(|v| *v = 0.0);
+                    ws.u.iter_mut().for_each(|v| *v = 0.0);
+                    ws.sg.iter_mut().for_each(|v| *v = 0.0);
+                }
+            }
+            at += ws.nx + ws.nu + ws.ns;
+            ws.pi.iter_mut().for_each(|v| *v = 0.0);
+            general_values(st, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
+            for i in 0..ws.rows.len() {
+                let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
+                ws.t[i] = (val - ws.h[i]).max(1.0);
+                ws.lam[i] = 1.0;
+            }
+        }
+    }
+
+    /// The cold start (as CVXOPT's `coneqp`): $z$ and $\pi$ from
+    /// $\min \tfrac12 z^T H z + f^T z + \tfrac12 \|G z - h\|^2$ s.t. $E z + e = 0$ (one Newton
+    /// solve from $z = 0$, $t = \lambda = 1$, $r_c = 2$), then $t = G z - h$ and
+    /// $\lambda = h - G z$, each shifted by a constant into the positive orthant.
+    fn cold_start(&mut self, ocp: &OcpQp) -> Result<(), FactorFailed> {
+        for ws in &mut self.stages {
+            ws.t.iter_mut().for_each(|v| *v = 1.0);
+            ws.lam.iter_mut().for_each(|v| *v = 1.0);
+        }
+        self.residuals(ocp);
+        self.factorise(ocp)?;
+        for ws in &mut self.stages {
+            ws.rc.iter_mut().for_each(|v| *v = 2.0);
+        }
+        self.direction(ocp);
+        self.take_step(1.0);
+        let (mut tmin, mut lmin) = (f64::INFINITY, f64::INFINITY);
+        for ws in &self.stages {
+            tmin = ws.t.iter().fold(tmin, |a, &v| a.min(v));
+            lmin = ws.lam.iter().fold(lmin, |a, &v| a.min(v));
+        }
+        let tshift = if tmin <= 0.0 { 1.0 - tmin } else { 0.0 };
+        let lshift = if lmin <= 0.0 { 1.0 - lmin } else { 0.0 };
+        for ws in &mut self.stages {
+            ws.t.iter_mut().for_each(|v| *v += tshift);
+            ws.lam.iter_mut().for_each(|v| *v += lshift);
+        }
+        Ok(())
+    }
+
+    /// Residuals at the iterate. Returns $(\|r_e, r_g\|_\infty, \|r_d\|_\infty,
+    /// \max t_i\lambda_i, \mu)$.
+    fn residuals(&mut self, ocp: &OcpQp) -> (f64, f64, f64, f64) {
+        let n = self.stages.len();
+        let (mut rp, mut rd, mut cmax, mut csum) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0);
+        for k in 0..n {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            let (nx, nu) = (ws.nx, ws.nu);
+            // r_x = Q x + S^T u + q − π_k + A^T π_{k+1} − (G^T λ)_x, and so on.
+            ws.rx.copy_from_slice(&st.q_vec);
+            gemv_add(&st.q_mat, nx, nx, &ws.x, &mut ws.rx);
+            gemv_t_add(&st.s_mat, nu, nx, &ws.u, &mut ws.rx);
+            ws.ru.copy_from_slice(&st.r_vec);
+            gemv_add(&st.r_mat, nu, nu, &ws.u, &mut ws.ru);
+            gemv_add(&st.s_mat, nu, nx, &ws.x, &mut ws.ru);
+            for j in 0..ws.ns {
+                ws.rsg[j] = st.z_quad[j] * ws.sg[j] + st.z_lin[j];
+            }
+            if k > 0 {
+                for i in 0..nx {
+                    ws.rx[i] -= ws.pi[i];
+                }
+            }
+            if let Some(nw) = next.first() {
+                gemv_t_add(&st.a, ws.nx1, nx, &nw.pi, &mut ws.rx);
+                gemv_t_add(&st.b, ws.nx1, nu, &nw.pi, &mut ws.ru);
+                // r_dyn = A x + B u + b − x_{k+1}.
+                for i in 0..ws.nx1 {
+                    ws.rdyn[i] = st.b_vec[i] - nw.x[i];
+                }
+                gemv_add(&st.a, ws.nx1, nx, &ws.x, &mut ws.rdyn);
+                gemv_add(&st.b, ws.nx1, nu, &ws.u, &mut ws.rdyn);
+                rp = rp.max(norm_inf(&ws.rdyn));
+            }
+            general_values(st, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
+            for i in 0..ws.rows.len() {
+                let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
+                ws.rg[i] = val - ws.h[i] - ws.t[i];
+                // −λ for the scatter below (r_d has −G^T λ).
+                ws.rc[i] = -ws.lam[i];
+                let c = ws.t[i] * ws.lam[i];
+                cmax = cmax.max(c);
+                csum += c;
+            }
+            rp = rp.max(norm_inf(&ws.rg));
+            scatter_rows(
+                st,
+                &ws.rows,
+                &ws.rc,
+                &mut ws.rx,
+                &mut ws.ru,
+                &mut ws.rsg,
+                &mut ws.cg,
+                &mut ws.cs,
+            );
+            rd = rd
+                .max(norm_inf(&ws.rx))
+                .max(norm_inf(&ws.ru))
+                .max(norm_inf(&ws.rsg));
+        }
+        let mu = if self.nrows > 0 {
+            csum / self.nrows as f64
+        } else {
+            0.0
+        };
+        (rp, rd, cmax, mu)
+    }
+
+    /// The matrix part: condensed stage blocks and the backward Riccati recursion.
+    fn factorise(&mut self, ocp: &OcpQp) -> Result<(), FactorFailed> {
+        let n = self.stages.len();
+        for k in (0..n).rev() {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            let (nx, nu, ng, ns) = (ws.nx, ws.nu, ws.ng, ws.ns);
+            ws.qt.copy_from_slice(&st.q_mat);
+            ws.st.copy_from_slice(&st.s_mat);
+            ws.rt.copy_from_slice(&st.r_mat);
+            ws.wg.iter_mut().for_each(|v| *v = 0.0);
+            // Soft rows: D^l into beta, D^u into ws, z^q + D^σ into hss (for now).
+            for j in 0..ns {
+                ws.beta[j] = 0.0;
+                ws.ws[j] = 0.0;
+                ws.hss[j] = st.z_quad[j];
+            }
+            for (i, r) in ws.rows.iter().enumerate() {
+                let d = ws.lam[i] / ws.t[i];
+                match r.kind {
+                    Kind::X => ws.qt[r.idx * nx + r.idx] += d,
+                    Kind::U => ws.rt[r.idx * nu + r.idx] += d,
+                    Kind::G => ws.wg[r.idx] += d,
+                    Kind::Soft if r.sign > 0.0 => ws.beta[r.idx] += d,
+                    Kind::Soft => ws.ws[r.idx] += d,
+                    Kind::Slack => ws.hss[r.idx] += d,
+                }
+            }
+            for j in 0..ns {
+                // With a = D^l, b = D^u, c = z^q + D^σ: H_σσ = a + b + c, β = a − b and the
+                // row's weight a + b − β²/H_σσ = (4ab + c(a + b))/H_σσ. The second form has no
+                // cancellation: near the solution a or b is huge and c tiny, and the first form
+                // would lose every digit of the (small) true weight.
+                let (a, b, c) = (ws.beta[j], ws.ws[j], ws.hss[j]);
+                let h = a + b + c;
+                ws.hss[j] = h;
+                ws.beta[j] = a - b;
+                ws.ws[j] = (4.0 * a * b + c * (a + b)) / h;
+            }
+            // Rank-one terms w_j c_j c_j^T with c_j = [C_j, D_j].
+            for (w, c, d, count) in [(&ws.wg, &st.c, &st.d, ng), (&ws.ws, &st.cs, &st.ds, ns)] {
+                for j in 0..count {
+                    let wj = w[j];
+                    if wj == 0.0 {
+                        continue;
+                    }
+                    let cx = &c[j * nx..(j + 1) * nx];
+                    let cu = &d[j * nu..(j + 1) * nu];
+                    for a in 0..nx {
+                        let wa = wj * cx[a];
+                        for b in 0..nx {
+                            ws.qt[a * nx + b] += wa * cx[b];
+                        }
+                    }
+                    for a in 0..nu {
+                        let wa = wj * cu[a];
+                        for b in 0..nx {
+                            ws.st[a * nx + b] += wa * cx[b];
+                        }
+                        for b in 0..nu {
+                            ws.rt[a * nu + b] += wa * cu[b];
+                        }
+                    }
+                }
+            }
+            // Backward Riccati step (matrices): Q^e into p, S^e into se, R^e into lr.
+            ws.p.copy_from_slice(&ws.qt);
+            ws.se.copy_from_slice(&ws.st);
+            ws.lr.copy_from_slice(&ws.rt);
+            if let Some(nw) = next.first() {
+                let nx1 = ws.nx1;
+                gemm(&nw.p, &st.a, &mut ws.pa, nx1, nx1, nx);
+                gemm(&nw.p, &st.b, &mut ws.pb, nx1, nx1, nu);
+                gemm_tn_add(&st.a, &ws.pa, &mut ws.p, nx1, nx, nx);
+                gemm_tn_add(&st.b, &ws.pa, &mut ws.se, nx1, nu, nx);
+                gemm_tn_add(&st.b, &ws.pb, &mut ws.lr, nx1, nu, nu);
+            }
+            for i in 0..nu {
+                ws.lr[i * nu + i] += REG;
+            }
+            if !cholesky(&mut ws.lr, nu) {
+                return Err(FactorFailed);
+            }
+            // K = −(R^e)^{-1} S^e, column by column (K is nu × nx).
+            for j in 0..nx {
+                for i in 0..nu {
+                    ws.kff[i] = ws.se[i * nx + j];
+                }
+                cholesky_solve(&ws.lr, nu, &mut ws.kff);
+                for i in 0..nu {
+                    ws.k[i * nx + j] = -ws.kff[i];
+                }
+            }
+            // P = Q^e + (S^e)^T K, symmetrised.
+            gemm_tn_add(&ws.se, &ws.k, &mut ws.p, nu, nx, nx);
+            for a in 0..nx {
+                for b in 0..a {
+                    let m = 0.5 * (ws.p[a * nx + b] + ws.p[b * nx + a]);
+                    ws.p[a * nx + b] = m;
+                    ws.p[b * nx + a] = m;
+                }
+            }
+        }
+        let nx0 = self.stages[0].nx;
+        if nx0 > 0 {
+            self.lp0.copy_from_slice(&self.stages[0].p);
+            for i in 0..nx0 {
+                self.lp0[i * nx0 + i] += REG;
+            }
+            if !cholesky(&mut self.lp0, nx0) {
+                return Err(FactorFailed);
+            }
+        }
+        Ok(())
+    }
+
+    /// The vector part: the direction for the current `rc` (stored per row).
+    fn direction(&mut self, ocp: &OcpQp) {
+        let n = self.stages.len();
+        // Backward: reduced gradients and the Riccati vectors.
+        for k in (0..n).rev() {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            let (nx, nu) = (ws.nx, ws.nu);
+            // ψ = (r_c + λ r_g) / t per row, into dt (scratch until the forward pass).
+            for i in 0..ws.rows.len() {
+                ws.dt[i] = (ws.rc[i] + ws.lam[i] * ws.rg[i]) / ws.t[i];
+            }
+            ws.gx.copy_from_slice(&ws.rx);
+            ws.gu.copy_from_slice(&ws.ru);
+            ws.gs.copy_from_slice(&ws.rsg);
+            scatter_rows(
+                st, &ws.rows, &ws.dt, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
+            );
+            // Eliminate the slacks: g_w −= c_j β_j g_σj / H_σσj.
+            for j in 0..ws.ns {
+                ws.cs[j] = -ws.beta[j] * ws.gs[j] / ws.hss[j];
+            }
+            gemv_t_add(&st.cs, ws.ns, nx, &ws.cs, &mut ws.gx);
+            gemv_t_add(&st.ds, ws.ns, nu, &ws.cs, &mut ws.gu);
+            // v = P_{k+1} β_k + p_{k+1}; q^e = g_x + A^T v; r^e = g_u + B^T v.
+            ws.pv.copy_from_slice(&ws.gx);
+            ws.kff.copy_from_slice(&ws.gu);
+            if let Some(nw) = next.first() {
+                ws.v.copy_from_slice(&nw.pv);
+                gemv_add(&nw.p, ws.nx1, ws.nx1, &ws.rdyn, &mut ws.v);
+                gemv_t_add(&st.a, ws.nx1, nx, &ws.v, &mut ws.pv);
+                gemv_t_add(&st.b, ws.nx1, nu, &ws.v, &mut ws.kff);
+            }
+            // k = −(R^e)^{-1} r^e; p = q^e + (S^e)^T k.
+            cholesky_solve(&ws.lr, nu, &mut ws.kff);
+            ws.kff.iter_mut().for_each(|v| *v = -*v);
+            gemv_t_add(&ws.se, nu, nx, &ws.kff, &mut ws.pv);
+        }
+        // Forward.
+        {
+            let ws = &mut self.stages[0];
+            let nx0 = ws.nx;
+            for i in 0..nx0 {
+                ws.dx[i] = -ws.pv[i];
+            }
+            if nx0 > 0 {
+                cholesky_solve(&self.lp0, nx0, &mut ws.dx);
+            }
+        }
+        for k in 0..n {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            let (nx, nu) = (ws.nx, ws.nu);
+            ws.du.copy_from_slice(&ws.kff);
+            gemv_add(&ws.k, nu, nx, &ws.dx, &mut ws.du);
+            if let Some(nw) = next.first_mut() {
+                nw.dx.copy_from_slice(&ws.rdyn);
+                gemv_add(&st.a, ws.nx1, nx, &ws.dx, &mut nw.dx);
+                gemv_add(&st.b, ws.nx1, nu, &ws.du, &mut nw.dx);
+                nw.dpi.copy_from_slice(&nw.pv);
+                gemv_add(&nw.p, ws.nx1, ws.nx1, &nw.dx, &mut nw.dpi);
+            }
+            // Slacks: Δσ = (−g_σ − β c^T Δw) / H_σσ; then Δt, Δλ per row.
+            general_values(st, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
+            for j in 0..ws.ns {
+                ws.dsg[j] = (-ws.gs[j] - ws.beta[j] * ws.sval[j]) / ws.hss[j];
+            }
+            for i in 0..ws.rows.len() {
+                let g = row_value(&ws.rows[i], &ws.dx, &ws.du, &ws.gval, &ws.sval, &ws.dsg);
+                ws.dt[i] = g + ws.rg[i];
+                ws.dlam[i] = -(ws.rc[i] + ws.lam[i] * ws.dt[i]) / ws.t[i];
+            }
+        }
+    }
+
+    /// Residual of the linearised stationarity and dynamics at the current direction, into
+    /// `ex, eu, esg, edyn`; returns its max norm. (The other two block rows hold exactly by
+    /// construction of $\Delta t$ and $\Delta\lambda$.)
+    fn linear_residual(&mut self, ocp: &OcpQp) -> f64 {
+        let n = self.stages.len();
+        let mut e = 0.0_f64;
+        for k in 0..n {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            let (nx, nu) = (ws.nx, ws.nu);
+            ws.ex.copy_from_slice(&ws.rx);
+            ws.eu.copy_from_slice(&ws.ru);
+            ws.esg.copy_from_slice(&ws.rsg);
+            gemv_add(&st.q_mat, nx, nx, &ws.dx, &mut ws.ex);
+            gemv_t_add(&st.s_mat, nu, nx, &ws.du, &mut ws.ex);
+            gemv_add(&st.r_mat, nu, nu, &ws.du, &mut ws.eu);
+            gemv_add(&st.s_mat, nu, nx, &ws.dx, &mut ws.eu);
+            for j in 0..ws.ns {
+                ws.esg[j] += st.z_quad[j] * ws.dsg[j];
+            }
+            if k > 0 {
+                for i in 0..nx {
+                    ws.ex[i] -= ws.dpi[i];
+                }
+            }
+            if let Some(nw) = next.first() {
+                gemv_t_add(&st.a, ws.nx1, nx, &nw.dpi, &mut ws.ex);
+                gemv_t_add(&st.b, ws.nx1, nu, &nw.dpi, &mut ws.eu);
+                for i in 0..ws.nx1 {
+                    ws.edyn[i] = ws.rdyn[i] - nw.dx[i];
+                }
+                gemv_add(&st.a, ws.nx1, nx, &ws.dx, &mut ws.edyn);
+                gemv_add(&st.b, ws.nx1, nu, &ws.du, &mut ws.edyn);
+                e = e.max(norm_inf(&ws.edyn));
+            }
+            for i in 0..ws.rows.len() {
+                ws.src[i] = -ws.dlam[i];
+            }
+            scatter_rows(
+                st,
+                &ws.rows,
+                &ws.src,
+                &mut ws.ex,
+                &mut ws.eu,
+                &mut ws.esg,
+                &mut ws.cg,
+                &mut ws.cs,
+            );
+            e = e
+                .max(norm_inf(&ws.ex))
+                .max(norm_inf(&ws.eu))
+                .max(norm_inf(&ws.esg));
+        }
+        e
+    }
+
+    /// One step of iterative refinement: solves the Newton system again (same factorisation)
+    /// for its own residual and adds the correction. Needed because near the solution the
+    /// barrier weights $D$ span many orders of magnitude and the Riccati recursion loses
+    /// digits to cancellation; the refined step keeps the dual residual falling with $\mu$.
+    fn refine(&mut self, ocp: &OcpQp) {
+        for ws in &mut self.stages {
+            ws.sdx.copy_from_slice(&ws.dx);
+            ws.sdu.copy_from_slice(&ws.du);
+            ws.sdsg.copy_from_slice(&ws.dsg);
+            ws.sdpi.copy_from_slice(&ws.dpi);
+            ws.sdt.copy_from_slice(&ws.dt);
+            ws.sdlam.copy_from_slice(&ws.dlam);
+            std::mem::swap(&mut ws.rx, &mut ws.ex);
+            std::mem::swap(&mut ws.ru, &mut ws.eu);
+            std::mem::swap(&mut ws.rsg, &mut ws.esg);
+            std::mem::swap(&mut ws.rdyn, &mut ws.edyn);
+            std::mem::swap(&mut ws.rg, &mut ws.srg);
+            std::mem::swap(&mut ws.rc, &mut ws.src);
+            ws.rg.iter_mut().for_each(|v| *v = 0.0);
+            ws.rc.iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.direction(ocp);
+        for ws in &mut self.stages {
+            std::mem::swap(&mut ws.rx, &mut ws.ex);
+            std::mem::swap(&mut ws.ru, &mut ws.eu);
+            std::mem::swap(&mut ws.rsg, &mut ws.esg);
+            std::mem::swap(&mut ws.rdyn, &mut ws.edyn);
+            std::mem::swap(&mut ws.rg, &mut ws.srg);
+            std::mem::swap(&mut ws.rc, &mut ws.src);
+            let add = |d: &mut [f64], s: &[f64]| d.iter_mut().zip(s).for_each(|(a, b)| *a += b);
+            add(&mut ws.dx, &ws.sdx);
+            add(&mut ws.du, &ws.sdu);
+            add(&mut ws.dsg, &ws.sdsg);
+            add(&mut ws.dpi, &ws.sdpi);
+            add(&mut ws.dt, &ws.sdt);
+            add(&mut ws.dlam, &ws.sdlam);
+        }
+    }
+
+    /// The direction for the current `rc`, refined while its linear residual is above
+    /// `tol` (at most [`REFINE_STEPS`] times).
+    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64) {
+        self.direction(ocp);
+        for _ in 0..REFINE_STEPS {
+            if self.linear_residual(ocp) <= tol {
+                break;
+            }
+            self.refine(ocp);
+        }
+    }
+
+    /// Largest step in $[0, 1]$ keeping $t$ and $\lambda$ non-negative.
+    fn max_step(&self) -> f64 {
+        let mut a = 1.0_f64;
+        for ws in &self.stages {
+            for i in 0..ws.rows.len() {
+                if ws.dt[i] < 0.0 {
+                    a = a.min(-ws.t[i] / ws.dt[i]);
+                }
+                if ws.dlam[i] < 0.0 {
+                    a = a.min(-ws.lam[i] / ws.dlam[i]);
+                }
+            }
+        }
+        a
+    }
+
+    /// $\mu$ after a step of length `a`.
+    fn mu_after(&self, a: f64) -> f64 {
+        if self.nrows == 0 {
+            return 0.0;
+        }
+        let mut s = 0.0;
+        for ws in &self.stages {
+            for i in 0..ws.rows.len() {
+                s += (ws.t[i] + a * ws.dt[i]) * (ws.lam[i] + a * ws.dlam[i]);
+            }
+        }
+        s / self.nrows as f64
+    }
+
+    fn take_step(&mut self, a: f64) {
+        for ws in &mut self.stages {
+            for (v, d) in ws.x.iter_mut().zip(&ws.dx) {
+                *v += a * d;
+            }
+            for (v, d) in ws.u.iter_mut().zip(&ws.du) {
+                *v += a * d;
+            }
+            for (v, d) in ws.sg.iter_mut().zip(&ws.dsg) {
+                *v += a * d;
+            }
+            for (v, d) in ws.pi.iter_mut().zip(&ws.dpi) {
+                *v += a * d;
+            }
+            for i in 0..ws.rows.len() {
+                ws.t[i] += a * ws.dt[i];
+                ws.lam[i] += a * ws.dlam[i];
+            }
+        }
+    }
+
+    /// Is the dual direction $(\Delta\pi, \Delta\lambda)$ a certificate of primal
+    /// infeasibility: $E^T\Delta\pi - G^T\Delta\lambda \approx 0$, $\Delta\lambda \ge 0$,
+    /// $h^T\Delta\lambda + e^T\Delta\pi > 0$ (see the module docs)?
+    fn primal_infeasible(&mut self, ocp: &OcpQp) -> bool {
+        let mut nrm = 0.0_f64;
+        for ws in &self.stages {
+            nrm = nrm.max(norm_inf(&ws.dlam)).max(norm_inf(&ws.dpi));
+        }
+        if !(nrm > 0.0 && nrm.is_finite()) {
+            return false;
+        }
+        let n = self.stages.len();
+        let (mut gap, mut res) = (0.0, 0.0_f64);
+        for k in 0..n {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            for i in 0..ws.rows.len() {
+                if ws.dlam[i] < -INF_TOL * nrm {
+                    return false;
+                }
+                gap += ws.h[i] * ws.dlam[i];
+                ws.rc[i] = -ws.dlam[i];
+            }
+            // Reuse gx/gu/gs as scratch for E^T Δπ − G^T Δλ.
+            ws.gx.iter_mut().for_each(|v| *v = 0.0);
+            ws.gu.iter_mut().for_each(|v| *v = 0.0);
+            ws.gs.iter_mut().for_each(|v| *v = 0.0);
+            if k > 0 {
+                for i in 0..ws.nx {
+                    ws.gx[i] -= ws.dpi[i];
+                }
+            }
+            if let Some(nw) = next.first() {
+                gemv_t_add(&st.a, ws.nx1, ws.nx, &nw.dpi, &mut ws.gx);
+                gemv_t_add(&st.b, ws.nx1, ws.nu, &nw.dpi, &mut ws.gu);
+                for i in 0..ws.nx1 {
+                    gap += st.b_vec[i] * nw.dpi[i];
+                }
+            }
+            scatter_rows(
+                st, &ws.rows, &ws.rc, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
+            );
+            res = res
+                .max(norm_inf(&ws.gx))
+                .max(norm_inf(&ws.gu))
+                .max(norm_inf(&ws.gs));
+        }
+        res <= INF_TOL * nrm && gap > INF_TOL * nrm
+    }
+
+    /// Is the primal direction $\Delta z$ an unbounded ray: $H\Delta z \approx 0$,
+    /// $E\Delta z \approx 0$, $G\Delta z \ge 0$, $f^T\Delta z < 0$?
+    fn dual_infeasible(&mut self, ocp: &OcpQp) -> bool {
+        let mut nrm = 0.0_f64;
+        for ws in &self.stages {
+            nrm = nrm
+                .max(norm_inf(&ws.dx))
+                .max(norm_inf(&ws.du))
+                .max(norm_inf(&ws.dsg));
+        }
+        if !(nrm > 0.0 && nrm.is_finite()) {
+            return false;
+        }
+        let tol = INF_TOL * nrm;
+        let n = self.stages.len();
+        let mut slope = 0.0;
+        for k in 0..n {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let st = &ocp.stages[k];
+            let (nx, nu) = (ws.nx, ws.nu);
+            // H Δz per stage, into gx/gu/gs.
+            ws.gx.iter_mut().for_each(|v| *v = 0.0);
+            ws.gu.iter_mut().for_each(|v| *v = 0.0);
+            gemv_add(&st.q_mat, nx, nx, &ws.dx, &mut ws.gx);
+            gemv_t_add(&st.s_mat, nu, nx, &ws.du, &mut ws.gx);
+            gemv_add(&st.r_mat, nu, nu, &ws.du, &mut ws.gu);
+            gemv_add(&st.s_mat, nu, nx, &ws.dx, &mut ws.gu);
+            for j in 0..ws.ns {
+                ws.gs[j] = st.z_quad[j] * ws.dsg[j];
+            }
+            if norm_inf(&ws.gx).max(norm_inf(&ws.gu)).max(norm_inf(&ws.gs)) > tol {
+                return false;
+            }
+            for i in 0..nx {
+                slope += st.q_vec[i] * ws.dx[i];
+            }
+            for i in 0..nu {
+                slope += st.r_vec[i] * ws.du[i];
+            }
+            for j in 0..ws.ns {
+                slope += st.z_lin[j] * ws.dsg[j];
+            }
+            if let Some(nw) = next.first() {
+                ws.v.copy_from_slice(&nw.dx);
+                ws.v.iter_mut().for_each(|v| *v = -*v);
+                gemv_add(&st.a, ws.nx1, nx, &ws.dx, &mut ws.v);
+                gemv_add(&st.b, ws.nx1, nu, &ws.du, &mut ws.v);
+                if norm_inf(&ws.v) > tol {
+                    return false;
+                }
+            }
+            general_values(st, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
+            for r in &ws.rows {
+                if row_value(r, &ws.dx, &ws.du, &ws.gval, &ws.sval, &ws.dsg) < -tol {
+                    return false;
+                }
+            }
+        }
+        slope < -tol
+    }
+
+    /// The objective at the iterate.
+    fn objective(&self, ocp: &OcpQp) -> f64 {
+        self.stages
+            .iter()
+            .zip(&ocp.stages)
+            .map(|(w, st)| st.cost(&w.x, &w.u, &w.sg))
+            .sum()
+    }
+
+    fn finite(&self) -> bool {
+        self.stages.iter().all(|ws| {
+            ws.x.iter()
+                .chain(&ws.u)
+                .chain(&ws.sg)
+                .chain(&ws.pi)
+                .chain(&ws.t)
+                .chain(&ws.lam)
+                .all(|v| v.is_finite())
+        })
+    }
+
+    /// Writes the primal solution (sparse-form layout) into `x` and the duals into `y`.
+    fn write_solution(&self, x: &mut [f64], y: &mut [f64], row_offsets: &[usize]) {
+        let mut at = 0;
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for (k, ws) in self.stages.iter().enumerate() {
+            x[at..at + ws.nx].copy_from_slice(&ws.x);
+            x[at + ws.nx..at + ws.nx + ws.nu].copy_from_slice(&ws.u);
+            x[at + ws.nx + ws.nu..at + ws.nx + ws.nu + ws.ns].copy_from_slice(&ws.sg);
+            at += ws.nx + ws.nu + ws.ns;
+            // Dynamics rows x_{k+1} − A x − B u = b carry y = −π_{k+1}.
+            if let Some(nw) = self.stages.get(k + 1) {
+                let r0 = row_offsets[k];
+                for i in 0..ws.nx1 {
+                    y[r0 + i] = -nw.pi[i];
+                }
+            }
+            for (r, &l) in ws.rows.iter().zip(&ws.lam) {
+                // OSQP's convention P z + q + A^T y = 0: the sparse row's coefficient on the
+                // row function is +1 except on σ-only / lower-soft rows, see to_qp_problem.
+                let yi = match r.kind {
+                    Kind::X | Kind::U | Kind::G => -r.sign * l,
+                    Kind::Soft if r.sign < 0.0 => l,
+                    Kind::Soft | Kind::Slack => -l,
+                };
+                y[r.csc_row] += yi;
+            }
+        }
+    }
+}
+
+/// The Riccati interior-point backend. See the [module docs](self).
+#[derive(Debug)]
+pub struct RiccatiBackend {
+    settings: QpSettings,
+    ws: Option<Workspace>,
+    row_offsets: Vec<usize>,
+    stats: QpStats,
+    /// Primal start for the next solve (sparse-form layout), when set.
+    guess: Vec<f64>,
+    has_guess: bool,
+}
+
+impl RiccatiBackend {
+    /// A backend with the given settings; nothing is allocated until the first solve.
+    ///
+    /// # Errors
+    /// [`QpError::Data`] when the settings are out of range (see [`QpSettings::validate`]).
+    pub fn new(settings: QpSettings) -> Result<Self, QpError> {
+        settings.validate()?;
+        Ok(Self {
+            settings,
+            ws: None,
+            row_offsets: Vec::new(),
+            stats: QpStats::default(),
+            guess: Vec::new(),
+            has_guess: false,
+        })
+    }
+
+    /// Starts the next solve's primal iterate at `z` (sparse-form layout, length
+    /// [`OcpQp::nvar`]); see the module docs on what warm start means here. A guess of the
+    /// wrong length is ignored at the solve (cold start).
+    pub fn set_initial_guess(&mut self, z: &[f64]) {
+        self.guess.clear();
+        self.guess.extend_from_slice(z);
+        self.has_guess = true;
+    }
+
+    /// Solves `ocp` into `out`, reusing `out`'s buffers: after the first solve of a shape,
+    /// this allocates nothing (when `out` already has the right lengths).
+    ///
+    /// # Errors
+    /// [`QpError::Dimension`]/[`QpError::Data`] from [`OcpQp::validate`]. A solve that runs
+    /// returns `Ok` and sets `out.status`.
+    pub fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
+        ocp.validate()?;
+        let start = Instant::now();
+        let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
+        if rebuild {
+            self.ws = Some(Workspace::new(ocp));
+            self.row_offsets.clear();
+            self.row_offsets
+                .extend((0..ocp.len()).map(|k| ocp.row_offset(k)));
+            self.stats.rebuilds += 1;
+        } else {
+            self.stats.updates += 1;
+        }
+        let (n, m) = (ocp.nvar(), ocp.nrow());
+        out.x.resize(n, 0.0);
+        out.y.resize(m, 0.0);
+        let ws = self.ws.as_mut().expect("workspace set up above");
+        let guess = (self.has_guess && self.guess.len() == n).then_some(&self.guess[..]);
+        ws.initialise(ocp, guess);
+        let cold_failed = guess.is_none() && ws.cold_start(ocp).is_err();
+        self.has_guess = false;
+
+        let s = &self.settings;
+        let mut scale_p = 1.0_f64;
+        let mut scale_d = 1.0_f64;
+        for (w, st) in ws.stages.iter().zip(&ocp.stages) {
+            scale_p = scale_p.max(norm_inf(&st.b_vec));
+            for &h in &w.h {
+                scale_p = scale_p.max(h.abs());
+            }
+            scale_d = scale_d
+                .max(norm_inf(&st.q_vec))
+                .max(norm_inf(&st.r_vec))
+                .max(norm_inf(&st.z_lin));
+        }
+        let tol_p = s.eps_abs + s.eps_rel * scale_p;
+        let tol_d = s.eps_abs + s.eps_rel * scale_d;
+
+        let mut status = QpStatus::MaxIterations;
+        let mut iterations = 0;
+        loop {
+            if cold_failed {
+                break;
+            }
+            let (rp, rd, cmax, mu) = ws.residuals(ocp);
+            if !(rp.is_finite() && rd.is_finite() && mu.is_finite()) {
+                status = QpStatus::NumericalError;
+                break;
+            }
+            // Complementarity relative to the objective, as clarabel's duality-gap test.
+            let close = rp <= REDUCED * tol_p && rd <= REDUCED * tol_d;
+            let tol_c = if close {
+                s.eps_abs + s.eps_rel * ws.objective(ocp).abs().max(1.0)
+            } else {
+                0.0
+            };
+            if rp <= tol_p && rd <= tol_d && cmax <= tol_c {
+                status = QpStatus::Solved;
+                break;
+            }
+            let almost = close && cmax <= REDUCED * tol_c;
+            if iterations >= s.max_iter {
+                if almost {
+                    status = QpStatus::AlmostSolved;
+                }
+                break;
+            }
+            if let Some(limit) = s.time_limit
+                && start.elapsed().as_secs_f64() > limit
+            {
+                status = QpStatus::TimeLimit;
+                break;
+            }
+            iterations += 1;
+            // Near the solution the barrier weights reach 1e15 and the recursion can lose
+            // definiteness to rounding: the current iterate is then as good as it gets.
+            if ws.factorise(ocp).is_err() {
+                status = if almost {
+                    QpStatus::AlmostSolved
+                } else {
+                    QpStatus::NumericalError
+                };
+                break;
+            }
+            // Predictor: r_c = t ∘ λ.
+            for w in &mut ws.stages {
+                for i in 0..w.rows.len() {
+                    w.rc[i] = w.t[i] * w.lam[i];
+                }
+            }
+            let tol_lin = 0.1 * tol_p.min(tol_d);
+            ws.refined_direction(ocp, tol_lin);
+            let a_aff = ws.max_step();
+            let mu_aff = ws.mu_after(a_aff);
+            let sigma = if mu > 0.0 {
+                (mu_aff / mu).clamp(0.0, 1.0).powi(3)
+            } else {
+                0.0
+            };
+            // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − σ μ.
+            for w in &mut ws.stages {
+                for i in 0..w.rows.len() {
+                    w.dt_aff[i] = w.dt[i];
+                    w.dlam_aff[i] = w.dlam[i];
+                    w.rc[i] = w.t[i] * w.lam[i] + w.dt_aff[i] * w.dlam_aff[i] - sigma * mu;
+                }
+            }
+            ws.refined_direction(ocp, tol_lin);
+            let mut a = (STEP_FRACTION * ws.max_step()).min(1.0);
+            // Safeguard: Mehrotra's second-order term can point the step where complementarity
+            // grows (seen from poor starting points: μ cycling by a factor of 10). Then take the
+            // plain centred Newton step instead.
+            if ws.mu_after(a) > mu {
+                let sigma = sigma.max(0.5);
+                for w in &mut ws.stages {
+                    for i in 0..w.rows.len() {
+                        w.rc[i] = w.t[i] * w.lam[i] - sigma * mu;
+                    }
+                }
+                ws.refined_direction(ocp, tol_lin);
+                a = (STEP_FRACTION * ws.max_step()).min(1.0);
+            }
+            // Certificates are read off the direction before it is scaled into the iterate.
+            if iterations > 2 && a < 1.0 {
+                if ws.dual_infeasible(ocp) {
+                    status = QpStatus::DualInfeasible;
+                    break;
+                }
+                if ws.primal_infeasible(ocp) {
+                    status = QpStatus::PrimalInfeasible;
+                    break;
+                }
+            }
+            ws.take_step(a);
+            if !ws.finite() {
+                status = QpStatus::NumericalError;
+                break;
+            }
+        }
+        if cold_failed {
+            status = QpStatus::NumericalError;
+        }
+        out.status = status;
+        out.iterations = iterations;
+        match status {
+            QpStatus::PrimalInfeasible | QpStatus::DualInfeasible => {
+                out.x.iter_mut().for_each(|v| *v = f64::NAN);
+                out.y.iter_mut().for_each(|v| *v = f64::NAN);
+                out.objective = if status == QpStatus::PrimalInfeasible {
+                    f64::INFINITY
+                } else {
+                    f64::NEG_INFINITY
+                };
+            }
+            _ => {
+                ws.write_solution(&mut out.x, &mut out.y, &self.row_offsets);
+                out.objective = ocp.objective(&out.x);
+            }
+        }
+        if self.settings.warm_start && status.is_usable() {
+            self.guess.clear();
+            self.guess.extend_from_slice(&out.x);
+            self.has_guess = true;
+        }
+        Ok(())
+    }
+}
+
+impl QpBackend for RiccatiBackend {
+    fn name(&self) -> &'static str {
+        "riccati"
+    }
+
+    /// Refuses: see the module docs ("Sparse input").
+    fn solve(&mut self, _problem: &QpProblem) -> Result<QpSolution, QpError> {
+        Err(QpError::Unsupported {
+            backend: "riccati",
+            what: "a generic sparse QpProblem (give it the OcpQp through solve_ocp)",
+        })
+    }
+
+    fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        let mut out = QpSolution {
+            status: QpStatus::NumericalError,
+            x: Vec::new(),
+            y: Vec::new(),
+            objective: f64::NAN,
+            iterations: 0,
+        };
+        self.solve_ocp_into(ocp, &mut out)?;
+        Ok(out)
+    }
+
+    fn stats(&self) -> QpStats {
+        self.stats
+    }
+
+    fn capabilities(&self) -> QpCapabilities {
+        QpCapabilities {
+            warm_start: false,
+            reset_warm_start: true,
+            stage_structured: true,
+            sparse: false,
+        }
+    }
+
+    fn reset_warm_start(&mut self) {
+        self.has_guess = false;
+        self.guess.clear();
+    }
+}

@@ -1,0 +1,390 @@
+//! The Riccati interior-point backend: known answers, agreement with clarabel on random
+//! stage-structured QPs, infeasible and unbounded problems, and its trait surface.
+//!
+//! Agreement, stated: both solvers at $\varepsilon = 10^{-10}$; objectives agree to
+//! $10^{-6}(1 + |f|)$ and solutions to $10^{-6}(1 + \|x\|_\infty)$ in the max norm. The
+//! problems are strictly convex ($\delta = 0.5$) with random data, so the solution is unique.
+//! An interior-point method's solution is accurate to about (complementarity tolerance) /
+//! (smallest active multiplier), so near-degenerate draws (an active row with a multiplier, or
+//! an inactive row with a distance to its bound, below $10^{-3}$, measured at clarabel's
+//! solution) are rejected rather than the tolerance loosened; the test counts how many pass.
+
+mod common;
+
+use common::{OcpDims, max_abs_diff, max_violation, random_ocp};
+use fastslow_qp::{
+    ClarabelBackend, OcpQp, OcpStage, QpBackend, QpError, QpSettings, QpStatus, RiccatiBackend,
+    backend_by_name,
+};
+use proptest::prelude::*;
+
+fn very_tight() -> QpSettings {
+    QpSettings {
+        eps_abs: 1e-10,
+        eps_rel: 1e-10,
+        max_iter: 200,
+        ..QpSettings::default()
+    }
+}
+
+fn agree(ocp: &OcpQp) -> Result<(), TestCaseError> {
+    let qp = ocp.to_qp_problem().unwrap();
+    let mut c = ClarabelBackend::new(very_tight()).unwrap();
+    let mut r = RiccatiBackend::new(very_tight()).unwrap();
+    let sc = c.solve(&qp).unwrap();
+    prop_assert_eq!(sc.status, QpStatus::Solved);
+    prop_assume!(common::strict_complementarity_margin(&qp, &sc.x, &sc.y) > 1e-3);
+    let sr = r.solve_ocp(ocp).unwrap();
+    prop_assert_eq!(
+        sr.status,
+        QpStatus::Solved,
+        "riccati after {} iterations",
+        sr.iterations
+    );
+    let f_tol = 1e-6 * (1.0 + sc.objective.abs());
+    prop_assert!(
+        (sc.objective - sr.objective).abs() <= f_tol,
+        "objective clarabel {} riccati {}",
+        sc.objective,
+        sr.objective
+    );
+    let x_scale = 1.0 + sc.x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let dx = max_abs_diff(&sc.x, &sr.x);
+    prop_assert!(dx <= 1e-6 * x_scale, "max |x_c - x_r| = {dx:e}");
+    prop_assert!(max_violation(&qp, &sr.x) <= 1e-8);
+    // Duals in the same (OSQP) convention.
+    let y_scale = 1.0 + sc.y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let dy = max_abs_diff(&sc.y, &sr.y);
+    prop_assert!(dy <= 1e-5 * y_scale, "max |y_c - y_r| = {dy:e}");
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn riccati_agrees_with_clarabel_on_random_ocps(
+        seed in any::<u64>(),
+        stages in 1usize..=40,
+        nx_max in 1usize..=6,
+        nu_max in 1usize..=3,
+    ) {
+        agree(&random_ocp(seed, OcpDims { stages, nx_max, nu_max }))?;
+    }
+}
+
+/// Some of the random problems really have active bounds, general rows and used slack (the
+/// agreement above is not only on unconstrained problems).
+#[test]
+fn random_ocps_have_active_constraints_and_slack() {
+    let (mut active, mut slack) = (0, 0);
+    for seed in 0..40 {
+        let ocp = random_ocp(
+            seed,
+            OcpDims {
+                stages: 10,
+                nx_max: 4,
+                nu_max: 3,
+            },
+        );
+        let qp = ocp.to_qp_problem().unwrap();
+        let sol = RiccatiBackend::new(very_tight())
+            .unwrap()
+            .solve_ocp(&ocp)
+            .unwrap();
+        assert_eq!(sol.status, QpStatus::Solved);
+        let az = qp.a.mul_vec(&sol.x);
+        active += (0..qp.m())
+            .filter(|&i| {
+                qp.l[i] < qp.u[i]
+                    && ((az[i] - qp.l[i]).abs() < 1e-7 || (az[i] - qp.u[i]).abs() < 1e-7)
+            })
+            .count();
+        for k in 0..ocp.len() {
+            let o = ocp.var_offsets(k);
+            slack += (0..ocp.stages[k].ns())
+                .filter(|&j| sol.x[o.s + j] > 1e-4)
+                .count();
+        }
+    }
+    assert!(active > 100, "active inequality rows: {active}");
+    assert!(slack > 20, "soft rows with slack in use: {slack}");
+}
+
+fn one_input(r: f64, rr: f64, lo: f64, hi: f64) -> OcpQp {
+    let mut s = OcpStage::new(0, 1, 0, 0, 0);
+    s.r_mat = vec![r];
+    s.r_vec = vec![rr];
+    s.lbu = vec![lo];
+    s.ubu = vec![hi];
+    OcpQp { stages: vec![s] }
+}
+
+#[test]
+fn known_answers() {
+    let mut b = RiccatiBackend::new(very_tight()).unwrap();
+    // min ½u² − u, u ≤ 0.5: u = 0.5, f = −0.375, multiplier 0.5 on the upper bound.
+    let sol = b
+        .solve_ocp(&one_input(1.0, -1.0, f64::NEG_INFINITY, 0.5))
+        .unwrap();
+    assert_eq!(sol.status, QpStatus::Solved);
+    assert!((sol.x[0] - 0.5).abs() < 1e-9, "{:?}", sol.x);
+    assert!((sol.objective + 0.375).abs() < 1e-9);
+    assert!((sol.y[0] - 0.5).abs() < 1e-8, "{:?}", sol.y);
+
+    // Two stages: x_1 = u_0, min ½u_0² + ½(x_1 − 1)²: u_0 = 0.5.
+    let mut s0 = OcpStage::new(0, 1, 1, 0, 0);
+    s0.r_mat = vec![1.0];
+    s0.b = vec![1.0];
+    let mut s1 = OcpStage::new(1, 0, 0, 0, 0);
+    s1.q_mat = vec![1.0];
+    s1.q_vec = vec![-1.0];
+    let sol = b
+        .solve_ocp(&OcpQp {
+            stages: vec![s0, s1],
+        })
+        .unwrap();
+    assert_eq!(sol.status, QpStatus::Solved);
+    assert!((sol.x[0] - 0.5).abs() < 1e-9 && (sol.x[1] - 0.5).abs() < 1e-9);
+    // The dynamics row's multiplier: y = −π_1 with π_1 = ∂/∂x_1 = x_1 − 1 = −0.5.
+    assert!((sol.y[0] - 0.5).abs() < 1e-8, "{:?}", sol.y);
+
+    // Soft: min ½u² + 0.5σ + ½σ² with u + σ ≥ 1: u = 0.75, σ = 0.25.
+    let mut s = OcpStage::new(0, 1, 0, 0, 1);
+    s.r_mat = vec![1.0];
+    s.ds = vec![1.0];
+    s.ls = vec![1.0];
+    s.z_lin = vec![0.5];
+    s.z_quad = vec![1.0];
+    let sol = b.solve_ocp(&OcpQp { stages: vec![s] }).unwrap();
+    assert_eq!(sol.status, QpStatus::Solved);
+    assert!(
+        (sol.x[0] - 0.75).abs() < 1e-9 && (sol.x[1] - 0.25).abs() < 1e-9,
+        "{:?}",
+        sol.x
+    );
+    assert!((sol.objective - (0.28125 + 0.125 + 0.03125)).abs() < 1e-9);
+
+    // An exact penalty: with z^l = 10 above the multiplier, the soft row holds exactly.
+    let mut s = OcpStage::new(0, 1, 0, 0, 1);
+    s.r_mat = vec![1.0];
+    s.ds = vec![1.0];
+    s.ls = vec![1.0];
+    s.z_lin = vec![10.0];
+    let sol = b.solve_ocp(&OcpQp { stages: vec![s] }).unwrap();
+    assert_eq!(sol.status, QpStatus::Solved);
+    assert!(
+        (sol.x[0] - 1.0).abs() < 1e-9 && sol.x[1].abs() < 1e-9,
+        "{:?}",
+        sol.x
+    );
+}
+
+/// x_1 = x_0 + u_0 with x_0, u_0 in [0, 1] cannot reach x_1 ≥ 3.
+fn infeasible() -> OcpQp {
+    let mut s0 = OcpStage::new(1, 1, 1, 0, 0);
+    s0.q_mat = vec![1.0];
+    s0.r_mat = vec![1.0];
+    s0.a = vec![1.0];
+    s0.b = vec![1.0];
+    s0.lbx = vec![0.0];
+    s0.ubx = vec![1.0];
+    s0.lbu = vec![0.0];
+    s0.ubu = vec![1.0];
+    let mut s1 = OcpStage::new(1, 0, 0, 0, 0);
+    s1.q_mat = vec![1.0];
+    s1.lbx = vec![3.0];
+    OcpQp {
+        stages: vec![s0, s1],
+    }
+}
+
+#[test]
+fn primal_infeasible_is_detected() {
+    for settings in [QpSettings::default(), very_tight()] {
+        let ocp = infeasible();
+        let sol = RiccatiBackend::new(settings)
+            .unwrap()
+            .solve_ocp(&ocp)
+            .unwrap();
+        assert_eq!(
+            sol.status,
+            QpStatus::PrimalInfeasible,
+            "{} iterations",
+            sol.iterations
+        );
+        assert!(sol.x.iter().all(|v| v.is_nan()) && sol.objective == f64::INFINITY);
+        let c = ClarabelBackend::new(settings)
+            .unwrap()
+            .solve(&ocp.to_qp_problem().unwrap())
+            .unwrap();
+        assert_eq!(c.status, QpStatus::PrimalInfeasible);
+    }
+    // Infeasible through a general row over a horizon, with the rest of the problem random.
+    let mut ocp = random_ocp(
+        7,
+        OcpDims {
+            stages: 12,
+            nx_max: 3,
+            nu_max: 2,
+        },
+    );
+    let st = &mut ocp.stages[5];
+    let (nx, nu) = (st.nx, st.nu);
+    *st = {
+        let mut s = st.clone();
+        s.c.extend(std::iter::repeat_n(0.0, nx));
+        s.d.extend((0..nu).map(|i| if i == 0 { 1.0 } else { 0.0 }));
+        s.lg.push(5.0);
+        s.ug.push(6.0);
+        s.lbu[0] = -1.0;
+        s.ubu[0] = 1.0;
+        s
+    };
+    let sol = RiccatiBackend::new(QpSettings::default())
+        .unwrap()
+        .solve_ocp(&ocp)
+        .unwrap();
+    assert_eq!(
+        sol.status,
+        QpStatus::PrimalInfeasible,
+        "{} iterations",
+        sol.iterations
+    );
+}
+
+#[test]
+fn unbounded_is_detected() {
+    // min −u, u ≥ 0, no quadratic term.
+    let ocp = one_input(0.0, -1.0, 0.0, f64::INFINITY);
+    let sol = RiccatiBackend::new(QpSettings::default())
+        .unwrap()
+        .solve_ocp(&ocp)
+        .unwrap();
+    assert_eq!(
+        sol.status,
+        QpStatus::DualInfeasible,
+        "{} iterations",
+        sol.iterations
+    );
+    assert_eq!(sol.objective, f64::NEG_INFINITY);
+    // Unbounded along a trajectory: x_1 = x_0 + u_0, cost −x_1, u_0 ∈ [0, 1], x_0 free.
+    let mut s0 = OcpStage::new(1, 1, 1, 0, 0);
+    s0.a = vec![1.0];
+    s0.b = vec![1.0];
+    s0.r_mat = vec![1.0];
+    s0.lbu = vec![0.0];
+    s0.ubu = vec![1.0];
+    s0.lbx = vec![0.0];
+    let mut s1 = OcpStage::new(1, 0, 0, 0, 0);
+    s1.q_vec = vec![-1.0];
+    let ocp = OcpQp {
+        stages: vec![s0, s1],
+    };
+    let sol = RiccatiBackend::new(QpSettings::default())
+        .unwrap()
+        .solve_ocp(&ocp)
+        .unwrap();
+    assert_eq!(
+        sol.status,
+        QpStatus::DualInfeasible,
+        "{} iterations",
+        sol.iterations
+    );
+    let c = ClarabelBackend::new(QpSettings::default())
+        .unwrap()
+        .solve(&ocp.to_qp_problem().unwrap())
+        .unwrap();
+    assert_eq!(c.status, QpStatus::DualInfeasible);
+}
+
+#[test]
+fn max_iterations_is_a_status() {
+    let ocp = random_ocp(
+        3,
+        OcpDims {
+            stages: 20,
+            nx_max: 4,
+            nu_max: 3,
+        },
+    );
+    let sol = RiccatiBackend::new(QpSettings {
+        max_iter: 2,
+        ..very_tight()
+    })
+    .unwrap()
+    .solve_ocp(&ocp)
+    .unwrap();
+    assert_eq!(sol.status, QpStatus::MaxIterations);
+    assert_eq!(sol.iterations, 2);
+    assert!(sol.x.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn trait_surface() {
+    let mut b = backend_by_name("riccati", QpSettings::default()).unwrap();
+    assert_eq!(b.name(), "riccati");
+    let caps = b.capabilities();
+    assert!(caps.stage_structured && !caps.sparse && !caps.warm_start);
+    let ocp = random_ocp(
+        1,
+        OcpDims {
+            stages: 5,
+            nx_max: 3,
+            nu_max: 2,
+        },
+    );
+    // A generic sparse problem is refused, the OcpQp is solved.
+    let e = b.solve(&ocp.to_qp_problem().unwrap()).unwrap_err();
+    assert!(matches!(e, QpError::Unsupported { .. }), "{e}");
+    assert!(b.solve_ocp(&ocp).unwrap().status.is_usable());
+    assert!(b.solve_ocp(&ocp).unwrap().status.is_usable());
+    assert_eq!(b.stats().rebuilds, 1);
+    assert_eq!(b.stats().updates, 1);
+    // The sparse backends solve the OcpQp through the default conversion.
+    for name in ["clarabel", "osqp"] {
+        let mut s = backend_by_name(name, QpSettings::default()).unwrap();
+        assert!(s.capabilities().sparse && !s.capabilities().stage_structured);
+        assert!(s.solve_ocp(&ocp).unwrap().status.is_usable());
+    }
+    assert!(
+        backend_by_name("osqp", QpSettings::default())
+            .unwrap()
+            .capabilities()
+            .warm_start
+    );
+    assert!(
+        !backend_by_name("clarabel", QpSettings::default())
+            .unwrap()
+            .capabilities()
+            .warm_start
+    );
+    // Bad problems are errors, not statuses.
+    let mut bad = ocp.clone();
+    bad.stages[0].r_vec.push(0.0);
+    assert!(b.solve_ocp(&bad).is_err());
+}
+
+/// A good primal guess (the solution of a nearby problem) saves iterations; it never changes
+/// the answer.
+#[test]
+fn initial_guess_keeps_the_answer() {
+    let ocp = random_ocp(
+        11,
+        OcpDims {
+            stages: 30,
+            nx_max: 4,
+            nu_max: 3,
+        },
+    );
+    let mut b = RiccatiBackend::new(very_tight()).unwrap();
+    let cold = b.solve_ocp(&ocp).unwrap();
+    b.set_initial_guess(&cold.x);
+    let warm = b.solve_ocp(&ocp).unwrap();
+    assert_eq!(warm.status, QpStatus::Solved);
+    eprintln!(
+        "iterations cold {}, from the solution {}",
+        cold.iterations, warm.iterations
+    );
+    assert!(max_abs_diff(&cold.x, &warm.x) < 1e-7);
+}
