@@ -18,6 +18,38 @@
 //! | 12 | $e^c_{lin} + \varsigma_k$ | $\ge -e^{c,max} + r^c\sigma^c_{k+1}$ |
 //! | 13 | $\varsigma_k$ | $\ge 0$ |
 //!
+//! # The stage-wise form (for the Riccati backend)
+//! The same QP is also written as an [`OcpQp`] with stages $j = 0 \dots N$, so that a
+//! structure-exploiting backend ([`QpCapabilities::stage_structured`](fastslow_qp::QpCapabilities))
+//! gets its stages and every backend solves one problem:
+//!
+//! | stage | state $\tilde x_j$ | input | general rows | soft rows |
+//! |---|---|---|---|---|
+//! | $0$ | none ($s_0$, $d_0$ are data) | $u_0$ | rates $u_0$ against the last command | — |
+//! | $1 \dots N-1$ | $[s_j, d_j, u_{j-1}]$ (9) | $u_j$ | rates $u_j - u_{j-1}$ | contouring of $s_j$ |
+//! | $N$ | $[s_N, d_N, u_{N-1}]$ (9) | none | — | contouring of $s_N$ |
+//!
+//! **The rate terms.** The rate cost and the rate rows couple $u_j$ with $u_{j-1}$, which a
+//! stage-wise QP (and so a Riccati recursion) cannot express between inputs of different
+//! stages. As in acados and HPIPM the state is augmented with the previous input: the dynamics
+//! carry $\tilde x_{j+1}[6..9] = u_j$, the rate cost becomes the stage cost
+//! $\tfrac12 w (u_j - \tilde x_j[6+i])^2$ (with a cross term $S_j$) and the rate rows general
+//! rows $u_j - \tilde x_j[6+i]$. The cost per Riccati step grows from $(6+3)^3$ to
+//! $(9+3)^3$, but the recursion stays exact and linear in $N$. The alternative, inputs in
+//! increments, would move the box bounds on $u$ into general rows on the state.
+//!
+//! **The slack.** The contouring rows 11-13 are the soft row of stage $j = k+1$: one slack per
+//! row shared by both sides, $z^l$ = `slack_linear`, $z^q$ = `slack_quadratic`, exactly rows
+//! 11-13.
+//!
+//! **Why two forms.** The sparse form above keeps its own layout (three fewer variables and
+//! rows per stage than [`OcpQp::to_qp_problem`] would give, since the copies $u_{j-1}$ are not
+//! variables there) so that OSQP and clarabel solve exactly the problem they solved before; it
+//! is filled by [`walk`], the stage-wise form by [`fill_ocp`] from the same
+//! [`Linearisation`], and a test checks that both describe one problem (same solution). A
+//! solution of the stage-wise form is mapped back onto the sparse layout (variables and row
+//! duals) by [`QpAssembly::solve_with`], so the controller reads one layout.
+//!
 //! # Assembly
 //! One function walks every cost and constraint term and hands each matrix entry to a sink. At
 //! construction a pattern sink records the positions (values may be zero); afterwards a value
@@ -25,7 +57,7 @@
 //! sparsity pattern never changes and a backend can update its matrices in place.
 
 use fastslow_dynamics::State;
-use fastslow_qp::{CscMatrix, QpError, QpProblem};
+use fastslow_qp::{CscMatrix, OcpQp, OcpStage, QpBackend, QpError, QpProblem, QpSolution};
 use nalgebra::{SMatrix, Vector5};
 
 /// Inputs per stage: $[v^{cmd}, \omega^{cmd}, {}^d u]$.
@@ -218,6 +250,15 @@ pub struct QpAssembly {
     problem: QpProblem,
     p_map: Vec<usize>,
     a_map: Vec<usize>,
+    /// The stage-wise form (see the module docs).
+    ocp: OcpQp,
+    /// Keep `ocp` up to date in [`QpAssembly::update`] (only a stage-structured backend reads
+    /// it; the others do not pay for filling it).
+    fill_stagewise: bool,
+    /// Sparse-layout variable $i$ is stage-wise variable `x_map[i]`.
+    x_map: Vec<usize>,
+    /// Sparse-layout row $i$ is stage-wise row `y_map[i]`.
+    y_map: Vec<usize>,
 }
 
 impl QpAssembly {
@@ -252,12 +293,55 @@ impl QpAssembly {
         };
         let p_map = sink.p.iter().map(|&(r, c, _)| locate(&p, r, c)).collect();
         let a_map = sink.a.iter().map(|&(r, c, _)| locate(&a, r, c)).collect();
-        Ok(Self {
+        let ocp = ocp_shape(horizon);
+        let (x_map, y_map) = layout_maps(&ocp, horizon);
+        let mut assembly = Self {
             horizon,
             problem: QpProblem { p, q, a, l, u },
             p_map,
             a_map,
-        })
+            ocp,
+            fill_stagewise: false,
+            x_map,
+            y_map,
+        };
+        fill_ocp(&mut assembly.ocp, settings, &lin);
+        Ok(assembly)
+    }
+
+    /// The current QP in stage-wise form (filled by [`QpAssembly::update`] when
+    /// [`QpAssembly::set_stagewise`] is on; in the untranslated variables $z$).
+    pub fn ocp(&self) -> &OcpQp {
+        &self.ocp
+    }
+
+    /// Whether [`QpAssembly::update`] also fills the stage-wise form (off by default: only a
+    /// stage-structured backend needs it).
+    pub fn set_stagewise(&mut self, on: bool) {
+        self.fill_stagewise = on;
+    }
+
+    /// Sparse-layout variable `i` as an index into the stage-wise form's variables
+    /// ([`OcpQp::var_offsets`] layout).
+    pub fn stagewise_index(&self, i: usize) -> usize {
+        self.x_map[i]
+    }
+
+    /// Solves the current QP with `backend`: the stage-wise form through
+    /// [`QpBackend::solve_ocp`] for a stage-structured backend (the solution mapped back onto the
+    /// sparse layout: `x` in [`iu`]/[`is`]/[`islack`] order, `y` per sparse row), the sparse
+    /// form through [`QpBackend::solve`] otherwise.
+    ///
+    /// # Errors
+    /// As the backend's solve.
+    pub fn solve_with(&self, backend: &mut dyn QpBackend) -> Result<QpSolution, QpError> {
+        if !backend.capabilities().stage_structured {
+            return backend.solve(&self.problem);
+        }
+        let sol = backend.solve_ocp(&self.ocp)?;
+        let x = self.x_map.iter().map(|&j| sol.x[j]).collect();
+        let y = self.y_map.iter().map(|&j| sol.y[j]).collect();
+        Ok(QpSolution { x, y, ..sol })
     }
 
     /// The current QP.
@@ -295,6 +379,9 @@ impl QpAssembly {
         );
         debug_assert_eq!(sink.p_at, self.p_map.len());
         debug_assert_eq!(sink.a_at, self.a_map.len());
+        if self.fill_stagewise {
+            fill_ocp(&mut self.ocp, settings, lin);
+        }
     }
 }
 
@@ -485,4 +572,187 @@ fn walk<S: Sink>(
 #[inline]
 fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Augmented state of stages $1 \dots N$: $[s, d, u_{prev}]$.
+const NXA: usize = NX + NU;
+
+/// The stage-wise form's dimensions (values zero; see the module docs).
+fn ocp_shape(horizon: usize) -> OcpQp {
+    let mut stages = Vec::with_capacity(horizon + 1);
+    for j in 0..=horizon {
+        let nx = if j == 0 { 0 } else { NXA };
+        let (nu, nx_next, ng) = if j < horizon { (NU, NXA, 2) } else { (0, 0, 0) };
+        let ns = usize::from(j > 0);
+        let mut st = OcpStage::new(nx, nu, nx_next, ng, ns);
+        if j < horizon {
+            // The copies u_prev ← u, the progress row, the rate rows' ±1: fixed structure.
+            for i in 0..NU {
+                st.b[(NX + i) * NU + i] = 1.0;
+            }
+            for i in 0..2 {
+                st.d[i * NU + i] = 1.0;
+                if j > 0 {
+                    st.c[i * nx + NX + i] = -1.0;
+                }
+            }
+            if j > 0 {
+                st.a[5 * nx + 5] = 1.0;
+            }
+        }
+        stages.push(st);
+    }
+    OcpQp { stages }
+}
+
+/// Maps from the sparse layout onto the stage-wise one: variables and rows.
+fn layout_maps(ocp: &OcpQp, horizon: usize) -> (Vec<usize>, Vec<usize>) {
+    let mut x_map = vec![0; NZ * horizon];
+    let mut y_map = vec![0; NR * horizon];
+    for k in 0..horizon {
+        let (o, o1) = (ocp.var_offsets(k), ocp.var_offsets(k + 1));
+        let (r, r1) = (ocp.row_blocks(k), ocp.row_blocks(k + 1));
+        for i in 0..NU {
+            x_map[iu(k, i)] = o.u + i;
+            y_map[row(k) + 6 + i] = r.box_u + i;
+        }
+        for j in 0..NX {
+            x_map[is(k, j)] = o1.x + j;
+            y_map[row(k) + j] = r.dynamics + j;
+        }
+        x_map[islack(k)] = o1.s;
+        for i in 0..2 {
+            y_map[row(k) + 9 + i] = r.general + i;
+        }
+        for t in 0..3 {
+            y_map[row(k) + 11 + t] = r1.soft + t;
+        }
+    }
+    (x_map, y_map)
+}
+
+/// Adds $v$ at $H_{ab}$ (and $H_{ba}$) of stage `st`'s Hessian over $w = [x, u]$, routed to
+/// $Q$, $S$ or $R$.
+#[inline]
+fn add_h(st: &mut OcpStage, a: usize, b: usize, v: f64) {
+    let nx = st.nx;
+    let nu = st.nu;
+    match (a < nx, b < nx) {
+        (true, true) => {
+            st.q_mat[a * nx + b] += v;
+            if a != b {
+                st.q_mat[b * nx + a] += v;
+            }
+        }
+        (false, true) => st.s_mat[(a - nx) * nx + b] += v,
+        (true, false) => st.s_mat[(b - nx) * nx + a] += v,
+        (false, false) => {
+            let (i, j) = (a - nx, b - nx);
+            st.r_mat[i * nu + j] += v;
+            if i != j {
+                st.r_mat[j * nu + i] += v;
+            }
+        }
+    }
+}
+
+/// Adds $\tfrac12 w (\mathbf c^T w_{idx} + c_0)^2$ to stage `st` ($w = [x, u]$ local indices).
+#[inline]
+fn quad_stage(st: &mut OcpStage, w: f64, idx: &[usize], coef: &[f64], c0: f64) {
+    for a in 0..idx.len() {
+        for b in a..idx.len() {
+            add_h(st, idx[a], idx[b], w * coef[a] * coef[b]);
+        }
+        let g = w * c0 * coef[a];
+        if idx[a] < st.nx {
+            st.q_vec[idx[a]] += g;
+        } else {
+            st.r_vec[idx[a] - st.nx] += g;
+        }
+    }
+}
+
+/// Writes the values of the stage-wise form from `lin`: the same terms as [`walk`], on the
+/// stages of the module docs.
+pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
+    let horizon = ocp.len() - 1;
+    let w = &st.weights;
+    for s in &mut ocp.stages {
+        s.q_mat.iter_mut().for_each(|v| *v = 0.0);
+        s.s_mat.iter_mut().for_each(|v| *v = 0.0);
+        s.r_mat.iter_mut().for_each(|v| *v = 0.0);
+        s.q_vec.iter_mut().for_each(|v| *v = 0.0);
+        s.r_vec.iter_mut().for_each(|v| *v = 0.0);
+    }
+    for k in 0..horizon {
+        let sd = &lin.stages[k];
+        let zs = &lin.z_state[k];
+        let pbar = [zs[0], zs[1], zs[5]];
+        let c_lag = sd.lag - dot3(&sd.d_lag, &pbar);
+        let c_con = sd.contouring - dot3(&sd.d_contouring, &pbar);
+        {
+            // ---- cost on s_{k+1}, the state of stage k + 1 ----
+            let sj = &mut ocp.stages[k + 1];
+            let xyd = [0, 1, 5];
+            quad_stage(sj, w.lag, &xyd, &sd.d_lag, c_lag);
+            quad_stage(sj, w.contouring, &xyd, &sd.d_contouring, c_con);
+            let c_head = -(sd.heading_ref - sd.curvature * zs[5]);
+            quad_stage(sj, w.heading, &[2, 5], &[1.0, -sd.curvature], c_head);
+            quad_stage(sj, w.speed, &[3], &[1.0], -sd.v_ref);
+            quad_stage(sj, w.turn_rate, &[4], &[1.0], -sd.omega_ref);
+            // ---- the contouring soft row on s_{k+1} (rows 11-13) ----
+            let nx = sj.nx;
+            sj.cs.iter_mut().for_each(|v| *v = 0.0);
+            for (t, &c) in xyd.iter().enumerate() {
+                sj.cs[c] = sd.d_contouring[t];
+            }
+            debug_assert_eq!(sj.cs.len(), nx);
+            sj.us[0] = st.e_c_max - sd.contour_tightening - c_con;
+            sj.ls[0] = -st.e_c_max + sd.contour_tightening - c_con;
+            sj.z_lin[0] = st.slack_linear;
+            sj.z_quad[0] = st.slack_quadratic;
+        }
+        let sk = &mut ocp.stages[k];
+        let nx = sk.nx;
+        // ---- cost on u_k: references, rates against u_{k-1} (a state from stage 1 on) ----
+        let refs = [sd.v_cmd_ref, sd.omega_cmd_ref, sd.v_ref];
+        let wref = [w.v_cmd, w.omega_cmd, w.progress];
+        let wrate = [w.v_cmd_rate, w.omega_cmd_rate, w.progress_rate];
+        for i in 0..NU {
+            quad_stage(sk, wref[i], &[nx + i], &[1.0], -refs[i]);
+            if k == 0 {
+                quad_stage(sk, wrate[i], &[nx + i], &[1.0], -lin.u_prev[i]);
+            } else {
+                quad_stage(sk, wrate[i], &[NX + i, nx + i], &[-1.0, 1.0], 0.0);
+            }
+        }
+        // ---- dynamics k → k + 1: (31), (18) and the input copies ----
+        let ubar = &lin.z_input[k];
+        let mut rhs = sd.f;
+        rhs[3] -= sd.b[(3, 0)] * ubar[0];
+        rhs[4] -= sd.b[(4, 1)] * ubar[1];
+        if k > 0 {
+            let prev = &lin.z_state[k - 1];
+            for &(j, i) in &A_PATTERN {
+                sk.a[j * nx + i] = sd.a[(j, i)];
+                rhs[j] -= sd.a[(j, i)] * prev[i];
+            }
+        }
+        for &(j, i) in &B_PATTERN {
+            sk.b[j * NU + i] = sd.b[(j, i)];
+        }
+        sk.b_vec[..5].copy_from_slice(rhs.as_slice());
+        sk.b[5 * NU + 2] = st.dt;
+        sk.b_vec[5] = if k == 0 { lin.d0 } else { 0.0 };
+        // ---- input box (rows 6-8) and rates (rows 9-10) ----
+        sk.lbu.copy_from_slice(&[-sd.v_bound, -sd.omega_bound, 0.0]);
+        sk.ubu
+            .copy_from_slice(&[sd.v_bound, sd.omega_bound, st.progress_max]);
+        let dmax = [st.dv_max, st.domega_max];
+        for (i, dm) in dmax.iter().enumerate() {
+            let centre = if k == 0 { lin.u_prev[i] } else { 0.0 };
+            sk.lg[i] = centre - dm;
+            sk.ug[i] = centre + dm;
+        }
+    }
 }

@@ -250,7 +250,8 @@ pub struct MpcConfig {
     pub slack_linear: f64,
     /// Quadratic slack penalty.
     pub slack_quadratic: f64,
-    /// QP backend name (`"osqp"` or `"clarabel"`).
+    /// QP backend name (`"osqp"`, `"clarabel"` or `"riccati"`, see
+    /// [`fastslow_qp::BACKEND_NAMES`]).
     pub backend: String,
     /// Uncertainty propagator name: `ekf`, `ekf-no-cross`, `sigma-point`, `monte-carlo`.
     pub propagator: String,

@@ -189,9 +189,11 @@ impl<P: PathReference> MpcController<P> {
             slack_quadratic: config.slack_quadratic,
         };
         let n = config.horizon;
-        let qp = QpAssembly::new(n, &settings)?;
+        let mut qp = QpAssembly::new(n, &settings)?;
         let (qp_n, qp_m) = (qp.problem().n(), qp.problem().m());
-        let shift = config.warm_start_shift && config.qp.warm_start && backend.name() == "osqp";
+        let caps = backend.capabilities();
+        qp.set_stagewise(caps.stage_structured);
+        let shift = config.warm_start_shift && config.qp.warm_start && caps.warm_start;
         let cov0 = Matrix5::from_diagonal(&nalgebra::Vector5::from_column_slice(
             &config.initial_cov_diag,
         ));
@@ -382,7 +384,7 @@ impl<P: PathReference> MpcController<P> {
             timing.assemble += t.elapsed();
 
             let t = Instant::now();
-            let result = self.backend.solve(self.qp.problem());
+            let result = self.qp.solve_with(self.backend.as_mut());
             timing.solve += t.elapsed();
             match result {
                 Ok(sol) => {

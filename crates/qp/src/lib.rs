@@ -36,7 +36,7 @@ pub mod synthetic;
 
 pub use clarabel_backend::ClarabelBackend;
 pub use csc::CscMatrix;
-pub use ocp::{OcpQp, OcpStage, StageOffsets};
+pub use ocp::{OcpQp, OcpStage, StageOffsets, StageRows};
 pub use osqp_backend::OsqpBackend;
 pub use problem::{
     INFINITE_BOUND, QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats,

@@ -203,6 +203,22 @@ pub struct OcpQp {
     pub stages: Vec<OcpStage>,
 }
 
+/// Where a stage's row blocks start in the sparse form (see the [module docs](self)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StageRows {
+    /// Dynamics rows $x_{k+1} - A_k x_k - B_k u_k = b_k$.
+    pub dynamics: usize,
+    /// State box rows.
+    pub box_x: usize,
+    /// Input box rows.
+    pub box_u: usize,
+    /// General rows.
+    pub general: usize,
+    /// Soft rows, three per soft constraint: $a - \sigma \le \overline s$,
+    /// $a + \sigma \ge \underline s$, $\sigma \ge 0$.
+    pub soft: usize,
+}
+
 /// Where a stage's variables sit in the sparse form's variable vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StageOffsets {
@@ -262,6 +278,25 @@ impl OcpQp {
             .iter()
             .map(OcpStage::nrow)
             .sum()
+    }
+
+    /// Where stage `k`'s row blocks start in the sparse form.
+    ///
+    /// # Panics
+    /// If `k` is not a stage.
+    pub fn row_blocks(&self, k: usize) -> StageRows {
+        let st = &self.stages[k];
+        let dynamics = self.row_offset(k);
+        let box_x = dynamics + st.nx_next();
+        let box_u = box_x + st.nx;
+        let general = box_u + st.nu;
+        StageRows {
+            dynamics,
+            box_x,
+            box_u,
+            general,
+            soft: general + st.ng(),
+        }
     }
 
     /// Checks dimensions and data.

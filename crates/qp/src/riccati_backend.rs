@@ -65,8 +65,8 @@
 //! - `Solved` when $\|r_e\|_\infty, \|r_g\|_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
 //!   \max(\|e\|_\infty, \|h\|_\infty, 1)$,
 //!   $\|r_d\|_\infty \le \varepsilon_{abs} + \varepsilon_{rel}\max(\|f\|_\infty, 1)$ and
-//!   $\max_i t_i \lambda_i \le \varepsilon_{abs} + \varepsilon_{rel}\max(|J(z)|, 1)$ (with
-//!   `eps_abs`, `eps_rel` from [`QpSettings`], $J$ the objective).
+//!   $\max_i t_i \lambda_i \le \varepsilon_{abs}$ (with `eps_abs`, `eps_rel` from
+//!   [`QpSettings`]).
 //! - `AlmostSolved` when the iteration limit is hit, or the factorisation breaks down near the
 //!   solution, with all three within $10^3$ times those tolerances.
 //! - `PrimalInfeasible` when the dual step $(\Delta\pi, \Delta\lambda)$, normalised to
@@ -1092,15 +1092,6 @@ impl Workspace {
         slope < -tol
     }
 
-    /// The objective at the iterate.
-    fn objective(&self, ocp: &OcpQp) -> f64 {
-        self.stages
-            .iter()
-            .zip(&ocp.stages)
-            .map(|(w, st)| st.cost(&w.x, &w.u, &w.sg))
-            .sum()
-    }
-
     fn finite(&self) -> bool {
         self.stages.iter().all(|ws| {
             ws.x.iter()
@@ -1236,13 +1227,12 @@ impl RiccatiBackend {
                 status = QpStatus::NumericalError;
                 break;
             }
-            // Complementarity relative to the objective, as clarabel's duality-gap test.
+            // Complementarity in absolute terms: an active row's slack is then at most
+            // eps_abs / λ_i, which is what bounds the solution's error. (Relative to the
+            // objective, as a duality-gap test would be, it is loose for the MPC, whose
+            // objective is dominated by a large linear progress reward.)
             let close = rp <= REDUCED * tol_p && rd <= REDUCED * tol_d;
-            let tol_c = if close {
-                s.eps_abs + s.eps_rel * ws.objective(ocp).abs().max(1.0)
-            } else {
-                0.0
-            };
+            let tol_c = s.eps_abs;
             if rp <= tol_p && rd <= tol_d && cmax <= tol_c {
                 status = QpStatus::Solved;
                 break;

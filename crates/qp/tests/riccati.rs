@@ -1,7 +1,8 @@
 //! The Riccati interior-point backend: known answers, agreement with clarabel on random
 //! stage-structured QPs, infeasible and unbounded problems, and its trait surface.
 //!
-//! Agreement, stated: both solvers at $\varepsilon = 10^{-10}$; objectives agree to
+//! Agreement, stated: clarabel at $\varepsilon = 10^{-10}$, riccati at $10^{-9}$ (see
+//! `riccati_tight`); objectives agree to
 //! $10^{-6}(1 + |f|)$ and solutions to $10^{-6}(1 + \|x\|_\infty)$ in the max norm. The
 //! problems are strictly convex ($\delta = 0.5$) with random data, so the solution is unique.
 //! An interior-point method's solution is accurate to about (complementarity tolerance) /
@@ -18,6 +19,7 @@ use fastslow_qp::{
 };
 use proptest::prelude::*;
 
+/// $10^{-10}$ for clarabel (the reference).
 fn very_tight() -> QpSettings {
     QpSettings {
         eps_abs: 1e-10,
@@ -27,10 +29,23 @@ fn very_tight() -> QpSettings {
     }
 }
 
+/// $10^{-9}$ for riccati: where an interior point in double precision still converges cleanly
+/// (at $10^{-10}$ the barrier weights reach $10^{15}$ and the last iterations can only end
+/// `AlmostSolved`). With the margin of $10^{-3}$ below, its solution error is at most about
+/// $10^{-9}/10^{-3} = 10^{-6}$... and in practice far less (the agreement is measured).
+fn riccati_tight() -> QpSettings {
+    QpSettings {
+        eps_abs: 1e-9,
+        eps_rel: 1e-9,
+        max_iter: 200,
+        ..QpSettings::default()
+    }
+}
+
 fn agree(ocp: &OcpQp) -> Result<(), TestCaseError> {
     let qp = ocp.to_qp_problem().unwrap();
     let mut c = ClarabelBackend::new(very_tight()).unwrap();
-    let mut r = RiccatiBackend::new(very_tight()).unwrap();
+    let mut r = RiccatiBackend::new(riccati_tight()).unwrap();
     let sc = c.solve(&qp).unwrap();
     prop_assert_eq!(sc.status, QpStatus::Solved);
     prop_assume!(common::strict_complementarity_margin(&qp, &sc.x, &sc.y) > 1e-3);

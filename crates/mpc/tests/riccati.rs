@@ -1,0 +1,263 @@
+//! The Riccati backend in the controller: every SQP iteration's stage-wise QP solved by
+//! riccati agrees with clarabel, the stage-wise and the sparse form are one problem, and the
+//! closed loop tracks as with OSQP.
+
+mod common;
+
+use std::sync::{Arc, Mutex};
+
+use common::{SimPlant, max_abs, rms, static_model};
+use fastslow_mpc::assembly::{AssemblySettings, QpAssembly};
+use fastslow_mpc::{MpcConfig, MpcController, run_closed_loop};
+use fastslow_qp::{
+    ClarabelBackend, OcpQp, QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution,
+    QpStatus, RiccatiBackend,
+};
+use fastslow_sim::{Course, Plant, PlantConfig};
+
+/// Riccati's settings: $10^{-9}$, where an interior point in double precision still converges
+/// cleanly (at $10^{-10}$ the barrier weights reach $10^{15}$ and the last iterations can only
+/// end `AlmostSolved`).
+fn tight() -> QpSettings {
+    QpSettings {
+        eps_abs: 1e-9,
+        eps_rel: 1e-9,
+        max_iter: 200,
+        ..QpSettings::default()
+    }
+}
+
+/// The reference solver tighter still: the MPC's objective is about $-5700$ (the progress
+/// reward), and clarabel's relative gap tolerance times that leaves the optimum's position free
+/// by about $10^{-5}$ along the well-curved progress direction at $10^{-10}$.
+fn tighter() -> QpSettings {
+    QpSettings {
+        eps_abs: 1e-11,
+        eps_rel: 1e-13,
+        max_iter: 400,
+        ..QpSettings::default()
+    }
+}
+
+/// Smallest $\max(\text{distance to the nearer bound}, |y_i|)$ over the inequality rows: how far
+/// the solution is from degenerate. Below $10^{-3}$ (in the MPC: a command within 0.1 mm/s of
+/// its tightened bound with a multiplier below $10^{-3}$) an interior point's solution is only
+/// as accurate as (complementarity tolerance) / (multiplier), for clarabel as for riccati.
+fn strict_complementarity_margin(problem: &QpProblem, x: &[f64], y: &[f64]) -> f64 {
+    let az = problem.a.mul_vec(x);
+    let mut margin = f64::INFINITY;
+    for i in 0..problem.m() {
+        let (l, u) = (problem.l[i], problem.u[i]);
+        if l == u {
+            continue;
+        }
+        let dist = (az[i] - l).min(u - az[i]);
+        if dist.is_finite() {
+            margin = margin.min(dist.max(y[i].abs()));
+        }
+    }
+    margin
+}
+
+/// The margin below which a QP counts as near-degenerate (see
+/// [`strict_complementarity_margin`]).
+const DEGENERATE: f64 = 1e-3;
+
+fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    let scale = 1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+/// What the checking backend saw.
+#[derive(Default)]
+struct Log {
+    /// Per SQP iteration: (riccati status, clarabel status, objective difference relative to
+    /// 1 + |f|, solution difference relative to 1 + ‖x‖∞, riccati iterations, strict
+    /// complementarity margin at clarabel's solution).
+    solves: Vec<(QpStatus, QpStatus, f64, f64, u32, f64)>,
+    /// The last riccati solution (stage-wise layout).
+    last: Vec<f64>,
+}
+
+/// Solves with riccati (whose answer the controller uses) and checks it against clarabel on
+/// the same OcpQp's sparse form.
+struct Checked {
+    riccati: RiccatiBackend,
+    clarabel: ClarabelBackend,
+    log: Arc<Mutex<Log>>,
+}
+
+impl QpBackend for Checked {
+    fn name(&self) -> &'static str {
+        "checked-riccati"
+    }
+    fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError> {
+        self.riccati.solve(problem)
+    }
+    fn capabilities(&self) -> QpCapabilities {
+        self.riccati.capabilities()
+    }
+    fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        let r = self.riccati.solve_ocp(ocp)?;
+        let c = self.clarabel.solve(&ocp.to_qp_problem()?)?;
+        let df = (r.objective - c.objective).abs() / (1.0 + c.objective.abs());
+        let dx = rel_diff(&r.x, &c.x);
+        let margin = strict_complementarity_margin(&ocp.to_qp_problem()?, &c.x, &c.y);
+        let mut log = self.log.lock().unwrap();
+        log.solves
+            .push((r.status, c.status, df, dx, r.iterations, margin));
+        log.last.clone_from(&r.x);
+        Ok(r)
+    }
+}
+
+/// Along a closed loop on the circle, every SQP iteration's QP: riccati and clarabel agree to
+/// 1e-6 relative (objective and solution). And after each step the sparse form the controller
+/// hands OSQP and clarabel (its last SQP iteration) has the same solution as the stage-wise form
+/// riccati solved: one problem in two layouts.
+#[test]
+fn every_sqp_iteration_agrees_with_clarabel() {
+    let course = Course::circle();
+    let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let log = Arc::new(Mutex::new(Log::default()));
+    let backend = Checked {
+        riccati: RiccatiBackend::new(tight()).unwrap(),
+        clarabel: ClarabelBackend::new(tighter()).unwrap(),
+        log: Arc::clone(&log),
+    };
+    let config = MpcConfig {
+        desired_speed: 2.0,
+        ..MpcConfig::default()
+    };
+    let horizon = config.horizon;
+    let mut mpc =
+        MpcController::with_backend(config.clone(), course.path().clone(), Box::new(backend))
+            .unwrap();
+    assert!(
+        mpc.qp_offset().is_none(),
+        "no warm-start shift for an interior point"
+    );
+    // Only the layout maps are used (they depend on the horizon alone).
+    let layout = QpAssembly::new(
+        horizon,
+        &AssemblySettings {
+            dt: config.dt,
+            weights: config.weights,
+            e_c_max: config.e_c_max,
+            dv_max: 1.0,
+            domega_max: 1.0,
+            progress_max: 1.0,
+            slack_linear: 1.0,
+            slack_quadratic: 1.0,
+        },
+    )
+    .unwrap();
+    let model = static_model();
+    let mut sparse_checked = 0;
+    let mut worst_layout: f64 = 0.0;
+    for k in 0..300 {
+        let out = mpc.step(&plant.measure(), &model).unwrap();
+        assert!(!out.fallback, "step {k}");
+        if k % 5 == 0 {
+            let sol = ClarabelBackend::new(tighter())
+                .unwrap()
+                .solve(mpc.qp())
+                .unwrap();
+            assert!(sol.status.is_usable(), "step {k}: {:?}", sol.status);
+            let last = log.lock().unwrap().last.clone();
+            let mapped: Vec<f64> = (0..sol.x.len())
+                .map(|i| last[layout.stagewise_index(i)])
+                .collect();
+            if strict_complementarity_margin(mpc.qp(), &sol.x, &sol.y) < DEGENERATE {
+                continue;
+            }
+            let d = rel_diff(&mapped, &sol.x);
+            worst_layout = worst_layout.max(d);
+            assert!(
+                d <= 1e-6,
+                "step {k}: sparse and stage-wise forms differ by {d:e}"
+            );
+            sparse_checked += 1;
+        }
+        plant.step(out.command).unwrap();
+    }
+    let log = log.lock().unwrap();
+    let (mut worst_f, mut worst_x) = (0.0f64, 0.0f64);
+    let mut iters: Vec<u32> = Vec::new();
+    let mut almost = 0;
+    let mut near_degenerate = 0;
+    for (i, &(sr, sc, df, dx, it, margin)) in log.solves.iter().enumerate() {
+        assert_eq!(sr, QpStatus::Solved, "solve {i}");
+        // The reference may end `AlmostSolved` at these tolerances (its reduced ones are still
+        // 1e-8); the agreement below is what is checked.
+        assert!(sc.is_usable(), "solve {i}: clarabel {sc:?}");
+        almost += usize::from(sc == QpStatus::AlmostSolved);
+        assert!(df <= 1e-6, "solve {i}: objective differs by {df:e}");
+        if margin < DEGENERATE {
+            // Near-degenerate: the solution is determined only to the solvers' accuracy;
+            // the objective still agrees (above), the solution is not compared.
+            near_degenerate += 1;
+            iters.push(it);
+            continue;
+        }
+        assert!(dx <= 1e-6, "solve {i}: solution differs by {dx:e}");
+        worst_f = worst_f.max(df);
+        worst_x = worst_x.max(dx);
+        iters.push(it);
+    }
+    iters.sort_unstable();
+    eprintln!(
+        "{} SQP iterations: worst objective difference {worst_f:.1e}, solution {worst_x:.1e}; \
+         sparse vs stage-wise form (every 5th step, {sparse_checked}) {worst_layout:.1e}; \
+         riccati iterations median {} max {}; clarabel almost-solved {almost}; \
+         near-degenerate (solution not compared) {near_degenerate}",
+        log.solves.len(),
+        iters[iters.len() / 2],
+        iters[iters.len() - 1]
+    );
+    assert_eq!(log.solves.len(), 900);
+    assert!(
+        sparse_checked >= 40,
+        "only {sparse_checked} sparse-form comparisons"
+    );
+    assert!(
+        near_degenerate * 10 <= log.solves.len(),
+        "{near_degenerate} of {} QPs near-degenerate: the comparison would say little",
+        log.solves.len()
+    );
+}
+
+fn circle_rms(backend: &str) -> (f64, f64, usize) {
+    let course = Course::circle();
+    let plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let mut sim = SimPlant::new(plant);
+    let config = MpcConfig {
+        backend: backend.into(),
+        desired_speed: 2.0,
+        ..MpcConfig::default()
+    };
+    let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+    let model = static_model();
+    let run = run_closed_loop(&mut mpc, &mut sim, |_| model, 600).unwrap();
+    assert!(run.finished, "{backend} finished both laps");
+    assert_eq!(run.fallbacks(), 0, "{backend}");
+    (
+        rms(&sim.true_lateral),
+        max_abs(&sim.true_lateral),
+        run.records.len(),
+    )
+}
+
+/// The closed loop with riccati tracks as with OSQP: RMS lateral error within 5 %.
+#[test]
+fn closed_loop_rms_matches_osqp() {
+    let (r, rmax, rn) = circle_rms("riccati");
+    let (o, omax, on) = circle_rms("osqp");
+    eprintln!(
+        "true lateral RMS: riccati {r:.4} (max {rmax:.3}, {rn} steps), osqp {o:.4} (max {omax:.3}, {on} steps)"
+    );
+    assert!((r - o).abs() <= 0.05 * o, "riccati {r} vs osqp {o}");
+}
