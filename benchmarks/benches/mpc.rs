@@ -4,7 +4,8 @@
 //!
 //! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
 //! warm start and the shifted initial guess are exercised as in a real run; the course restarts
-//! when it is finished. Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms
+//! when it is finished. `riccati` is the stage-wise interior point (issue #12; target
+//! ≤ 0.15 ms). Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms
 //! with osqp, ≤ 5 ms with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
 //! propagator (19 sigma points per step).
 //!
@@ -46,6 +47,7 @@ fn bench_mpc(c: &mut Criterion) {
     for (name, backend, propagator) in [
         ("osqp", "osqp", "ekf"),
         ("clarabel", "clarabel", "ekf"),
+        ("riccati", "riccati", "ekf"),
         ("osqp-sigma-point", "osqp", "sigma-point"),
     ] {
         let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();

@@ -9,10 +9,18 @@
 //! - `osqp_cold`: set up once, updated in place, warm start off (starts from zero).
 //! - `*_fresh`: a new backend per solve (set-up + factorisation + solve), to show what
 //!   updating in place saves.
+//!
+//! Group `qp_three_backends`: the three backends on one stage-structured QP
+//! (`fastslow_qp::synthetic::mpc_like_ocp`, the same problem with $x_0$ eliminated), osqp and
+//! clarabel on its sparse form (`OcpQp::to_qp_problem`), riccati on the stages, alternating
+//! with a copy with a changed linear cost as above.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use fastslow_qp::synthetic::mpc_like_qp;
-use fastslow_qp::{ClarabelBackend, OsqpBackend, QpBackend, QpProblem, QpSettings};
+use fastslow_qp::synthetic::{mpc_like_ocp, mpc_like_qp};
+use fastslow_qp::{
+    ClarabelBackend, OcpQp, OsqpBackend, QpBackend, QpProblem, QpSettings, QpSolution, QpStatus,
+    RiccatiBackend,
+};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -88,5 +96,58 @@ fn bench_qp(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_qp);
+fn ocp_pair(horizon: usize) -> [OcpQp; 2] {
+    let a = mpc_like_ocp(horizon);
+    let mut b = a.clone();
+    for st in &mut b.stages {
+        for (i, q) in st.q_vec.iter_mut().enumerate() {
+            *q += 0.05 * (0.7 * i as f64).sin();
+        }
+    }
+    [a, b]
+}
+
+fn bench_three(c: &mut Criterion) {
+    let settings = QpSettings::default();
+    let mut g = c.benchmark_group("qp_three_backends");
+    g.sample_size(20)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    for horizon in [10, 30, 60] {
+        let ocps = ocp_pair(horizon);
+        let sparse = [
+            ocps[0].to_qp_problem().unwrap(),
+            ocps[1].to_qp_problem().unwrap(),
+        ];
+        let mut turn = 0;
+        let mut b = OsqpBackend::new(settings).unwrap();
+        g.bench_with_input(BenchmarkId::new("osqp", horizon), &sparse, |bch, p| {
+            bch.iter(|| black_box(alternate(&mut b, p, &mut turn)))
+        });
+        let mut b = ClarabelBackend::new(settings).unwrap();
+        g.bench_with_input(BenchmarkId::new("clarabel", horizon), &sparse, |bch, p| {
+            bch.iter(|| black_box(alternate(&mut b, p, &mut turn)))
+        });
+        // Riccati into a caller-lent solution: the solve itself allocates nothing.
+        let mut b = RiccatiBackend::new(settings).unwrap();
+        let mut out = QpSolution {
+            status: QpStatus::NumericalError,
+            x: Vec::new(),
+            y: Vec::new(),
+            objective: 0.0,
+            iterations: 0,
+        };
+        g.bench_with_input(BenchmarkId::new("riccati", horizon), &ocps, |bch, p| {
+            bch.iter(|| {
+                turn ^= 1;
+                b.solve_ocp_into(&p[turn], &mut out).expect("valid QP");
+                assert!(out.status.is_usable(), "riccati: {:?}", out.status);
+                black_box(out.objective)
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_qp, bench_three);
 criterion_main!(benches);

@@ -1,7 +1,7 @@
 //! Where the time of a control step goes: runs the circle course at 2 m/s on the simulated
 //! Grizzly with each backend and prints the median time of each part of the step.
 //!
-//! `cargo run --release -p fastslow-mpc --example step_profile [osqp|clarabel] [eps] [steps]`
+//! `cargo run --release -p fastslow-mpc --example step_profile [osqp|clarabel|riccati] [eps] [steps]`
 
 use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
 use fastslow_mpc::{MpcConfig, MpcController, StepTiming};
@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let course = Course::circle();
     let only: Option<String> = std::env::args().nth(1);
-    for backend in ["osqp", "clarabel"] {
+    for backend in ["osqp", "clarabel", "riccati"] {
         if only.as_deref().is_some_and(|b| b != backend) {
             continue;
         }

@@ -81,20 +81,20 @@ pub(crate) fn gemv_t_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
     }
 }
 
-/// $C = A B$ with $A$ `n × k` and $B$ `k × m` (overwrites `c`, `n × m`).
+/// $C = A B$ with $A$ `n × k` and $B$ `k × m` (overwrites `c`, `n × m`). Skips the zero
+/// entries of $B$: the dynamics matrices it multiplies are mostly zero (the MPC's $A_k$ has 11
+/// of 81 entries), and the dense factor $A$ gains nothing from a test per entry.
 #[inline]
 pub(crate) fn gemm(a: &[f64], b: &[f64], c: &mut [f64], n: usize, k: usize, m: usize) {
     c[..n * m].iter_mut().for_each(|v| *v = 0.0);
-    for i in 0..n {
-        for p in 0..k {
-            let aip = a[i * k + p];
-            if aip == 0.0 {
+    for p in 0..k {
+        for j in 0..m {
+            let bpj = b[p * m + j];
+            if bpj == 0.0 {
                 continue;
             }
-            let brow = &b[p * m..(p + 1) * m];
-            let crow = &mut c[i * m..(i + 1) * m];
-            for j in 0..m {
-                crow[j] += aip * brow[j];
+            for i in 0..n {
+                c[i * m + j] += a[i * k + p] * bpj;
             }
         }
     }

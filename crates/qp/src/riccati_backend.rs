@@ -87,8 +87,12 @@
 //! old multipliers makes the first steps tiny. What carries over is the primal point: with
 //! [`RiccatiBackend::set_initial_guess`] (or, with [`QpSettings::warm_start`] on, the last
 //! usable solution) the primal iterate starts there and the slacks and multipliers start at
-//! $t = \max(G z - h, 1)$, $\lambda = 1$, as for a cold start. That saves iterations only when
-//! the guess is good; it never changes the answer. [`QpCapabilities::warm_start`] is therefore
+//! $t = \max(G z - h, 1)$, $\lambda = 1$ (a cold start instead takes its primal point, slacks
+//! and multipliers from one Newton solve of $\min \tfrac12 z^T H z + f^T z +
+//! \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's `coneqp` does). It never changes
+//! the answer, and it saves little: measured, 8 iterations per SQP iteration in the MPC closed loop with and
+//! without it, and 11 (cold) against 14 (from the solution of a neighbouring problem) on
+//! `synthetic::mpc_like_ocp(30)`. [`QpCapabilities::warm_start`] is therefore
 //! reported `false`: the MPC's warm-start shift (which moves the problem so that the previous
 //! solution stands for the new guess) is for ADMM, where the iterate is the state of the method.
 //!
@@ -121,6 +125,8 @@ const REG: f64 = 1e-10;
 const INF_TOL: f64 = 1e-7;
 /// Factor on the tolerances for `AlmostSolved` (as clarabel's reduced tolerances).
 const REDUCED: f64 = 1e3;
+/// Iterative refinement runs once $\mu$ is below this.
+const REFINE_BELOW_MU: f64 = 1e-4;
 /// Most refinement steps per Newton solve.
 const REFINE_STEPS: usize = 3;
 /// Fraction of the step to the boundary that is taken.
@@ -918,8 +924,13 @@ impl Workspace {
 
     /// The direction for the current `rc`, refined while its linear residual is above
     /// `tol` (at most [`REFINE_STEPS`] times).
-    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64) {
+    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) {
         self.direction(ocp);
+        // Far from the solution the barrier weights are moderate and the step's own error is
+        // far below the residuals it reduces: refine only once μ is small.
+        if mu > REFINE_BELOW_MU {
+            return;
+        }
         for _ in 0..REFINE_STEPS {
             if self.linear_residual(ocp) <= tol {
                 break;
@@ -1268,7 +1279,7 @@ impl RiccatiBackend {
                 }
             }
             let tol_lin = 0.1 * tol_p.min(tol_d);
-            ws.refined_direction(ocp, tol_lin);
+            ws.refined_direction(ocp, tol_lin, mu);
             let a_aff = ws.max_step();
             let mu_aff = ws.mu_after(a_aff);
             let sigma = if mu > 0.0 {
@@ -1284,7 +1295,7 @@ impl RiccatiBackend {
                     w.rc[i] = w.t[i] * w.lam[i] + w.dt_aff[i] * w.dlam_aff[i] - sigma * mu;
                 }
             }
-            ws.refined_direction(ocp, tol_lin);
+            ws.refined_direction(ocp, tol_lin, mu);
             let mut a = (STEP_FRACTION * ws.max_step()).min(1.0);
             // Safeguard: Mehrotra's second-order term can point the step where complementarity
             // grows (seen from poor starting points: μ cycling by a factor of 10). Then take the
@@ -1296,11 +1307,14 @@ impl RiccatiBackend {
                         w.rc[i] = w.t[i] * w.lam[i] - sigma * mu;
                     }
                 }
-                ws.refined_direction(ocp, tol_lin);
+                ws.refined_direction(ocp, tol_lin, mu);
                 a = (STEP_FRACTION * ws.max_step()).min(1.0);
             }
             // Certificates are read off the direction before it is scaled into the iterate.
-            if iterations > 2 && a < 1.0 {
+            // Only on a short step: on an infeasible or unbounded problem the steps shrink
+            // (the iterates run off along the certificate), and on a converging one the
+            // checks would cost two residual evaluations per iteration for nothing.
+            if iterations > 2 && a < 0.5 {
                 if ws.dual_infeasible(ocp) {
                     status = QpStatus::DualInfeasible;
                     break;

@@ -212,3 +212,105 @@ pub fn mpc_like_qp(horizon: usize) -> QpProblem {
         u,
     }
 }
+
+/// The QP of [`mpc_like_qp`] in stage-wise form: the same cost, dynamics, bounds and slackened
+/// band, with the fixed initial state eliminated (stage 0 has no state; $A_0 \hat x + c_0$ is its
+/// $b_0$), so the variables are $u_0, x_1, u_1, \sigma_1, \dots, x_N, \sigma_N$ and the optimum is
+/// that of [`mpc_like_qp`] without $x_0$ (tested).
+#[allow(clippy::needless_range_loop)] // index loops over the dense blocks, as written above
+pub fn mpc_like_ocp(horizon: usize) -> crate::ocp::OcpQp {
+    use crate::ocp::{OcpQp, OcpStage};
+    let v_ref = 1.8;
+    let curvature = 0.2;
+    let reference = |k: usize| -> [f64; NX] {
+        let t = k as f64 * DT;
+        let th = curvature * v_ref * t;
+        [
+            th.sin() / curvature,
+            (1.0 - th.cos()) / curvature,
+            th,
+            v_ref,
+            curvature * v_ref,
+            v_ref * t,
+        ]
+    };
+    let q_diag = [10.0, 10.0, 2.0, 1.0, 0.5, 0.1];
+    let q_xy = 2.0;
+    let r_diag = [0.5, 0.5, 0.1];
+    let (rho, eps_slack) = (50.0, 0.1);
+    let (tau_v, tau_w, gain) = (0.4, 0.3, 1.0);
+    let x_hat = [0.0, -0.4, -0.3, 1.0, 0.0, 0.0];
+    let (u_lo, u_hi) = ([-2.0, -1.5, 0.0], [2.0, 1.5, 3.0]);
+    let e_max = 0.25;
+    let mut stages = Vec::with_capacity(horizon + 1);
+    for k in 0..=horizon {
+        let nx = if k == 0 { 0 } else { NX };
+        let (nu, nx_next) = if k < horizon { (NU, NX) } else { (0, 0) };
+        let mut st = OcpStage::new(nx, nu, nx_next, 0, usize::from(k >= 1));
+        if k >= 1 {
+            let r = reference(k);
+            for j in 0..NX {
+                st.q_mat[j * NX + j] = 2.0 * q_diag[j];
+                st.q_vec[j] = -2.0 * q_diag[j] * r[j];
+            }
+            st.q_mat[1] = 2.0 * q_xy;
+            st.q_mat[NX] = 2.0 * q_xy;
+            st.q_vec[0] -= 2.0 * q_xy * r[1];
+            st.q_vec[1] -= 2.0 * q_xy * r[0];
+            st.lbx[3] = -1.0;
+            st.ubx[3] = 2.0;
+            let (nxv, nyv) = (-r[2].sin(), r[2].cos());
+            let d = nxv * r[0] + nyv * r[1];
+            st.cs[0] = nxv;
+            st.cs[1] = nyv;
+            st.ls[0] = d - e_max;
+            st.us[0] = d + e_max;
+            st.z_lin[0] = rho;
+            st.z_quad[0] = 2.0 * eps_slack;
+        }
+        if k < horizon {
+            for j in 0..NU {
+                st.r_mat[j * NU + j] = 2.0 * r_diag[j];
+                st.lbu[j] = u_lo[j];
+                st.ubu[j] = u_hi[j];
+            }
+            let r = reference(k);
+            let (th, v) = (r[2], r[3]);
+            let (c, s) = (th.cos(), th.sin());
+            let mut a = [[0.0; NX]; NX];
+            a[0][0] = 1.0;
+            a[0][2] = -DT * s * v;
+            a[0][3] = DT * c;
+            a[1][1] = 1.0;
+            a[1][2] = DT * c * v;
+            a[1][3] = DT * s;
+            a[2][2] = 1.0;
+            a[2][4] = DT;
+            a[3][3] = 1.0 - DT / tau_v;
+            a[4][4] = 1.0 - DT / tau_w;
+            a[5][5] = 1.0;
+            let mut b = [[0.0; NU]; NX];
+            b[3][0] = DT * gain / tau_v;
+            b[4][1] = DT * gain / tau_w;
+            b[5][2] = DT;
+            // x_{k+1} = A x_k + B u_k + c_k with c_k the affine term of mpc_like_qp's rows
+            // (there: A x + B u − x' = affine, so c = −affine).
+            let c_aff = [DT * s * v * th, -DT * c * v * th, 0.0, 0.0, 0.0, 0.0];
+            for i in 0..NX {
+                st.b_vec[i] = c_aff[i];
+                if k == 0 {
+                    st.b_vec[i] += (0..NX).map(|j| a[i][j] * x_hat[j]).sum::<f64>();
+                } else {
+                    for j in 0..NX {
+                        st.a[i * NX + j] = a[i][j];
+                    }
+                }
+                for j in 0..NU {
+                    st.b[i * NU + j] = b[i][j];
+                }
+            }
+        }
+        stages.push(st);
+    }
+    OcpQp { stages }
+}

@@ -403,3 +403,48 @@ fn initial_guess_keeps_the_answer() {
     );
     assert!(max_abs_diff(&cold.x, &warm.x) < 1e-7);
 }
+
+/// The synthetic MPC-shaped QP in stage-wise form has the optimum of its sparse original (the
+/// fixed $x_0$ eliminated), for riccati and clarabel alike.
+#[test]
+fn mpc_like_ocp_is_mpc_like_qp() {
+    for horizon in [10, 30] {
+        let sparse = fastslow_qp::synthetic::mpc_like_qp(horizon);
+        let ocp = fastslow_qp::synthetic::mpc_like_ocp(horizon);
+        let reference = ClarabelBackend::new(very_tight())
+            .unwrap()
+            .solve(&sparse)
+            .unwrap();
+        let r = RiccatiBackend::new(riccati_tight())
+            .unwrap()
+            .solve_ocp(&ocp)
+            .unwrap();
+        assert_eq!(r.status, QpStatus::Solved);
+        // mpc_like_qp orders x_k, σ_k, u_k; the OcpQp x_k, u_k, σ_k, and has no x_0.
+        let mut worst: f64 = 0.0;
+        for k in 0..=horizon {
+            let o = ocp.var_offsets(k);
+            // Sparse layout: x_0 (6), u_0 (3), then per stage k ≥ 1: x_k (6), σ_k, u_k (3).
+            let start = if k == 0 { 0 } else { 6 + 3 + (k - 1) * 10 };
+            if k >= 1 {
+                for j in 0..6 {
+                    worst = worst.max((r.x[o.x + j] - reference.x[start + j]).abs());
+                }
+                worst = worst.max((r.x[o.s] - reference.x[start + 6]).abs());
+            }
+            if k < horizon {
+                let su = if k == 0 { 6 } else { start + 7 };
+                for j in 0..3 {
+                    worst = worst.max((r.x[o.u + j] - reference.x[su + j]).abs());
+                }
+            }
+        }
+        assert!(
+            worst < 1e-6,
+            "horizon {horizon}: largest difference {worst:e}"
+        );
+        // x_0 carries no cost there: the objectives are the same number.
+        let df = (r.objective - reference.objective).abs();
+        assert!(df < 1e-6 * (1.0 + reference.objective.abs()), "{df:e}");
+    }
+}
