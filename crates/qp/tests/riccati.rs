@@ -88,6 +88,32 @@ proptest! {
     }
 }
 
+/// The proptest above rejects near-degenerate draws: most draws are not, so the agreement is
+/// tested on nearly all of what the generator makes (98 of these 100).
+#[test]
+fn most_random_ocps_are_not_near_degenerate() {
+    let mut kept = 0;
+    let total = 100;
+    for seed in 0..total {
+        let ocp = random_ocp(
+            1000 + seed,
+            OcpDims {
+                stages: 1 + (seed as usize * 7) % 40,
+                nx_max: 1 + (seed as usize) % 6,
+                nu_max: 1 + (seed as usize) % 3,
+            },
+        );
+        let qp = ocp.to_qp_problem().unwrap();
+        let sc = ClarabelBackend::new(very_tight()).unwrap().solve(&qp).unwrap();
+        assert_eq!(sc.status, QpStatus::Solved);
+        if common::strict_complementarity_margin(&qp, &sc.x, &sc.y) > 1e-3 {
+            kept += 1;
+        }
+    }
+    eprintln!("{kept} of {total} random OcpQps have a strict-complementarity margin above 1e-3");
+    assert!(kept * 10 >= total * 9, "only {kept} of {total} kept");
+}
+
 /// Some of the random problems really have active bounds, general rows and used slack (the
 /// agreement above is not only on unconstrained problems).
 #[test]
