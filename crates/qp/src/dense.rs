@@ -56,27 +56,28 @@ pub(crate) fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 /// $y \mathrel{+}= M x$ for the `rows × cols` matrix $M$.
 #[inline]
 pub(crate) fn gemv_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
-    for i in 0..rows {
-        let row = &m[i * cols..(i + 1) * cols];
-        let mut s = 0.0;
-        for j in 0..cols {
-            s += row[j] * x[j];
-        }
-        y[i] += s;
+    if cols == 0 {
+        return;
+    }
+    let x = &x[..cols];
+    for (row, yi) in m[..rows * cols].chunks_exact(cols).zip(&mut y[..rows]) {
+        *yi += row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
     }
 }
 
 /// $y \mathrel{+}= M^T x$ for the `rows × cols` matrix $M$.
 #[inline]
 pub(crate) fn gemv_t_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
-    for i in 0..rows {
-        let xi = x[i];
+    if cols == 0 {
+        return;
+    }
+    let y = &mut y[..cols];
+    for (row, &xi) in m[..rows * cols].chunks_exact(cols).zip(&x[..rows]) {
         if xi == 0.0 {
             continue;
         }
-        let row = &m[i * cols..(i + 1) * cols];
-        for j in 0..cols {
-            y[j] += row[j] * xi;
+        for (yj, a) in y.iter_mut().zip(row) {
+            *yj += a * xi;
         }
     }
 }
@@ -103,17 +104,17 @@ pub(crate) fn gemm(a: &[f64], b: &[f64], c: &mut [f64], n: usize, k: usize, m: u
 /// $C \mathrel{+}= A^T B$ with $A$ `k × n` and $B$ `k × m` (`c` is `n × m`).
 #[inline]
 pub(crate) fn gemm_tn_add(a: &[f64], b: &[f64], c: &mut [f64], k: usize, n: usize, m: usize) {
-    for p in 0..k {
-        let arow = &a[p * n..(p + 1) * n];
-        let brow = &b[p * m..(p + 1) * m];
-        for i in 0..n {
-            let api = arow[i];
+    if n == 0 || m == 0 {
+        return;
+    }
+    let c = &mut c[..n * m];
+    for (arow, brow) in a[..k * n].chunks_exact(n).zip(b[..k * m].chunks_exact(m)) {
+        for (&api, crow) in arow.iter().zip(c.chunks_exact_mut(m)) {
             if api == 0.0 {
                 continue;
             }
-            let crow = &mut c[i * m..(i + 1) * m];
-            for j in 0..m {
-                crow[j] += api * brow[j];
+            for (cj, bj) in crow.iter_mut().zip(brow) {
+                *cj += api * bj;
             }
         }
     }

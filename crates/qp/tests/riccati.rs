@@ -104,7 +104,10 @@ fn most_random_ocps_are_not_near_degenerate() {
             },
         );
         let qp = ocp.to_qp_problem().unwrap();
-        let sc = ClarabelBackend::new(very_tight()).unwrap().solve(&qp).unwrap();
+        let sc = ClarabelBackend::new(very_tight())
+            .unwrap()
+            .solve(&qp)
+            .unwrap();
         assert_eq!(sc.status, QpStatus::Solved);
         if common::strict_complementarity_margin(&qp, &sc.x, &sc.y) > 1e-3 {
             kept += 1;
