@@ -683,12 +683,19 @@ impl Workspace {
                     let cu = &d[j * nu..(j + 1) * nu];
                     for a in 0..nx {
                         let wa = wj * cx[a];
+                        // Constraint rows are mostly zero (the MPC's: 1 to 3 entries of 12).
+                        if wa == 0.0 {
+                            continue;
+                        }
                         for b in 0..nx {
                             ws.qt[a * nx + b] += wa * cx[b];
                         }
                     }
                     for a in 0..nu {
                         let wa = wj * cu[a];
+                        if wa == 0.0 {
+                            continue;
+                        }
                         for b in 0..nx {
                             ws.st[a * nx + b] += wa * cx[b];
                         }
