@@ -45,7 +45,7 @@
 //! **Why two forms.** The sparse form above keeps its own layout (three fewer variables and
 //! rows per stage than [`OcpQp::to_qp_problem`] would give, since the copies $u_{j-1}$ are not
 //! variables there) so that OSQP and clarabel solve exactly the problem they solved before; it
-//! is filled by [`walk`], the stage-wise form by [`fill_ocp`] from the same
+//! is filled by `walk`, the stage-wise form by [`fill_ocp`] from the same
 //! [`Linearisation`], and a test checks that both describe one problem (same solution). A
 //! solution of the stage-wise form is mapped back onto the sparse layout (variables and row
 //! duals) by [`QpAssembly::solve_with`], so the controller reads one layout.
@@ -672,7 +672,7 @@ fn quad_stage(st: &mut OcpStage, w: f64, idx: &[usize], coef: &[f64], c0: f64) {
     }
 }
 
-/// Writes the values of the stage-wise form from `lin`: the same terms as [`walk`], on the
+/// Writes the values of the stage-wise form from `lin`: the same terms as the sparse form's `walk`, on the
 /// stages of the module docs.
 pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
     let horizon = ocp.len() - 1;
