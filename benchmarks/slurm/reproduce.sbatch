@@ -107,7 +107,7 @@ run_merge() {
     # had just started). So wait here until no task of the array is pending or running; the
     # merge's time limit (that of a shard) bounds the wait.
     if [[ -n "${FASTSLOW_ARRAY_JOB:-}" ]] && command -v squeue >/dev/null; then
-        while left=$(squeue -h -j "${FASTSLOW_ARRAY_JOB}" -t PD,CF,R,CG,S,RQ,RS -o '%i' 2>/dev/null) &&
+        while left=$(timeout 60 squeue -h -j "${FASTSLOW_ARRAY_JOB}" -t PD,CF,R,CG,S,RQ,RS -o '%i' 2>/dev/null) &&
             [[ -n "${left}" ]]; do
             echo "waiting for shard task(s) still queued or running: $(tr '\n' ' ' <<<"${left}")"
             sleep 10
@@ -245,12 +245,15 @@ fi
 # ---- check the resources against the partition ----
 # A request no node can satisfy is accepted by sbatch and then pends forever (Reason
 # PartitionConfig) without any error; refuse it here instead.
+# Every Slurm command is bounded: an unreachable controller makes them retry for minutes.
+PARTITIONS=$(timeout 60 sinfo -h -o '%P' 2>&1) ||
+    die "sinfo cannot reach the Slurm controller: ${PARTITIONS}"
 if [[ -z "${PARTITION}" ]]; then
     # The default partition is the one sinfo marks with '*'.
-    PARTITION=$(sinfo -h -o '%P' | sed -n 's/\*$//p' | head -n 1)
+    PARTITION=$(sed -n 's/\*$//p' <<<"${PARTITIONS}" | head -n 1)
     [[ -n "${PARTITION}" ]] || die "the cluster has no default partition; pass --partition (sinfo lists them)"
 fi
-NODES=$(sinfo -h -N -p "${PARTITION}" -o '%c %m') || die "sinfo failed for partition '${PARTITION}'"
+NODES=$(timeout 60 sinfo -h -N -p "${PARTITION}" -o '%c %m') || die "sinfo failed for partition '${PARTITION}'"
 [[ -n "${NODES}" ]] || die "partition '${PARTITION}' does not exist or has no nodes (sinfo lists the partitions)"
 MAX_CPUS=$(awk '$1 > m { m = $1 } END { print m + 0 }' <<<"${NODES}")
 if [[ -z "${CPUS}" ]]; then
@@ -306,11 +309,11 @@ else
     rm -f "${LOGS}"/shard-*.done
 fi
 
-ARRAY_ID=$("${ARRAY_CMD[@]}") || die "sbatch refused the shard array"
+ARRAY_ID=$(timeout 120 "${ARRAY_CMD[@]}") || die "sbatch refused the shard array"
 ARRAY_ID="${ARRAY_ID%%;*}" # --parsable prints "id" or "id;cluster"
-MERGE_ID=$("${MERGE_CMD[@]}" --export="${MERGE_EXPORT},FASTSLOW_ARRAY_JOB=${ARRAY_ID}" \
+MERGE_ID=$(timeout 120 "${MERGE_CMD[@]}" --export="${MERGE_EXPORT},FASTSLOW_ARRAY_JOB=${ARRAY_ID}" \
     --dependency="afterany:${ARRAY_ID}" "$0") || {
-    scancel "${ARRAY_ID}" || true
+    timeout 60 scancel "${ARRAY_ID}" || true
     die "sbatch refused the merge job; the shard array ${ARRAY_ID} was cancelled"
 }
 MERGE_ID="${MERGE_ID%%;*}"

@@ -11,14 +11,17 @@
 #   3. makes one shard fail: the merge must end (not pend) with an error naming the shard; then
 #      resubmits that shard alone (--only 2, an array of one task: the shard count must come from
 #      the submission) and checks the new merge equals the unsharded run;
-#   4. checks that a refused merge (incomplete shards, or a non-empty --out) writes nothing.
+#   4. checks that a refused merge (incomplete shards, or a non-empty --out) writes nothing;
+#   5. with TEST_ALL=1 (about 2 minutes more), `reproduce all --quick` as 2 shards: the merge of
+#      several experiments writes summary.md and REPRODUCTION.md, and equals an unsharded run
+#      apart from the wall-clock step times.
 # Every wait has a timeout; the daemons it started are stopped on exit, whatever happens.
 #
 # Usage (as root, on Debian/Ubuntu, from anywhere; needs the release binary):
 #     cargo build --release -p fastslow
 #     bash benchmarks/slurm/test-local.sh
 # Environment: FASTSLOW_BIN (default target/release/fastslow of this checkout, or
-# $CARGO_TARGET_DIR/release/fastslow), TEST_TIMEOUT (seconds per wait, default 300),
+# $CARGO_TARGET_DIR/release/fastslow), TEST_TIMEOUT (seconds per wait, default 300), TEST_ALL=1,
 # KEEP=1 keeps the temporary folder (logs, results) for inspection.
 set -euo pipefail
 
@@ -258,6 +261,14 @@ grep -q "no node of partition" <<<"${msg}" || fail "unexpected refusal message: 
 echo "    refused: ${msg}"
 [[ ! -e "${WORK}/too-big" ]] || fail "the refused submission created ${WORK}/too-big"
 
+# Flags the script sets itself are refused, --dry-run submits nothing.
+if (cd "${WORK}" && FASTSLOW_BIN="${FASTSLOW_BIN}" bash "${SBATCH_SCRIPT}" --out "${WORK}/bad" "${SCENARIO}" --shard 1/2 >/dev/null 2>&1); then
+    fail "a --shard passed on to fastslow was accepted"
+fi
+(cd "${WORK}" && FASTSLOW_BIN="${FASTSLOW_BIN}" bash "${SBATCH_SCRIPT}" --dry-run --shards 3 --cpus 1 --out "${WORK}/dry" \
+    "${SCENARIO}" --quick >"${WORK}/dry-run.log" 2>&1) || fail "--dry-run failed: $(cat "${WORK}/dry-run.log")"
+[[ ! -e "${WORK}/dry" && -z "$(timeout 10 squeue -h -o %i)" ]] || fail "--dry-run submitted or wrote something"
+
 # 2. 3 shards + merge, compared with the unsharded run.
 step "2. sweep as 3 shards + merge"
 export FASTSLOW_BIN
@@ -323,5 +334,40 @@ grep -q "shard 2/3" "${WORK}/retry/slurm/shard-2-${ARRAY_ID}.out" || fail "the r
     fail "merge after the resubmission ended $(job_states "${MERGE_ID}"): $(cat "${WORK}/retry/slurm/merge-${MERGE_ID}.out")"
 same_results "${WORK}/retry/merged/tiny-sweep" "${UNSHARDED}"
 echo "    resubmitted shard ran as 2/3; merged tables equal the unsharded run"
+
+# 5 (opt-in, TEST_ALL=1, about 2 more minutes): the paper's `reproduce all --quick` as 2 shards.
+# Several experiments: the merge must also write the top-level summary.md and REPRODUCTION.md.
+# Closed-loop tables hold wall-clock step times (step_ms_*), so those columns (table.csv) and rows
+# (aggregate.csv) are left out of the comparison; everything else must be equal.
+without_timing() {
+    awk -F, -v OFS=, '
+        NR == 1 { for (i = 1; i <= NF; i++) { if ($i ~ /^step_ms_/) drop[i] = 1; if ($i == "metric") m = i } }
+        m && $m ~ /^step_ms_/ { next }
+        { line = ""; sep = ""; for (i = 1; i <= NF; i++) if (!(i in drop)) { line = line sep $i; sep = OFS }; print line }' "$1"
+}
+if [[ "${TEST_ALL:-0}" == 1 ]]; then
+    step "5. reproduce all --quick as 2 shards + merge (unsharded run alongside)"
+    timeout "${TIMEOUT}" "${FASTSLOW_BIN}" reproduce all --quick --jobs 1 --out "${WORK}/all-unsharded" \
+        >"${WORK}/all-unsharded.log" 2>&1 &
+    UNSHARDED_PID=$!
+    submit --shards 2 --cpus 1 --mem 2G --time 00:20:00 --out "${WORK}/all" all --quick
+    wait_job "${ARRAY_ID}"
+    wait_job "${MERGE_ID}"
+    wait "${UNSHARDED_PID}" || fail "unsharded reproduce all --quick failed (see ${WORK}/all-unsharded.log)"
+    [[ "$(job_states "${MERGE_ID}")" == COMPLETED ]] ||
+        fail "merge of all ended $(job_states "${MERGE_ID}"): $(cat "${WORK}/all/slurm/merge-${MERGE_ID}.out")"
+    for f in summary.md REPRODUCTION.md; do
+        [[ -s "${WORK}/all/merged/${f}" ]] || fail "the merge of several experiments wrote no ${f}"
+    done
+    for d in "${WORK}"/all-unsharded/*/; do
+        e=$(basename "${d}")
+        for f in table.csv aggregate.csv; do
+            [[ -f "${WORK}/all/merged/${e}/${f}" ]] || fail "merged ${e}/${f} missing"
+            cmp -s <(without_timing "${d}/${f}") <(without_timing "${WORK}/all/merged/${e}/${f}") ||
+                fail "merged ${e}/${f} differs from the unsharded run (timing aside)"
+        done
+    done
+    echo "    merged all --quick equals the unsharded run (step_ms_* aside); summary.md and REPRODUCTION.md written"
+fi
 
 step "all checks passed"
