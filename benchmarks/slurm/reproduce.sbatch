@@ -110,7 +110,7 @@ run_merge() {
         while left=$(timeout 60 squeue -h -j "${FASTSLOW_ARRAY_JOB}" -t PD,CF,R,CG,S,RQ,RS -o '%i' 2>/dev/null) &&
             [[ -n "${left}" ]]; do
             echo "waiting for shard task(s) still queued or running: $(tr '\n' ' ' <<<"${left}")"
-            sleep 10
+            sleep 5
         done
     fi
     for ((k = 1; k <= n; k++)); do

@@ -335,6 +335,24 @@ grep -q "shard 2/3" "${WORK}/retry/slurm/shard-2-${ARRAY_ID}.out" || fail "the r
 same_results "${WORK}/retry/merged/tiny-sweep" "${UNSHARDED}"
 echo "    resubmitted shard ran as 2/3; merged tables equal the unsharded run"
 
+# 3b. Slurm can start an afterany dependent beside the array's last task (seen here once in ~6
+# runs; also reported with Slurm 17.11 in marbl/canu#1175), so the merge waits for tasks of the
+# array still queued or running. Exercised directly: a merge started beside a running "shard".
+step "3b. a merge started while a shard task still runs must wait for it"
+SLEEPER=$(timeout 30 sbatch --parsable --cpus-per-task=1 --mem=64M --output=/dev/null --wrap 'sleep 4') ||
+    fail "could not submit the stand-in shard"
+EARLY=$(timeout 30 sbatch --parsable --cpus-per-task=1 --mem=1G --job-name=fastslow-merge \
+    --output="${WORK}/retry/slurm/early-merge-%j.out" \
+    --export="ALL,FASTSLOW_STEP=merge,FASTSLOW_SHARDS=3,FASTSLOW_OUT=${WORK}/retry,FASTSLOW_BIN=${FASTSLOW_BIN},FASTSLOW_FORCE=1,FASTSLOW_ARRAY_JOB=${SLEEPER}" \
+    "${SBATCH_SCRIPT}") || fail "could not submit the early merge"
+wait_job "${EARLY}"
+[[ "$(job_states "${EARLY}")" == COMPLETED ]] ||
+    fail "the early merge ended $(job_states "${EARLY}"): $(cat "${WORK}/retry/slurm/early-merge-${EARLY}.out")"
+grep -q "waiting for shard task" "${WORK}/retry/slurm/early-merge-${EARLY}.out" ||
+    fail "the early merge did not wait for the running shard task"
+same_results "${WORK}/retry/merged/tiny-sweep" "${UNSHARDED}"
+echo "    the early merge waited for the running task, then merged"
+
 # 5 (opt-in, TEST_ALL=1, about 2 more minutes): the paper's `reproduce all --quick` as 2 shards.
 # Several experiments: the merge must also write the top-level summary.md and REPRODUCTION.md.
 # Closed-loop tables hold wall-clock step times (step_ms_*), so those columns (table.csv) and rows
