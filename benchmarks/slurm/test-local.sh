@@ -60,7 +60,8 @@ PIDS=()
 cleanup() {
     local rc=$?
     # Jobs first (so slurmd does not leave job steps behind), then the daemons we started.
-    if [[ -n "${SLURM_CONF:-}" ]] && command -v scancel >/dev/null; then
+    # Only on our own cluster: a SLURM_CONF inherited from the caller may name a real one.
+    if [[ "${OWN_CLUSTER:-0}" == 1 ]]; then
         timeout 10 scancel --user=root >/dev/null 2>&1 || true
     fi
     local p
@@ -107,6 +108,7 @@ read -r CPUS MEM_MB < <(slurmd -C | sed -n 's/.*CPUs=\([0-9]*\).*RealMemory=\([0
 [[ -n "${CPUS}" && -n "${MEM_MB}" ]] || fail "slurmd -C did not report CPUs and RealMemory"
 
 export SLURM_CONF="${WORK}/slurm.conf"
+OWN_CLUSTER=1
 cat >"${SLURM_CONF}" <<EOF
 # Single-node test cluster of benchmarks/slurm/test-local.sh (loopback only, no accounting).
 ClusterName=fastslow-test
