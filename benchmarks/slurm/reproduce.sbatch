@@ -104,7 +104,7 @@ run_merge() {
     local k left
     # Slurm 22.05 can start an afterany dependent in the same scheduling pass that starts the
     # array's last task (seen in test-local.sh: the merge found shard 3 "not finished" while it
-    # had just started). So wait here until no task of the array is pending or running; the
+    # had just started; marbl/canu#1175 reports the same with Slurm 17.11). So wait here until no task of the array is pending or running; the
     # merge's time limit (that of a shard) bounds the wait.
     if [[ -n "${FASTSLOW_ARRAY_JOB:-}" ]] && command -v squeue >/dev/null; then
         while left=$(timeout 60 squeue -h -j "${FASTSLOW_ARRAY_JOB}" -t PD,CF,R,CG,S,RQ,RS -o '%i' 2>/dev/null) &&
