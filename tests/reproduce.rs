@@ -220,7 +220,10 @@ fn timing_quick() {
         .iter()
         .map(String::as_str)
         .collect();
-    assert_eq!(backends, ["clarabel", "osqp", "riccati"].into_iter().collect());
+    assert_eq!(
+        backends,
+        ["clarabel", "osqp", "riccati"].into_iter().collect()
+    );
     let medians = t.f64("step_ms_median").unwrap();
     assert!(medians.iter().all(|m| *m > 0.0));
     // Timing claims are about optimised code (the README's test command is `--release`); an

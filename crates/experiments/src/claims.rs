@@ -244,21 +244,6 @@ pub struct ClaimSpec {
     pub over_runs: OverRuns,
 }
 
-/// Learners a claim's document names (for `--quick`, which drops claims on removed learners).
-pub(crate) fn learners_named(claim: &toml::Table) -> Vec<String> {
-    let mut out = Vec::new();
-    for arm in ["a", "b"] {
-        match claim.get(arm).and_then(|a| a.get("learner")) {
-            Some(toml::Value::String(s)) => out.push(s.clone()),
-            Some(toml::Value::Array(v)) => {
-                out.extend(v.iter().filter_map(|x| x.as_str().map(String::from)))
-            }
-            _ => {}
-        }
-    }
-    out
-}
-
 impl ClaimSpec {
     /// Checks the claim (entry `index` of `[[claims]]`) against the scenario's learners and
     /// sweep.

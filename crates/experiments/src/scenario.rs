@@ -476,6 +476,11 @@ impl Scenario {
                 ),
             ));
         }
+        if !sweep.is_empty() {
+            // The file's own values are checked too, even where every setting overrides them: a
+            // bad value in the file is a mistake whether or not the sweep hides it.
+            check_setting(&file, &document, Vec::new())?;
+        }
         let mut settings = Vec::with_capacity(n_settings);
         for assignment in sweep.settings() {
             let mut doc = document.clone();
@@ -538,6 +543,8 @@ impl Scenario {
             |v: &[String]| toml::Value::Array(v.iter().cloned().map(toml::Value::String).collect());
         if let Some(l) = &overrides.learners {
             doc.insert("learners".into(), list(l));
+            // The quick list and the claims follow the learners in force.
+            restrict_to_learners(&mut doc, l);
         }
         if let Some(p) = &overrides.propagators {
             doc.insert("propagators".into(), list(p));
@@ -592,7 +599,6 @@ impl Scenario {
                 }
             }
             doc.remove("quick");
-            // Claims about learners that quick mode removed cannot be evaluated; keep the rest.
             let learners: Vec<String> = match doc.get("learners").and_then(|v| v.as_array()) {
                 Some(a) => a
                     .iter()
@@ -600,15 +606,7 @@ impl Scenario {
                     .collect(),
                 None => Vec::new(),
             };
-            if let Some(toml::Value::Array(claims)) = doc.get_mut("claims") {
-                claims.retain(|c| {
-                    c.as_table().is_none_or(|t| {
-                        crate::claims::learners_named(t)
-                            .iter()
-                            .all(|l| learners.contains(l))
-                    })
-                });
-            }
+            restrict_to_learners(&mut doc, &learners);
         }
         Scenario::from_document(doc, self.origin.clone(), overrides.clone())
     }
@@ -849,6 +847,47 @@ impl Scenario {
     }
 }
 
+/// Restricts the `[quick] learners` list and the claims of `doc` to `learners`: a claim's learner
+/// lists keep the learners in force, and a claim left without a learner in one of its arms is
+/// dropped (it cannot be evaluated).
+fn restrict_to_learners(doc: &mut toml::Table, learners: &[String]) {
+    let keep = |v: &toml::Value| v.as_str().is_some_and(|l| learners.iter().any(|x| x == l));
+    if let Some(toml::Value::Table(q)) = doc.get_mut("quick") {
+        if let Some(toml::Value::Array(ls)) = q.get_mut("learners") {
+            ls.retain(keep);
+        }
+        if q.get("learners")
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| a.is_empty())
+        {
+            q.remove("learners");
+        }
+    }
+    if let Some(toml::Value::Array(claims)) = doc.get_mut("claims") {
+        claims.retain_mut(|c| {
+            let Some(t) = c.as_table_mut() else {
+                return true;
+            };
+            for arm in ["a", "b"] {
+                let Some(toml::Value::Table(a)) = t.get_mut(arm) else {
+                    continue;
+                };
+                match a.get_mut("learner") {
+                    Some(toml::Value::Array(ls)) => {
+                        ls.retain(keep);
+                        if ls.is_empty() {
+                            return false;
+                        }
+                    }
+                    Some(v) if !keep(v) => return false,
+                    _ => {}
+                }
+            }
+            true
+        });
+    }
+}
+
 /// Checks the top-level keys (everything but the sections, which [`check_setting`] checks).
 fn check_top_level(file: &Path, s: &Raw) -> Result<()> {
     let bad = |field: &str, message: String| Err(bad_field(file, field, message));
@@ -1027,6 +1066,40 @@ fn check_setting(file: &Path, doc: &toml::Table, assignment: Assignment) -> Resu
         other => bad_field(file, "learner", other.to_string()),
     })?;
 
+    let plant_table = section("plant")?;
+    for (key, place) in PLANT_ELSEWHERE {
+        if plant_table.contains_key(key) {
+            return Err(bad_field(
+                file,
+                format!("plant.{key}"),
+                format!("is set by {place}"),
+            ));
+        }
+    }
+    let plant: PlantConfig = resolve_section(file, "plant", &PlantConfig::default(), plant_table)?;
+    plant.validate().map_err(|e| match e {
+        fastslow_sim::SimError::InvalidSetting {
+            name,
+            value,
+            reason,
+        } => bad_field(
+            file,
+            format!("plant.{name}"),
+            format!("{reason}, got {value}"),
+        ),
+        other => bad_field(file, "plant", other.to_string()),
+    })?;
+    if desired_speed > plant.limits.v_max {
+        return Err(bad_field(
+            file,
+            "desired_speed",
+            format!(
+                "{desired_speed} m/s is above the robot's speed limit plant.limits.v_max = {} m/s",
+                plant.limits.v_max
+            ),
+        ));
+    }
+
     let mut controller_table = section("controller")?.clone();
     for (key, place) in CONTROLLER_ELSEWHERE {
         if controller_table.contains_key(key) {
@@ -1091,40 +1164,6 @@ fn check_setting(file: &Path, doc: &toml::Table, assignment: Assignment) -> Resu
             .unwrap_or_else(|| "controller".into());
         bad_field(file, field, text)
     })?;
-
-    let plant_table = section("plant")?;
-    for (key, place) in PLANT_ELSEWHERE {
-        if plant_table.contains_key(key) {
-            return Err(bad_field(
-                file,
-                format!("plant.{key}"),
-                format!("is set by {place}"),
-            ));
-        }
-    }
-    let plant: PlantConfig = resolve_section(file, "plant", &PlantConfig::default(), plant_table)?;
-    plant.validate().map_err(|e| match e {
-        fastslow_sim::SimError::InvalidSetting {
-            name,
-            value,
-            reason,
-        } => bad_field(
-            file,
-            format!("plant.{name}"),
-            format!("{reason}, got {value}"),
-        ),
-        other => bad_field(file, "plant", other.to_string()),
-    })?;
-    if desired_speed > plant.limits.v_max {
-        return Err(bad_field(
-            file,
-            "desired_speed",
-            format!(
-                "{desired_speed} m/s is above the robot's speed limit plant.limits.v_max = {} m/s",
-                plant.limits.v_max
-            ),
-        ));
-    }
 
     let disturbance: Option<DisturbanceSpec> = match doc.get("disturbance") {
         None => None,
