@@ -368,7 +368,7 @@ impl PyNig {
         crate::guard(|| {
             each!(me, n => {
                 let d = n.mean().len();
-                if x.len() % d != 0 {
+                if !x.len().is_multiple_of(d) {
                     return Err(format!("x has {} entries, not a multiple of d = {d}", x.len()));
                 }
                 let (mut loc, mut scale2) = (Vec::new(), Vec::new());
@@ -422,6 +422,7 @@ impl PyNig {
     }
 }
 
+/// Adds this module's classes and functions to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyNig>()?;
     m.add("NIG_MAX_DIM", MAX_DIM)?;

@@ -92,6 +92,7 @@ fn default_config(kind: &str) -> PyResult<String> {
     v.map_err(crate::err)
 }
 
+/// Adds this module's classes and functions to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_config, m)?)?;
     Ok(())

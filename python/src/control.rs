@@ -138,6 +138,7 @@ impl PyController {
     }
 }
 
+/// Adds this module's classes and functions to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     Ok(())

@@ -178,7 +178,7 @@ impl PyLearner {
 
     /// Accepted past runs and total weight of the latest model, per axis (long-term learners;
     /// `None` otherwise): `((n_accepted_v, weight_v), (n_accepted_omega, weight_omega))`.
-    fn selection(&self, py: Python<'_>) -> PyResult<Option<((usize, f64), (usize, f64))>> {
+    fn selection(&self, py: Python<'_>) -> PyResult<Option<SelectionSummary>> {
         self.with(py, |l| {
             Ok(l.selection().map(|s| {
                 (
@@ -189,6 +189,9 @@ impl PyLearner {
         })
     }
 }
+
+/// Per axis `(accepted runs, total weight)`: `(v, omega)`.
+type SelectionSummary = ((usize, f64), (usize, f64));
 
 /// One evaluation row: `(run, learner, n_windows, mrmse(q25, median, q75), mrmsz(...),
 /// mean_accepted, mean_total_weight)`.
@@ -256,6 +259,7 @@ fn evaluate(
     })
 }
 
+/// Adds this module's classes and functions to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLearner>()?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;

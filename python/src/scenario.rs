@@ -211,6 +211,7 @@ fn run_scenario<'py>(
     Ok((runs_t.into_dict(py)?, steps_t.into_dict(py)?))
 }
 
+/// Adds this module's classes and functions to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add("SCENARIO_NAMES", BUILTIN_NAMES.to_vec())?;

@@ -19,7 +19,7 @@ pub struct PySimulator {
 impl PySimulator {
     fn with<T>(&self, f: impl FnOnce(&mut Plant) -> Result<T, String>) -> PyResult<T> {
         let mut g = crate::try_lock(&self.inner, "simulator")?;
-        crate::guard(|| f(&mut *g)).map_err(err)
+        crate::guard(|| f(&mut g)).map_err(err)
     }
 }
 
@@ -215,6 +215,7 @@ fn run_seed(base: u64, run: u32) -> u64 {
     fastslow_sim::run_seed(base, run)
 }
 
+/// Adds this module's classes and functions to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulator>()?;
     m.add_function(wrap_pyfunction!(run_seed, m)?)?;
