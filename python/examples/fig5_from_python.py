@@ -108,6 +108,7 @@ ax5.legend()
 for name, rs in per_run.items():
     rms = [np.sqrt(np.mean(e**2)) for _, e in rs]
     ax6.plot(range(1, len(rms) + 1), rms, marker="o", label=name)
+ax6.set_xticks(range(1, args.runs + 1))
 ax6.set_xlabel("run")
 ax6.set_ylabel("RMS lateral error (m)")
 ax6.set_title("Fig. 6: RMS per run")
