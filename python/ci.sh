@@ -28,6 +28,8 @@ if [ ! -x "$venv/bin/python" ]; then
     "$PYTHON" -m venv "$venv"
 fi
 py="$venv/bin/python"
+# The maturin build backend runs the `maturin` executable from PATH.
+export PATH="$venv/bin:$PATH"
 export PIP_DISABLE_PIP_VERSION_CHECK=1
 # The build backend and the test requirements (gymnasium: the `gym` extra; pandas and pyarrow:
 # the tables are checked to load as DataFrames and Arrow tables).
