@@ -83,8 +83,11 @@ impl PyLearner {
     /// A learner `name` with the configuration given as JSON text.
     #[new]
     fn py_new(name: String, config_json: &str) -> PyResult<Self> {
-        let cfg = config::learner_config(config_json).map_err(err)?;
-        let l = learner_by_name(&name, &cfg).map_err(err)?;
+        let l = crate::guard(|| {
+            let cfg = config::learner_config(config_json)?;
+            learner_by_name(&name, &cfg).map_err(|e| e.to_string())
+        })
+        .map_err(err)?;
         Ok(Self {
             name,
             inner: Mutex::new(l),

@@ -38,9 +38,12 @@ impl PySimulator {
     /// A plant on the built-in course `course` with the configuration given as JSON text.
     #[new]
     fn py_new(course: &str, config_json: &str) -> PyResult<Self> {
-        let course = Course::by_name(course).map_err(err)?;
-        let cfg = config::plant_config(config_json).map_err(err)?;
-        let plant = Plant::new(&course, cfg).map_err(err)?;
+        let plant = crate::guard(|| {
+            let course = Course::by_name(course).map_err(|e| e.to_string())?;
+            let cfg = config::plant_config(config_json)?;
+            Plant::new(&course, cfg).map_err(|e| e.to_string())
+        })
+        .map_err(err)?;
         Ok(Self {
             inner: Mutex::new(plant),
         })
