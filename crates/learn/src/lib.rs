@@ -26,6 +26,8 @@
 //!   vertices, whole runs.
 //! - **GP**: nominal linear mean plus an SE-ARD GP with fixed hyperparameters
 //!   ([`GpHyper`]), previous run only, at most 300 points; linearised for the controller.
+//!   Options (defaults are the paper's): ML-II hyperparameters ([`GpFit`]) and a zero or
+//!   fitted linear mean ([`GpMean`]).
 //! - **Evaluation**: EKF on $[y; \mathbf w]$ for the BLR learners (weight uncertainty included),
 //!   mean through the GP with first-order variance for the GP ([`eval`]).
 //!
@@ -42,10 +44,10 @@ pub mod selection;
 mod special;
 pub mod store;
 
-pub use config::{GpHyper, LearnerConfig, PriorConfig};
+pub use config::{GpFit, GpHyper, GpMean, LearnerConfig, PriorConfig};
 pub use error::LearnError;
 pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
-pub use gp::{Gp, GpLearner};
+pub use gp::{Gp, GpFitCounts, GpLearner};
 pub use learner::{
     ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, LEARNER_NAMES, ModelQuery,
     Predictor, learner_by_name,

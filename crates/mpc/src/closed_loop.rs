@@ -9,7 +9,7 @@ use fastslow_qp::QpStatus;
 
 use crate::controller::{ControlOutput, MpcController};
 use crate::error::MpcError;
-use crate::path_ref::PathReference;
+use fastslow_dynamics::PathGeometry;
 
 /// A plant the closed loop can drive at the controller's period.
 pub trait ClosedLoopPlant {
@@ -64,6 +64,9 @@ pub struct StepRecord {
     pub sigma_ec: f64,
     /// Contouring slack used by the plan (m).
     pub slack_used: f64,
+    /// Input bounds whose tightening (26) was relaxed in the QP behind the command
+    /// ([`ControlOutput::tightening_relaxed`]).
+    pub tightening_relaxed: u32,
     /// Status of the last QP of the step.
     pub status: QpStatus,
     /// Whether the step used the fallback.
@@ -84,6 +87,7 @@ impl StepRecord {
             e_lag: out.e_lag,
             sigma_ec: out.sigma_ec,
             slack_used: out.slack_used,
+            tightening_relaxed: out.tightening_relaxed,
             status: out.status,
             fallback: out.fallback,
             step_time: out.timing.total.as_secs_f64(),
@@ -149,6 +153,14 @@ impl ClosedLoopRun {
         self.records.iter().filter(|r| r.slack_used > 1e-3).count()
     }
 
+    /// Steps whose QP relaxed the input tightening (26) somewhere in the horizon.
+    pub fn relaxed_steps(&self) -> usize {
+        self.records
+            .iter()
+            .filter(|r| r.tightening_relaxed > 0)
+            .count()
+    }
+
     /// Median and largest control step time (s).
     pub fn step_time_median_max(&self) -> (f64, f64) {
         let mut t: Vec<f64> = self.records.iter().map(|r| r.step_time).collect();
@@ -174,7 +186,7 @@ pub fn run_closed_loop<P, Pl, F>(
     max_steps: usize,
 ) -> Result<ClosedLoopRun, MpcError>
 where
-    P: PathReference,
+    P: PathGeometry,
     Pl: ClosedLoopPlant,
     F: FnMut(&LoopContext) -> RobotModel,
 {
