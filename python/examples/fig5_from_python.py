@@ -22,7 +22,8 @@ import fastslow
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--runs", type=int, default=3, help="runs per learner (the paper: 8)")
 parser.add_argument("--out", default="fig5_from_python.png", help="figure file")
-parser.add_argument("--rust", action="store_true", help="use run_scenario('fig5') instead")
+parser.add_argument("--rust", action="store_true",
+                    help="use run_scenario('fig5') instead (3 runs with --runs <= 3, else 8)")
 args, _ = parser.parse_known_args()
 
 LEARNERS = ["static", "fast", "longterm", "fastslow"]
@@ -38,11 +39,13 @@ ICE = {"from_vertex": 100, "omega_factor": 0.5}
 t0 = time.time()
 per_run = {}  # learner -> list of (vertex, lateral_error) arrays, one per run
 if args.rust:
-    runs, steps = fastslow.run_scenario("fig5", learners=LEARNERS, runs=args.runs)
+    # fig5.toml's [quick] section keeps 3 runs; without it the paper's 8.
+    runs, steps = fastslow.run_scenario("fig5", learners=LEARNERS, quick=args.runs <= 3)
+    args.runs = int(runs["run"].max())
     for name in LEARNERS:
         per_run[name] = []
         for r in range(1, args.runs + 1):
-            m = (steps["learner"] == name) & (steps["run"] == r)
+            m = (steps["learner"] == name) & (steps["run"] == r) & (steps["replicate"] == 0)
             per_run[name].append((steps["vertex"][m], steps["lateral_error"][m]))
 else:
     for name in LEARNERS:

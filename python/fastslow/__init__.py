@@ -722,6 +722,26 @@ class Controller:
         """Forget the previous plan, the progress and the last command (a new run)."""
         self._inner.reset()
 
+    @property
+    def rti(self) -> bool:
+        """Whether the controller runs as a real-time iteration (config key ``rti``): then call
+        :meth:`prepare` before each measurement arrives."""
+        return self._inner.rti
+
+    def warm_up(self, start: ArrayLike, model: Model) -> None:
+        """Set the solver up and make an initial plan from the robot at rest at ``start``
+        (its measured state) before the first step of a run, as ``fastslow run`` does after each
+        :meth:`reset`: the first steps then start from a plan instead of a cold guess."""
+        m = _floats(start, "start", 1)
+        if m.shape != (5,):
+            raise FastslowError(f"start: expected shape (5,), got {m.shape}")
+        self._inner.warm_up(m.tolist(), _model_tuple(model))
+
+    def prepare(self, model: Model) -> None:
+        """The preparation phase of the next step (with ``rti``), before the measurement
+        arrives; :meth:`step` then runs the feedback phase."""
+        self._inner.prepare(_model_tuple(model))
+
     def set_last_command(self, v_cmd: float, omega_cmd: float) -> None:
         """The command applied last (the first input-rate constraint is taken against it)."""
         self._inner.set_last_command(float(v_cmd), float(omega_cmd))
@@ -784,8 +804,10 @@ def run_closed_loop(
     """One run of ``learner`` inside ``controller`` on ``simulator``, step by step — the loop of
     ``fastslow run`` (``crates/experiments/src/drive.rs``), written with this package's API.
 
-    Each step: measure; give the learner the previous transition; ask it for the model of the
-    upcoming section; solve the MPC; apply the command. The caller resets the simulator and the
+    After the controller's reset it is warmed up from the robot at rest with the static prior's
+    model. Each step: (with ``rti``, prepare with the last model;) measure; give the learner the
+    previous transition; ask it for the model of the upcoming section; solve the MPC; apply the
+    command. The caller resets the simulator and the
     learner's runs are bracketed here (``start_run`` / ``finish_run``); the controller is reset.
     A learner error makes that step use the static prior's model (counted in ``learner_fallback``).
 
@@ -798,7 +820,11 @@ def run_closed_loop(
     static = Learner("static").model()
     upcoming = upcoming_vertices(desired_speed, controller.horizon, simulator.vertex_spacing)
     controller.reset()
+    start = simulator.measurement
+    if np.all(np.isfinite(start)):
+        controller.warm_up(start, static)
     learner.start_run()
+    last_model = static
     cols: Dict[str, list] = {k: [] for k in (
         "k", "t", "vertex", "lateral_error", "x_true", "y_true", "speed_true", "v_cmd",
         "omega_cmd", "x", "y", "theta", "v", "omega", "sigma_ec", "slack", "qp_status",
@@ -807,6 +833,8 @@ def run_closed_loop(
     for k in range(max_steps):
         if simulator.finished:
             break
+        if controller.rti:
+            controller.prepare(last_model)
         m = simulator.measurement
         vertex = simulator.vertex
         fell_back = False
@@ -820,6 +848,7 @@ def run_closed_loop(
             model = learner.model(vertex=vertex, upcoming=upcoming)
         except FastslowError:
             model, fell_back = static, True
+        last_model = model
         out = controller.step(m, model)
         t = simulator.time
         simulator.step(out["command"][0], out["command"][1])
@@ -932,7 +961,6 @@ def run_scenario(
     learners: Optional[Iterable[str]] = None,
     quick: bool = False,
     seed: Optional[int] = None,
-    runs: Optional[int] = None,
 ) -> Tuple[Table, Table]:
     """Run a closed-loop (or timing) scenario as ``fastslow run`` does.
 
@@ -942,7 +970,6 @@ def run_scenario(
         learners: learners instead of the scenario's.
         quick: apply the scenario's ``[quick]`` reductions.
         seed: base seed instead of the scenario's.
-        runs: keep only the first ``runs`` runs.
 
     Returns:
         ``(runs, steps)``: two tables (dicts of numpy columns). ``runs`` has one row per unit
@@ -950,7 +977,7 @@ def run_scenario(
         ``config``, ``plant_seed``, ``unit_seed`` (as text: exact 64-bit seeds), ``steps``,
         ``finished``, ``rms_lateral``, ``max_lateral``, ``mean_speed``, ``slack_steps``,
         ``fallbacks``, ``learner_fallbacks``. ``steps`` has one row per control step: ``unit``,
-        ``learner``, ``run``, ``k``, ``t``, ``vertex``, ``lateral_error`` (true, after the
+        ``learner``, ``replicate``, ``run``, ``k``, ``t``, ``vertex``, ``lateral_error`` (true, after the
         step), ``x_true``, ``y_true``, ``speed_true``, ``v_cmd``, ``omega_cmd``, measured
         ``x``, ``y``, ``theta``, ``v``, ``omega``, ``sigma_ec``, ``slack``, ``qp_status``,
         ``fallback``, ``step_time`` (s).
@@ -968,7 +995,6 @@ def run_scenario(
         None if learners is None else [str(x) for x in learners],
         bool(quick),
         None if seed is None else int(seed),
-        None if runs is None else int(runs),
     )
     return _table(r), _table(s)
 

@@ -69,6 +69,33 @@ impl PyController {
         Ok(())
     }
 
+    /// Set the solver up and make an initial plan from the robot at rest at `start` before the
+    /// first measurement of a run (as `fastslow run` does after each reset).
+    fn warm_up(&self, py: Python<'_>, start: [f64; 5], model: ModelTuple) -> PyResult<()> {
+        let model = robot_model(&model).map_err(err)?;
+        let s = State::from_column_slice(&start);
+        let mut g = crate::try_lock(&self.inner, "controller")?;
+        let mpc: &mut MpcController = &mut g;
+        detached(py, move || {
+            mpc.warm_up(&s, &model).map_err(|e| e.to_string())
+        })
+    }
+
+    /// The preparation phase of the next step (real-time iteration, `rti = true`), before the
+    /// measurement arrives; `step` then does the feedback phase.
+    fn prepare(&self, py: Python<'_>, model: ModelTuple) -> PyResult<()> {
+        let model = robot_model(&model).map_err(err)?;
+        let mut g = crate::try_lock(&self.inner, "controller")?;
+        let mpc: &mut MpcController = &mut g;
+        detached(py, move || mpc.prepare(&model).map_err(|e| e.to_string()))
+    }
+
+    /// Whether the controller runs as a real-time iteration (`rti`).
+    #[getter]
+    fn rti(&self) -> PyResult<bool> {
+        Ok(crate::try_lock(&self.inner, "controller")?.config().rti)
+    }
+
     /// Horizon length N (steps).
     #[getter]
     fn horizon(&self) -> PyResult<usize> {
@@ -110,6 +137,7 @@ impl PyController {
         )?;
         d.set_item("iterations", out.iterations.clone())?;
         d.set_item("slack", out.slack_used)?;
+        d.set_item("tightening_relaxed", out.tightening_relaxed)?;
         d.set_item("sigma_ec", out.sigma_ec)?;
         d.set_item("sigma_ec_max", out.sigma_ec_max)?;
         d.set_item("e_c", out.e_c)?;

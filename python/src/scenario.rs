@@ -7,7 +7,7 @@ use std::path::Path;
 use fastslow_experiments::Scenario;
 use fastslow_experiments::closed_loop::ClosedLoopUnit;
 use fastslow_experiments::drive::run_closed_loop_unit;
-use fastslow_experiments::scenario::{BUILTIN_NAMES, Kind};
+use fastslow_experiments::scenario::{BUILTIN_NAMES, Kind, Overrides};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -134,6 +134,10 @@ fn tables(
             let s = &r.steps;
             steps.s("unit", std::iter::repeat_n(spec.id.clone(), n));
             steps.s("learner", std::iter::repeat_n(unit.learner.clone(), n));
+            steps.i(
+                "replicate",
+                std::iter::repeat_n(i64::from(spec.replicate), n),
+            );
             steps.i("run", std::iter::repeat_n(i64::from(r.run), n));
             steps.i("k", 0..n as i64);
             steps.f("t", s.t.iter().copied());
@@ -159,41 +163,28 @@ fn tables(
     (runs, steps)
 }
 
-/// Runs a closed-loop or timing scenario (a file or a built-in name) and returns the per-run
-/// and per-step tables as dicts of columns.
+/// Runs a closed-loop or timing scenario (a file or a built-in name) with the overrides of
+/// `fastslow run` (`--learner`, `--seed`, `--quick`) and returns the per-run and per-step
+/// tables as dicts of columns.
 #[pyfunction]
-#[pyo3(signature = (scenario, learners=None, quick=false, seed=None, runs=None))]
+#[pyo3(signature = (scenario, learners=None, quick=false, seed=None))]
 fn run_scenario<'py>(
     py: Python<'py>,
     scenario: &str,
     learners: Option<Vec<String>>,
     quick: bool,
     seed: Option<u64>,
-    runs: Option<u32>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let scenario = scenario.to_string();
     let (runs_t, steps_t) = detached(py, move || {
-        let mut s = load(&scenario)?;
-        if quick {
-            s = s.quick().map_err(|e| e.to_string())?;
-        }
-        if let Some(l) = learners {
-            s.learners = l;
-        }
-        if let Some(seed) = seed {
-            s.seeds.base = seed;
-        }
-        if let Some(r) = runs {
-            if r == 0 || r > s.runs {
-                return Err(format!("runs must be in 1..={}, got {r}", s.runs));
-            }
-            // Keep the first `r` runs' configurations (what `[quick] runs` does).
-            s.quick = Default::default();
-            s.quick.runs = Some(r);
-            s = s.quick().map_err(|e| e.to_string())?;
-        }
-        s.validate(Path::new(&format!("scenario {}", s.name)))
-            .map_err(|e| e.to_string())?;
+        let base = load(&scenario)?;
+        let overrides = Overrides {
+            learners,
+            seed,
+            quick,
+            ..Overrides::default()
+        };
+        let s = base.with_overrides(&overrides).map_err(|e| e.to_string())?;
         if s.kind == Kind::Predictive {
             return Err(format!(
                 "scenario `{}` is `predictive`: run_scenario runs closed-loop and timing \

@@ -25,7 +25,6 @@ replicates = 1
 learners = ["fastslow"]
 propagators = ["ekf"]
 backends = ["osqp"]
-horizon_s = 3.0
 axis = "omega"
 timing_steps = 0
 
@@ -39,6 +38,9 @@ config = "nominal"
 [disturbance]
 factor = 0.5
 from_vertex = 100
+
+[controller]
+horizon_s = 3.0
 """
 
 

@@ -73,4 +73,4 @@ def test_bad_step_inputs_raise_and_leave_objects_usable():
 
 def test_predictive_scenario_is_refused():
     with pytest.raises(FastslowError, match="predictive"):
-        fastslow.run_scenario("fig4", runs=1)
+        fastslow.run_scenario("fig4", quick=True)
