@@ -17,6 +17,16 @@
 //!
 //! The posterior is stored as its precision $\Lambda = V^{-1}$ (what data adds to) together with
 //! $V$ obtained by a Cholesky solve, never by an explicit general inverse.
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-blr --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `blr_getting_started` | a weighted fit (8)-(11) and its Student-t predictive, the recursive update, fast adaptation (14)-(15) |
 
 mod error;
 mod nig;

@@ -1,6 +1,16 @@
 //! The robot model of fastslow: a unicycle with first-order actuator dynamics (paper eq. (31)),
 //! its analytic Jacobians, the actuator model type that learners hand to the controller, and the
 //! path geometry the controller and the simulator share.
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-dynamics --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `path_errors` | a path from waypoints, its reference, lag/contouring errors, one step of (31) |
 
 pub mod error;
 pub mod model;

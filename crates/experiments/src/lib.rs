@@ -31,6 +31,16 @@
 //!
 //! Unit results live in `OUT/<name>/units/<unit-id>.json`, so a killed sweep resumes where it
 //! stopped and shards can be merged without recomputation.
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-experiments --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `fig7_follower` | a Fig. 7 style picture of five pure-pursuit traverses (`-- OUT_DIR`) |
 
 pub mod aggregate;
 pub mod atomic;

@@ -14,6 +14,16 @@
 //!
 //! Row numbers in messages are 1-based **data rows** (the header is not counted; for CSV the
 //! line number is printed too).
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-io --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `inspect_log` | loads logs and prints what the loader found, or the one-line error (`-- FILE...`) |
 
 mod atomic;
 mod error;

@@ -34,6 +34,16 @@
 //! Modules: [`config`] (parameters and their table), [`learner`] (trait, samples, BLR
 //! learners), [`store`] (per-(run, vertex) statistics with prefix sums), [`selection`]
 //! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`].
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-learn --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `learner_getting_started` | learners observe two simulated runs and give the model of the section ahead |
 
 pub mod config;
 mod error;

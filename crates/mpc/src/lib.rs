@@ -52,6 +52,19 @@
 //! assert!(out.command[0] > 0.0 && out.command[0] <= 0.25 + 1e-12); // rate-limited start
 //! # Ok(()) }
 //! ```
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-mpc --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `mpc_getting_started` | one closed-loop run with a learner on the simulated Grizzly, RMS lateral error (`[learner] [backend]`) |
+//! | `your_robot` | the loop of `docs/use-on-your-robot.md`: your path, prior, limits, real-time iteration, fallbacks, a log |
+//! | `closed_loop_timing` | the tail of the step time over whole runs, with and without `warm_up` |
+//! | `step_profile` | where the time of a control step goes, per backend |
 
 pub mod assembly;
 pub mod closed_loop;

@@ -46,6 +46,16 @@
 //! assert_eq!(out.covs().len(), 31);
 //! assert!(out.covs()[30][(1, 1)] > 0.0);
 //! ```
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-propagate --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `compare_propagators` | EKF vs sigma-point vs Monte Carlo propagation of one command sequence |
 
 #![warn(missing_docs)]
 

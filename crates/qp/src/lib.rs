@@ -15,6 +15,16 @@
 //! Both validate the problem ([`QpProblem::validate`]) before touching the solver, report the
 //! duals in one sign convention (see [`QpSolution::y`]) and count set-ups versus in-place
 //! updates ([`QpBackend::stats`]).
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-qp --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `qp_getting_started` | one small QP on every backend of `BACKEND_NAMES`, then an in-place re-solve |
 
 pub mod clarabel_backend;
 pub mod csc;

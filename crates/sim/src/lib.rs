@@ -163,6 +163,18 @@
 //! ## Log records
 //! [`SimSample`] rows are 1-based in `run` (run 1 is the paper's run 1), one per 0.1 s, with the
 //! measured state and the command sent at that time.
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-sim --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `follower_stats` | the plant driven by the pure-pursuit follower on every course and configuration (getting started) |
+//! | `course_svgs` | writes the course pictures `crates/sim/docs/*.svg` |
+//! | `identify_warthog` | identifies the Warthog's parameter table from the real DRIVE logs |
 
 pub mod course;
 pub mod error;
