@@ -264,8 +264,8 @@ impl<const D: usize> Nig<D> {
     /// Recursive one-point update with weight $l$: the same result as
     /// [`Nig::posterior`] of the one-point statistics, in rank-one form:
     /// $\Lambda' = \Lambda + l\mathbf x\mathbf x^T$,
-    /// $\mathbf w' = \mathbf w + l V'\mathbf x\,r$, $a' = a + l/2$,
-    /// $b' = b + \tfrac12\, l r^2 / (1 + l\,\mathbf x^TV\mathbf x)$, with $r = y - \mathbf w^T\mathbf x$.
+    /// $\mathbf w' = \mathbf w + l V'\mathbf x\\,r$, $a' = a + l/2$,
+    /// $b' = b + \tfrac12\\, l r^2 / (1 + l\\,\mathbf x^TV\mathbf x)$, with $r = y - \mathbf w^T\mathbf x$.
     ///
     /// # Errors
     /// A non-finite point or a weight outside $[0, 1]$; the model is unchanged on error.
@@ -343,8 +343,8 @@ impl<const D: usize> Nig<D> {
 
     /// $\ln p(\mathcal D)$, the log marginal likelihood (evidence) of a weighted dataset under
     /// this NIG as the prior, with the weighted likelihood (4):
-    /// $\ln\Gamma(a_N) - \ln\Gamma(a_0) + a_0\ln b_0 - a_N\ln b_N + \tfrac12(\ln|V_N| - \ln|V_0|)
-    /// - \tfrac{\mathrm{tr}L}{2}\ln 2\pi$.
+    /// $\ln\Gamma(a_N) - \ln\Gamma(a_0) + a_0\ln b_0 - a_N\ln b_N + \tfrac12(\ln|V_N| - \ln|V_0|) -
+    /// \tfrac{\mathrm{tr}L}{2}\ln 2\pi$.
     ///
     /// # Errors
     /// As [`Nig::posterior`].

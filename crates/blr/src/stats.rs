@@ -5,10 +5,10 @@ use std::ops::{Add, AddAssign, Sub};
 
 use crate::BlrError;
 
-/// The sufficient statistics of a weighted dataset $\{\mathbf x_i, y_i, l_i\}$ for the model
+/// The sufficient statistics of a weighted dataset $\\{\mathbf x_i, y_i, l_i\\}$ for the model
 /// $y = \mathbf w^T\mathbf x + \eta$:
 /// $S_{xx} = X^T L X$, $S_{xy} = X^T L \mathbf y$, $S_{yy} = \mathbf y^T L \mathbf y$ and
-/// $n = \mathrm{tr}\,L = \sum_i l_i$ (the effective number of points).
+/// $n = \mathrm{tr}\\,L = \sum_i l_i$ (the effective number of points).
 ///
 /// They form a commutative monoid under `+` (merging datasets), so per-vertex statistics can be
 /// kept as prefix sums and any window is one subtraction. Memory: $D^2 + D + 2$ doubles
@@ -21,7 +21,7 @@ pub struct SuffStats<const D: usize> {
     pub xtly: SVector<f64, D>,
     /// $\mathbf y^T L \mathbf y$.
     pub ytly: f64,
-    /// $\mathrm{tr}\,L$, the sum of the weights.
+    /// $\mathrm{tr}\\,L$, the sum of the weights.
     pub sum_w: f64,
 }
 

@@ -2,10 +2,10 @@
 
 use crate::special::ln_gamma;
 
-/// A location-scale Student-t distribution $\mathcal T(\mu, s^2, \nu)$: $y = \mu + s\,t_\nu$.
+/// A location-scale Student-t distribution $\mathcal T(\mu, s^2, \nu)$: $y = \mu + s\\,t_\nu$.
 ///
 /// The BLR posterior predictive of a new output at $\mathbf x$ is
-/// $\mathcal T\bigl(\mathbf w_N^T\mathbf x,\; \tfrac{b_N}{a_N}(1 + \mathbf x^T V_N \mathbf x),\;
+/// $\mathcal T\bigl(\mathbf w_N^T\mathbf x,\\; \tfrac{b_N}{a_N}(1 + \mathbf x^T V_N \mathbf x),\\;
 /// 2a_N\bigr)$.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StudentT {
@@ -18,7 +18,7 @@ pub struct StudentT {
 }
 
 impl StudentT {
-    /// Variance $s^2\,\nu/(\nu - 2)$; infinite for $\nu \le 2$.
+    /// Variance $s^2\\,\nu/(\nu - 2)$; infinite for $\nu \le 2$.
     pub fn variance(&self) -> f64 {
         if self.dof > 2.0 {
             self.scale2 * self.dof / (self.dof - 2.0)

@@ -4,8 +4,8 @@
 //! step of length $dt$:
 //!
 //! $$
-//! s_{k+1} = s_k + dt\,\bigl[v\cos\theta,\; v\sin\theta,\; \omega,\;
-//!   [v^{cmd}, v]\,\mathbf w^v,\; [\omega^{cmd}, \omega]\,\mathbf w^\omega\bigr]^T .
+//! s_{k+1} = s_k + dt\\,\bigl[v\cos\theta,\\; v\sin\theta,\\; \omega,\\;
+//!   [v^{cmd}, v]\\,\mathbf w^v,\\; [\omega^{cmd}, \omega]\\,\mathbf w^\omega\bigr]^T .
 //! $$
 //!
 //! The actuator regressors are $x^v = [v^{cmd}, v]$ and $x^\omega = [\omega^{cmd}, \omega]$ (the

@@ -608,7 +608,7 @@ impl PathPoint {
     }
 
     /// The straight continuation of the path beyond this (end) point to parameter `d`: position
-    /// $r + (d - d_{end})\,t$, same tangent, normal and heading, curvature 0, parameter speed 1.
+    /// $r + (d - d_{end})\\,t$, same tangent, normal and heading, curvature 0, parameter speed 1.
     pub fn extended_to(&self, d: f64) -> Self {
         Self {
             d,

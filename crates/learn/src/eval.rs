@@ -5,8 +5,8 @@
 //! and including the sample of step $k-1$, never later) predicts the actuator output over the
 //! next $H$ steps from the measured output at $k$ and the commands actually applied at
 //! $k..k+H-1$. With $e_j$ = predicted − measured and $z_j = e_j/\sigma_j$ at $k+j$,
-//! $j = 1..H$: $\mathrm{RMSE}_k = \sqrt{\tfrac1H\sum_j e_j^2}$,
-//! $\mathrm{RMSZ}_k = \sqrt{\tfrac1H\sum_j z_j^2}$. A run's M-RMSE / M-RMSZ are the median and
+//! $j = 1..H$: $\mathrm{RMSE}\_k = \sqrt{\tfrac1H\sum_j e_j^2}$,
+//! $\mathrm{RMSZ}\_k = \sqrt{\tfrac1H\sum_j z_j^2}$. A run's M-RMSE / M-RMSZ are the median and
 //! the 25th / 75th percentiles of these over its steps $k$ ([`Quantiles::of`]).
 //!
 //! A window is used only if it lies inside one block (one run and segment) and every output
@@ -14,14 +14,14 @@
 //!
 //! Propagation:
 //! - *Linear* models ([`Predictor::Linear`]): the EKF of eqs. (20)-(22) on the stacked state
-//!   $[y; \mathbf w]$ of one actuator. Mean $\bar y_{j+1} = \bar y_j + dt\,\bar{\mathbf w}^T
+//!   $[y; \mathbf w]$ of one actuator. Mean $\bar y_{j+1} = \bar y_j + dt\\,\bar{\mathbf w}^T
 //!   [u_j, \bar y_j]$ with the weights constant; covariance $P \leftarrow JPJ^T + \mathrm{diag}
-//!   (dt^2\sigma^2, 0, 0)$ with $J = \begin{bmatrix}1 + dt\,\bar w_1 & dt\,u_j & dt\,\bar y_j\\
+//!   (dt^2\sigma^2, 0, 0)$ with $J = \begin{bmatrix}1 + dt\\,\bar w_1 & dt\\,u_j & dt\\,\bar y_j\\\\
 //!   0 & I\end{bmatrix}$ and $P_0 = \mathrm{diag}(0, \Sigma_{ww})$ (the output at $k$ is the
 //!   measured one). Weight uncertainty thus grows the output variance along the horizon.
 //! - *GP* ([`Predictor::Gp`]): the mean through the GP, $\bar y_{j+1} = \bar y_j +
-//!   dt\,\mu([u_j, \bar y_j])$; the variance $P \leftarrow (1 + dt\,\partial\mu/\partial y)^2 P
-//!   + dt^2\sigma^2_{GP}([u_j, \bar y_j])$: first-order propagation through the GP mean plus
+//!   dt\\,\mu([u_j, \bar y_j])$; the variance $P \leftarrow (1 + dt\\,\partial\mu/\partial y)^2 P +
+//!   dt^2\sigma^2_{GP}([u_j, \bar y_j])$: first-order propagation through the GP mean plus
 //!     the GP's predictive variance (which includes $\sigma_n^2$) accumulated at each step.
 
 use crate::learner::{

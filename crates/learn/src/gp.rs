@@ -11,8 +11,8 @@
 //! (by default the static prior's) is what the GP falls back to away from data. With
 //! $K_y = K + \sigma_n^2 I = LL^T$ (Cholesky) and $\boldsymbol\alpha = K_y^{-1}(\mathbf y -
 //! X\mathbf w_0)$, the predictive of a new *noisy* output is
-//! $\mu(\mathbf x) = \mathbf w_0^T\mathbf x + \mathbf k_*^T\boldsymbol\alpha$,
-//! $\sigma^2(\mathbf x) = \sigma_f^2 + \sigma_n^2 - \|L^{-1}\mathbf k_*\|^2$.
+//! $\mu(\mathbf x) = \mathbf w_0^T\mathbf x + \mathbf k_\*^T\boldsymbol\alpha$,
+//! $\sigma^2(\mathbf x) = \sigma_f^2 + \sigma_n^2 - \|L^{-1}\mathbf k_\*\|^2$.
 //! Fit O(n³), predictive variance O(n²) per point: hence the training-set cap.
 
 use fastslow_dynamics::{ActuatorModel, RobotModel};
@@ -132,7 +132,7 @@ impl Gp {
     }
 
     /// Gradient of the predictive mean, $\nabla\mu(\mathbf x) = \mathbf w_0 + \sum_i \alpha_i
-    /// k(\mathbf x, \mathbf x_i)\,\Lambda^{-1}(\mathbf x_i - \mathbf x)$, $\Lambda =
+    /// k(\mathbf x, \mathbf x_i)\\,\Lambda^{-1}(\mathbf x_i - \mathbf x)$, $\Lambda =
     /// \mathrm{diag}(\ell^2)$.
     pub fn mean_grad(&self, x: &Vector2<f64>) -> Vector2<f64> {
         let mut g = self.mean_w;
@@ -223,10 +223,10 @@ pub struct GpFitCounts {
 /// ([`GpLearner::fit_counts`]).
 ///
 /// For the controller ([`ActuatorLearner::model`]) it returns a local linearisation at the
-/// newest live regressor $\mathbf x_*$: weights $\nabla\mu(\mathbf x_*)$ (exact for the
-/// linear-mean part, first order for the GP part; the offset $\mu(\mathbf x_*) -
-/// \nabla\mu^T\mathbf x_*$ is dropped because [`ActuatorModel`] has no offset), no weight
-/// covariance, and noise variance $\sigma^2(\mathbf x_*)$. The multi-step evaluation instead
+/// newest live regressor $\mathbf x_\*$: weights $\nabla\mu(\mathbf x_\*)$ (exact for the
+/// linear-mean part, first order for the GP part; the offset $\mu(\mathbf x_\*) -
+/// \nabla\mu^T\mathbf x_\*$ is dropped because [`ActuatorModel`] has no offset), no weight
+/// covariance, and noise variance $\sigma^2(\mathbf x_\*)$. The multi-step evaluation instead
 /// uses the GP itself ([`ActuatorLearner::predictor`]).
 #[derive(Debug, Clone)]
 pub struct GpLearner {
@@ -437,7 +437,7 @@ mod tests {
     }
 
     /// Two training points, everything by hand: $K_y = [[1.1, c], [c, 1.1]]$ with
-    /// $c = e^{-1/2}$; at $x_* = [0.5, 0]$, $k_* = e^{-1/8}[1, 1]$, so
+    /// $c = e^{-1/2}$; at $x_\* = [0.5, 0]$, $k_\* = e^{-1/8}[1, 1]$, so
     /// $\mu = e^{-1/8}(3.3 - 3c)/(1.21 - c^2)$ for $y = [1, 2]$ and
     /// $\sigma^2 = 1.1 - 2e^{-1/4}/(1.1 + c)$.
     #[test]

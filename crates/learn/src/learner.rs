@@ -69,7 +69,7 @@ pub struct ActuatorSample {
 
 impl ActuatorSample {
     /// The sample of step $k$ from the commands and rates at $k$ and the rates at $k+1$:
-    /// $x^v = [v^{cmd}_k, v_k]$, $y^v = (v_{k+1} - v_k)/dt$ and likewise for $\omega$. An
+    /// $x^v = [v^{cmd}\_k, v_k]$, $y^v = (v_{k+1} - v_k)/dt$ and likewise for $\omega$. An
     /// actuator whose inputs include a NaN gets `None`.
     #[allow(clippy::too_many_arguments)]
     pub fn from_measurements(

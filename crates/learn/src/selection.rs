@@ -160,7 +160,7 @@ impl LiveWindow {
 /// and incomplete-beta evaluations dominate the per-run cost otherwise.
 #[derive(Debug, Clone, Default)]
 pub struct DofCache {
-    /// $(\nu,\; \ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi),\; p)$ with
+    /// $(\nu,\\; \ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi),\\; p)$ with
     /// $p$ the tail probability beyond `sigma_bound` (NaN until needed).
     entries: Vec<(f64, f64, f64)>,
     /// Per entry: $(n, k^*)$, the smallest count of $n$ live points that fails the binomial

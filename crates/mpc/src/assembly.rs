@@ -2,8 +2,8 @@
 //!
 //! # Variables
 //! Stage $k = 0 \dots N-1$ owns 10 consecutive variables
-//! $[v^{cmd}_k, \omega^{cmd}_k, {}^d u_k,\; x_{k+1}, y_{k+1}, \theta_{k+1}, v_{k+1}, \omega_{k+1},
-//! d_{k+1},\; \varsigma_k]$: the inputs of step $k$, the state they lead to (with the path
+//! $[v^{cmd}\_k, \omega^{cmd}\_k, {}^d u_k,\\; x_{k+1}, y_{k+1}, \theta_{k+1}, v_{k+1}, \omega_{k+1},
+//! d_{k+1},\\; \varsigma_k]$: the inputs of step $k$, the state they lead to (with the path
 //! parameter $d$), and the contouring slack $\varsigma_k \ge 0$ of that state. $s_0$, $d_0$ are
 //! fixed (measured). This is the decision vector $\xi_H$ of (27) plus $d$ and the slacks.
 //!
@@ -11,8 +11,8 @@
 //! | offset | row | bounds |
 //! |---|---|---|
 //! | 0-4 | linearised (31): $s_{k+1} - A_k s_k - B_k u_k$ | $= f(\bar s_k,\bar u_k) - A_k\bar s_k - B_k\bar u_k$ |
-//! | 5 | (18): $d_{k+1} - d_k - dt\,{}^d u_k$ | $= 0$ ($= d_0$ for $k = 0$) |
-//! | 6-8 | inputs $v^{cmd}_k, \omega^{cmd}_k, {}^d u_k$ | tightened box (26), $[0, u^d_{max}]$ |
+//! | 5 | (18): $d_{k+1} - d_k - dt\\,{}^d u_k$ | $= 0$ ($= d_0$ for $k = 0$) |
+//! | 6-8 | inputs $v^{cmd}\_k, \omega^{cmd}\_k, {}^d u_k$ | tightened box (26), $[0, u^d_{max}]$ |
 //! | 9-10 | input rates $u_k - u_{k-1}$ ($u_{-1}$ = last command) | $\pm dt\cdot$ rate limit |
 //! | 11 | $e^c_{lin} - \varsigma_k$ | $\le e^{c,max} - r^c\sigma^c_{k+1}$ (24) |
 //! | 12 | $e^c_{lin} + \varsigma_k$ | $\ge -e^{c,max} + r^c\sigma^c_{k+1}$ |
@@ -301,8 +301,8 @@ impl QpAssembly {
 impl QpAssembly {
     /// Rewrites the QP in the translated variable $w = z - o$: $q \leftarrow q + P o$,
     /// $l \leftarrow l - A o$, $u \leftarrow u - A o$ (infinite bounds stay infinite). $P$ and
-    /// $A$ are unchanged, so the backend still updates in place; a solution $w^*$ gives
-    /// $z^* = w^* + o$. `scratch` must have length $m$.
+    /// $A$ are unchanged, so the backend still updates in place; a solution $w^\*$ gives
+    /// $z^\* = w^\* + o$. `scratch` must have length $m$.
     pub fn translate(&mut self, o: &[f64], scratch: &mut [f64]) {
         let pr = &mut self.problem;
         // q += P o with P symmetric, stored as its upper triangle.

@@ -20,8 +20,8 @@ use crate::error::MpcError;
 /// | `v_cmd` | 1 | $v^{cmd} - v^{cmd,ref}$ |
 /// | `omega_cmd` | 1 | $\omega^{cmd} - \omega^{cmd,ref}$ |
 /// | `progress` | 50 | progress speed ${}^d u - v^{ref}$ |
-/// | `v_cmd_rate` | 10 | $v^{cmd}_k - v^{cmd}_{k-1}$ |
-/// | `omega_cmd_rate` | 15 (20 in the high-speed experiment) | $\omega^{cmd}_k - \omega^{cmd}_{k-1}$ |
+/// | `v_cmd_rate` | 10 | $v^{cmd}\_k - v^{cmd}\_{k-1}$ |
+/// | `omega_cmd_rate` | 15 (20 in the high-speed experiment) | $\omega^{cmd}\_k - \omega^{cmd}\_{k-1}$ |
 /// | `progress_rate` | 5 | ${}^d u_k - {}^d u_{k-1}$ |
 ///
 /// Rates are differences of consecutive inputs (not divided by $dt$); the first one is taken
@@ -122,7 +122,7 @@ impl MpcWeights {
 /// |---|---|---|---|
 /// | `v_max` | 3.0 | m/s | $\lvert v^{cmd}\rvert \le v_{max}$ |
 /// | `omega_max` | 1.5 | rad/s | $\lvert\omega^{cmd}\rvert \le \omega_{max}$ |
-/// | `v_rate_max` | 2.5 | m/s² | $\lvert v^{cmd}_k - v^{cmd}_{k-1}\rvert \le dt\, a_{max}$ |
+/// | `v_rate_max` | 2.5 | m/s² | $\lvert v^{cmd}\_k - v^{cmd}\_{k-1}\rvert \le dt\\, a_{max}$ |
 /// | `omega_rate_max` | 5.0 | rad/s² | same for $\omega^{cmd}$ |
 /// | `progress_max` | 5.0 | m/s | $0 \le {}^d u \le$ this (progress never goes back) |
 ///
@@ -227,7 +227,7 @@ pub enum InputFaultPolicy {
 /// | `r_v`, `r_omega` | 1 | input chance-constraint quantiles (26) (our choice: same as $r^c$) |
 /// | `e_c_max` | 2 m | contouring limit |
 /// | `desired_speed` | 2 m/s | speed reference |
-/// | `curvature_speed_cap` | true | cap $v^{ref} \le 0.9\,\omega_{max}/\lvert\kappa\rvert$ (our choice) |
+/// | `curvature_speed_cap` | true | cap $v^{ref} \le 0.9\\,\omega_{max}/\lvert\kappa\rvert$ (our choice) |
 /// | `max_lateral_accel` | `None` | optional cap $v^{ref} \le \sqrt{a/\lvert\kappa\rvert}$ |
 /// | `slack_linear` | 1e4 | exact L1 penalty on the contouring slack |
 /// | `slack_quadratic` | 100 | small quadratic slack penalty (keeps the QP strictly convex) |

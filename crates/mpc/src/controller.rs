@@ -98,7 +98,7 @@ pub struct ControlSummary {
     /// rate-limited input chain stays feasible (0 to $2N$: one per stage and input). 0 when the
     /// tightened limits were used as computed.
     pub tightening_relaxed: u32,
-    /// The bounds on $\lvert v^{cmd}_0\rvert$ and $\lvert\omega^{cmd}_0\rvert$ of that QP: the
+    /// The bounds on $\lvert v^{cmd}\_0\rvert$ and $\lvert\omega^{cmd}\_0\rvert$ of that QP: the
     /// actuator limits tightened by (26) with the covariance of the measured state
     /// (`initial_cov_diag`), after any relaxation.
     pub input_bound: [f64; 2],
@@ -1166,7 +1166,7 @@ impl<P: PathGeometry> MpcController<P> {
 }
 
 /// Speed reference at curvature `kappa`: the desired speed, capped (when configured) so that
-/// $v^{ref}\lvert\kappa\rvert \le 0.9\,\omega_{max}$ and $v^{ref\,2}\lvert\kappa\rvert \le a_{lat}$.
+/// $v^{ref}\lvert\kappa\rvert \le 0.9\\,\omega_{max}$ and $v^{ref\\,2}\lvert\kappa\rvert \le a_{lat}$.
 pub fn speed_reference(cfg: &MpcConfig, kappa: f64) -> f64 {
     let mut v = cfg.desired_speed;
     let k = kappa.abs();

@@ -4,14 +4,14 @@
 //! The weights $\mathbf w \sim \mathcal N(\bar{\mathbf w}, \Sigma^{ww})$ are one draw held
 //! constant over the horizon, so the stacked state evolves as
 //! $[s_{k+1}; \mathbf w] = [f(s_k, u_k, \mathbf w); \mathbf w]$ with Jacobian
-//! $F_k = \begin{bmatrix} A_s & A_w \\ 0 & I \end{bmatrix}$ and covariance
-//! $P_k = \begin{bmatrix} \Sigma^{ss}_k & \Sigma^{sw}_k \\ \Sigma^{ws}_k & \Sigma^{ww}\end{bmatrix}$.
+//! $F_k = \begin{bmatrix} A_s & A_w \\\\ 0 & I \end{bmatrix}$ and covariance
+//! $P_k = \begin{bmatrix} \Sigma^{ss}\_k & \Sigma^{sw}\_k \\\\ \Sigma^{ws}\_k & \Sigma^{ww}\end{bmatrix}$.
 //! The exact linearised update $P_{k+1} = F_k P_k F_k^T + \mathrm{diag}(Q_k, 0)$ is
 //!
 //! $$
-//! \Sigma^{ss}_{k+1} = A_s\Sigma^{ss}_kA_s^T + A_s\Sigma^{sw}_kA_w^T + A_w\Sigma^{ws}_kA_s^T +
+//! \Sigma^{ss}\_{k+1} = A_s\Sigma^{ss}\_kA_s^T + A_s\Sigma^{sw}\_kA_w^T + A_w\Sigma^{ws}\_kA_s^T +
 //!   A_w\Sigma^{ww}A_w^T + Q_k,\qquad
-//! \Sigma^{sw}_{k+1} = A_s\Sigma^{sw}_k + A_w\Sigma^{ww}.
+//! \Sigma^{sw}\_{k+1} = A_s\Sigma^{sw}\_k + A_w\Sigma^{ww}.
 //! $$
 //!
 //! Eq. (22) of the paper writes $P_k$ with a zero off-diagonal block. That is its value at the
@@ -116,8 +116,8 @@ impl SparseA {
     }
 }
 
-/// The four non-zero entries of $A_w$: row $v$ holds $dt\,[v^{cmd}, v]$, row $\omega$ holds
-/// $dt\,[\omega^{cmd}, \omega]$.
+/// The four non-zero entries of $A_w$: row $v$ holds $dt\\,[v^{cmd}, v]$, row $\omega$ holds
+/// $dt\\,[\omega^{cmd}, \omega]$.
 struct SparseAw {
     b30: f64,
     b31: f64,

@@ -1,9 +1,9 @@
 //! Uncertainty propagation over the MPC horizon (paper IV-C.3, IV-C.4, V-B).
 //!
-//! Given the belief $\mathcal N(\bar s_0, \Sigma^{ss}_0)$ over the robot state, the learned
+//! Given the belief $\mathcal N(\bar s_0, \Sigma^{ss}\_0)$ over the robot state, the learned
 //! actuator models (mean weights $\bar{\mathbf w}$, weight covariance $\Sigma^{ww}$, noise
 //! variance), the feed-forward commands $u_0..u_{N-1}$ and the ancillary feedback (32), a
-//! [`Propagator`] returns the means and covariances $\bar s_k, \Sigma^{ss}_k$, $k = 0..N$, and
+//! [`Propagator`] returns the means and covariances $\bar s_k, \Sigma^{ss}\_k$, $k = 0..N$, and
 //! the standard deviations of the feedback errors needed by the input tightening (26).
 //!
 //! | propagator | what | median, 30 steps |

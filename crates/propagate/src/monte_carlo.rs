@@ -1,10 +1,10 @@
 //! Seeded Monte Carlo propagation: the reference the EKF and the sigma-point propagator are
 //! tested against.
 //!
-//! Each of the $M$ samples draws an initial state $s^{(j)}_0 \sim \mathcal N(\bar s_0,
-//! \Sigma^{ss}_0)$ and one weight vector $\mathbf w^{(j)} \sim \mathcal N(\bar{\mathbf w},
+//! Each of the $M$ samples draws an initial state $s^{(j)}\_0 \sim \mathcal N(\bar s_0,
+//! \Sigma^{ss}\_0)$ and one weight vector $\mathbf w^{(j)} \sim \mathcal N(\bar{\mathbf w},
 //! \Sigma^{ww})$ held for the whole horizon, and fresh actuator noise
-//! $\eta^{(j)}_k \sim \mathcal N(0, \sigma^2)$ at every step. The ancillary feedback acts on the
+//! $\eta^{(j)}\_k \sim \mathcal N(0, \sigma^2)$ at every step. The ancillary feedback acts on the
 //! deviation from the **nominal** mean trajectory $\bar s_{k+1} = f(\bar s_k, u_k, \bar{\mathbf w})$
 //! (what the tube MPC plans, and what the EKF propagates as its mean), not on the sample mean.
 //! Reported per step: sample mean, unbiased sample covariance ($M-1$), and in

@@ -18,10 +18,10 @@ pub type Matrix5 = SMatrix<f64, STATE_DIM, STATE_DIM>;
 /// The command applied to the robot at step $k$ is the feed-forward command plus a correction
 /// on the deviation from the predicted **mean** trajectory $\bar s_k$:
 ///
-/// $$ v^{cmd}_k + K_v (v_k - \bar v_k), \qquad \omega^{cmd}_k + K_\theta(\theta_k - \bar\theta_k). $$
+/// $$ v^{cmd}\_k + K_v (v_k - \bar v_k), \qquad \omega^{cmd}\_k + K_\theta(\theta_k - \bar\theta_k). $$
 ///
 /// The paper uses $K_v = K_\theta = -5$ ([`Feedback::PAPER`]). With first-order actuators the
-/// closed-loop speed pole is $1 + dt\,(w^v_1 + w^v_0 K_v)$: negative gains pull the state
+/// closed-loop speed pole is $1 + dt\\,(w^v_1 + w^v_0 K_v)$: negative gains pull the state
 /// towards the mean.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Feedback {
@@ -43,7 +43,7 @@ impl Feedback {
         k_theta: -5.0,
     };
 
-    /// The correction $[K_v (v - \bar v),\; K_\theta(\theta - \bar\theta)]$ added to the
+    /// The correction $[K_v (v - \bar v),\\; K_\theta(\theta - \bar\theta)]$ added to the
     /// commands for state `s` when the predicted mean is `mean`.
     #[inline]
     pub fn correction(&self, s: &State, mean: &State) -> Input {
@@ -211,12 +211,12 @@ impl Trajectory {
         &self.means
     }
 
-    /// Predicted covariances $\Sigma^{ss}_0, \dots, \Sigma^{ss}_N$.
+    /// Predicted covariances $\Sigma^{ss}\_0, \dots, \Sigma^{ss}\_N$.
     pub fn covs(&self) -> &[Matrix5] {
         &self.covs
     }
 
-    /// Per step $k = 0..N$, the standard deviations $[\sigma(v_k - \bar v_k),\;
+    /// Per step $k = 0..N$, the standard deviations $[\sigma(v_k - \bar v_k),\\;
     /// \sigma(\theta_k - \bar\theta_k)]$ of the errors the ancillary feedback acts on: the
     /// $\sigma^e_k$ of the input tightening (26). Ordered like the commands
     /// $[v^{cmd}, \omega^{cmd}]$.
@@ -231,8 +231,8 @@ impl Trajectory {
     }
 
     /// Standard deviation of the feedback part of the command at step `k`:
-    /// $[|K_v|\sigma(e^v_k),\; |K_\theta|\sigma(e^\theta_k)]$. The tightened input limit (26) is
-    /// $u^{(i)}_k + r^{u^{(i)}}\,$`command_std(k, fb)[i]` $\le u^{(i),max}$.
+    /// $[|K_v|\sigma(e^v_k),\\; |K_\theta|\sigma(e^\theta_k)]$. The tightened input limit (26) is
+    /// $u^{(i)}\_k + r^{u^{(i)}}\\,$`command_std(k, fb)[i]` $\le u^{(i),max}$.
     ///
     /// # Panics
     /// If `k > horizon()` (an index out of range, as for a slice).
@@ -325,7 +325,7 @@ pub fn closed_loop_step(
 
 /// $\partial s_{k+1}/\partial s_k$ of [`closed_loop_step`], evaluated at the mean (where the
 /// feedback error is zero): [`jacobian_state`] plus the feedback terms
-/// $dt\,w^v_0 K_v$ at $(v, v)$ and $dt\,w^\omega_0 K_\theta$ at $(\omega, \theta)$.
+/// $dt\\,w^v_0 K_v$ at $(v, v)$ and $dt\\,w^\omega_0 K_\theta$ at $(\omega, \theta)$.
 #[inline]
 pub fn closed_loop_jacobian_state(
     s: &State,

@@ -2,15 +2,15 @@
 //! $n = 9$ (5 states, 4 actuator weights).
 //!
 //! At every step the joint Gaussian $\mathcal N(\bar z_k, P_k)$, with $P_k$ holding the
-//! cross-covariance $\Sigma^{sw}_k$ exactly as in the EKF, is represented by $2n+1 = 19$
-//! points $\chi_0 = \bar z_k$, $\chi_{\pm i} = \bar z_k \pm \sqrt{n+\lambda}\,L_i$ ($L L^T = P_k$,
+//! cross-covariance $\Sigma^{sw}\_k$ exactly as in the EKF, is represented by $2n+1 = 19$
+//! points $\chi_0 = \bar z_k$, $\chi_{\pm i} = \bar z_k \pm \sqrt{n+\lambda}\\,L_i$ ($L L^T = P_k$,
 //! a semi-definite Cholesky factor so singular covariances are fine). Each point is moved by
 //! the closed-loop step ([`crate::closed_loop_step`]) whose feedback reference is the
 //! propagated mean $\bar s_k$; the weights part of each point is unchanged. The new mean,
-//! $\Sigma^{ss}_{k+1}$ and $\Sigma^{sw}_{k+1}$ are the weighted moments of the moved points.
+//! $\Sigma^{ss}\_{k+1}$ and $\Sigma^{sw}\_{k+1}$ are the weighted moments of the moved points.
 //!
 //! **Actuator noise** $\eta$ enters the rate additively and independently of $z$, so the
-//! state sees $f(z) + [0,0,0,dt\,\eta^v, dt\,\eta^\omega]$ whose covariance is exactly
+//! state sees $f(z) + [0,0,0,dt\\,\eta^v, dt\\,\eta^\omega]$ whose covariance is exactly
 //! $\mathrm{Cov}(f(z)) + Q_k$: $Q_k$ is added after the transform instead of augmenting $z$
 //! with the two noise terms (same result, 19 instead of 23 points).
 //!

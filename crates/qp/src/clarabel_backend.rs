@@ -14,8 +14,8 @@
 //! (a row with both bounds finite and $l_i < u_i$ gives two nonnegative rows; "infinite" means
 //! $|b| \ge$ [`INFINITE_BOUND`](crate::INFINITE_BOUND)). The rows are laid out as all equalities, then all upper rows,
 //! then all lower rows, so the cone list is one `ZeroConeT` and one `NonnegativeConeT`.
-//! The duals map back to OSQP's convention as $y_i = z^{eq}_i$ for an equality and
-//! $y_i = z^{u}_i - z^{l}_i$ otherwise.
+//! The duals map back to OSQP's convention as $y_i = z^{eq}\_i$ for an equality and
+//! $y_i = z^{u}\_i - z^{l}\_i$ otherwise.
 //!
 //! # Status mapping
 //! | clarabel `SolverStatus` | [`QpStatus`] |

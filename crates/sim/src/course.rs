@@ -213,7 +213,7 @@ fn straight(length: f64) -> Piece {
 }
 
 /// A turn by `angle_deg` (positive left) at `radius`, entered and left through clothoids of
-/// length `ramp` (each turns by $\kappa\,\text{ramp}/2$).
+/// length `ramp` (each turns by $\kappa\\,\text{ramp}/2$).
 fn turn(angle_deg: f64, radius: f64, ramp: f64) -> [Piece; 3] {
     let k = angle_deg.signum() / radius;
     let hold = (angle_deg.abs().to_radians() - k.abs() * ramp) / k.abs();

@@ -57,7 +57,7 @@ fn one() -> f64 {
 /// | `omega_factor` | 1 | turn-rate command × this (after the limits) |
 /// | `v_gain`, `omega_gain` | 1 | $K_v$, $K_\omega$ × this |
 /// | `v_tau`, `omega_tau` | 1 | $\tau_v$, $\tau_\omega$ × this |
-/// | `shift` | 0 | the range moves by an offset drawn uniformly in $\{-s, …, s\}$ vertices per run |
+/// | `shift` | 0 | the range moves by an offset drawn uniformly in $\\{-s, …, s\\}$ vertices per run |
 ///
 /// A command factor and a gain factor have the same effect on the response ($K u$); both exist
 /// so a scenario can say which it means (a command scaled in software, as in the paper's
@@ -189,7 +189,7 @@ impl DisturbancePatch {
 /// control step nearest to the change time on, the plant behaves as `configuration`.
 ///
 /// With `latest_s` unset the change happens at `at_s` every run (a scheduled fault); with it,
-/// at a time drawn uniformly in $[\text{at\_s}, \text{latest\_s}]$ for each run (a
+/// at a time drawn uniformly in [`at_s`, `latest_s`] for each run (a
 /// non-repeatable change that a long-term memory must learn to reject). Times are rounded to
 /// the nearest control period [`DT`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

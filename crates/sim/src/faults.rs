@@ -3,8 +3,8 @@
 //! and the memory do about them is theirs (`crates/mpc`, `crates/learn`); the plant reports
 //! every fault that acted in [`StepInfo::faults`](crate::StepInfo::faults).
 //!
-//! A fault acts on the control steps whose start time $t_k = k\,dt$ lies in
-//! $[\text{at\_s}, \text{at\_s} + \text{duration\_s})$, both rounded to the nearest period
+//! A fault acts on the control steps whose start time $t_k = k\\,dt$ lies in
+//! [`at_s`, `at_s` + `duration_s`), both rounded to the nearest period
 //! [`DT`](fastslow_dynamics::DT): a measurement fault on the measurements $m_k$ taken at those
 //! times ($m_0$ is the one after the reset, $m_{k+1}$ the one at the end of step $k$), an
 //! actuator fault on the commands applied during those steps. A sudden payload change is a

@@ -3,13 +3,13 @@
 //! the simulated Warthog gives them back.
 //!
 //! For an actuator $y$ with command $u$, sampled every $dt$, the fit over lag $m$ is
-//! $$\frac{y_{k+m} - y_k}{m\,dt} = w_1 u_k + w_2 y_k + r_k,$$
+//! $$\frac{y_{k+m} - y_k}{m\\,dt} = w_1 u_k + w_2 y_k + r_k,$$
 //! by ordinary least squares over every pair $(k, k+m)$ inside one contiguous segment whose
 //! command is held over the lag ($u_k = u_{k+1} = … = u_{k+m-1}$; never across a segment
 //! boundary; pairs with a non-finite value or a command change are skipped and counted). With
 //! $m = 1$ these are exactly the BLR regressors $[u_k, y_k]$. For a first-order lag held over
 //! the $m$ steps, $y_{k+m} = a^m y_k + (1 - a^m) K u_k$, so
-//! $$a^m = 1 + m\,dt\,w_2, \qquad K = \frac{w_1}{-w_2}, \qquad \tau = \frac{-dt}{\ln a}.$$
+//! $$a^m = 1 + m\\,dt\\,w_2, \qquad K = \frac{w_1}{-w_2}, \qquad \tau = \frac{-dt}{\ln a}.$$
 //! A lag $m > 1$ is for signals that are held between updates (the DRIVE speed, from 4–10 Hz
 //! lidar odometry, is a step signal at 20 Hz).
 

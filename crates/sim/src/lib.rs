@@ -49,8 +49,8 @@
 //! ```
 //!
 //! ## The actuators
-//! For $y \in \{v, \omega\}$ with command $u$: $\dot y = (K u - y)/\tau + \eta$, discretised
-//! exactly (zero-order hold) at $dt = 0.1$ s: $y_{k+1} = a y_k + (1-a) K u_k + dt\,\eta_k$ with
+//! For $y \in \\{v, \omega\\}$ with command $u$: $\dot y = (K u - y)/\tau + \eta$, discretised
+//! exactly (zero-order hold) at $dt = 0.1$ s: $y_{k+1} = a y_k + (1-a) K u_k + dt\\,\eta_k$ with
 //! $a = e^{-dt/\tau}$. This is exactly linear in $[u_k, y_k]$, so it is the regression model of
 //! eq. (31) with $\mathbf w = [(1-a)K/dt, -(1-a)/dt]$ ([`DriveParams::discrete_weights`]); the
 //! learners' job is to find $K$ and $\tau$ as they change along the path and between runs. Two

@@ -263,7 +263,7 @@ pub const LOADED: TerrainFactors = TerrainFactors {
 /// lateral acceleration): $K_\omega(v) = K_\omega (1 - c|v|)$, $c$ = this.
 pub const YAW_GAIN_LOSS_PER_SPEED: f64 = 0.04;
 
-/// First-order actuator parameters: $\dot y = (K u - y)/\tau$ for $y \in \{v, \omega\}$.
+/// First-order actuator parameters: $\dot y = (K u - y)/\tau$ for $y \in \\{v, \omega\\}$.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DriveParams {
@@ -304,7 +304,7 @@ impl DriveParams {
 
     /// The weights of eq. (31) that reproduce this plant's exact zero-order-hold discretisation
     /// at period `dt` and speed `v` (for the yaw gain): with $a = e^{-dt/\tau}$,
-    /// $y_{k+1} = a y_k + (1-a) K u_k$, i.e. $\mathbf w = [(1-a)K/dt,\; -(1-a)/dt]$.
+    /// $y_{k+1} = a y_k + (1-a) K u_k$, i.e. $\mathbf w = [(1-a)K/dt,\\; -(1-a)/dt]$.
     /// The turn-rate command factor `steer` multiplies the yaw input weight.
     pub fn discrete_weights(&self, dt: f64, v: f64, steer: f64) -> ActuatorWeights {
         let zoh = |gain: f64, tau: f64| {
@@ -337,9 +337,9 @@ pub struct ActuatorLimits {
     pub v_max: f64,
     /// $|\omega^{cmd}| \le$ this, rad/s.
     pub omega_max: f64,
-    /// $|v^{cmd}_k - v^{cmd}_{k-1}| / dt \le$ this, m/s².
+    /// $|v^{cmd}\_k - v^{cmd}\_{k-1}| / dt \le$ this, m/s².
     pub v_rate_max: f64,
-    /// $|\omega^{cmd}_k - \omega^{cmd}_{k-1}| / dt \le$ this, rad/s².
+    /// $|\omega^{cmd}\_k - \omega^{cmd}\_{k-1}| / dt \le$ this, rad/s².
     pub omega_rate_max: f64,
 }
 

@@ -16,7 +16,7 @@
 //!    ([`Plant::current_vertex`]);
 //! 4. **actuators**: exact zero-order-hold first-order lags with the gains and time constants of
 //!    the configuration on the terrain under the robot, the yaw gain reduced with speed
-//!    ([`DriveParams::omega_gain_at`]), plus process noise $dt\,\eta$ with
+//!    ([`DriveParams::omega_gain_at`]), plus process noise $dt\\,\eta$ with
 //!    $\eta \sim N(0, (s(v)\sigma)^2)$, $\sigma$ from the terrain, $s(v) = 0.5 + 0.25|v|$;
 //! 5. **pose**: exact unicycle arc with the step's mean speed and turn rate;
 //! 6. **measurement**: a new measurement is drawn once (so [`Plant::measure`] is a pure read):

@@ -188,7 +188,7 @@ pub struct DriveLogFit {
 
 impl DriveLogFit {
     /// The simulator's parameters from this fit:
-    /// - $K_\omega$ at zero speed: the fitted gain divided by $1 - c\,\overline{|v|}$ (the
+    /// - $K_\omega$ at zero speed: the fitted gain divided by $1 - c\\,\overline{|v|}$ (the
     ///   simulator's speed-dependent yaw-gain loss, [`crate::YAW_GAIN_LOSS_PER_SPEED`]), so the
     ///   simulated robot has the fitted gain at the log's mean speed;
     /// - $\tau_\omega$, $K_v$, $\tau_v$: as fitted;

@@ -9,7 +9,7 @@ use fastslow_dynamics::VertexTracker;
 
 /// One logged sample, as a robot log has it (the io crate writes these as CSV/Parquet rows).
 ///
-/// Row $k$ holds the measurement at $t_k = k\,dt$ and the command sent at $t_k$ (computed from
+/// Row $k$ holds the measurement at $t_k = k\\,dt$ and the command sent at $t_k$ (computed from
 /// that measurement), so the actuator target of row $k$ is
 /// $(v_{k+1} - v_k)/dt$ from rows $k$ and $k+1$ of the same run. The state columns are
 /// **measured** (localisation and rate noise included); `vertex` is the nearest vertex of the

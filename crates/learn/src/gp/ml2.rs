@@ -6,17 +6,17 @@
 //! (Rasmussen & Williams 2006, eqs. 5.8-5.9):
 //! $$\ln p(\mathbf r\mid X,\boldsymbol\theta) = -\tfrac12\mathbf r^T\boldsymbol\alpha -
 //! \textstyle\sum_i \ln L_{ii} - \tfrac n2\ln 2\pi,\qquad
-//! \frac{\partial \ln p}{\partial\theta_j} = \tfrac12\,\mathrm{tr}\big((\boldsymbol\alpha
-//! \boldsymbol\alpha^T - K_y^{-1})\,\partial K_y/\partial\theta_j\big),$$
+//! \frac{\partial \ln p}{\partial\theta_j} = \tfrac12\\,\mathrm{tr}\big((\boldsymbol\alpha
+//! \boldsymbol\alpha^T - K_y^{-1})\\,\partial K_y/\partial\theta_j\big),$$
 //! with $\partial K_y/\partial\ln\sigma_f^2 = K$, $\partial K_y/\partial\ln\sigma_n^2 =
-//! \sigma_n^2 I$ and $(\partial K_y/\partial\ln\ell_d)_{ik} = K_{ik}(x_{id} - x_{kd})^2/\ell_d^2$.
+//! \sigma_n^2 I$ and $(\partial K_y/\partial\ln\ell_d)\_{ik} = K_{ik}(x_{id} - x_{kd})^2/\ell_d^2$.
 //!
 //! **Bounds** ([`Ml2Bounds::for_data`]), scaled by the data so that they hold in any units:
 //! with $s_d$ the standard deviation of input $d$ (at least $10^{-3}$) and $v$ the mean square
 //! of the targets (at least $10^{-12}$),
-//! $\ell_d \in [0.05\,s_d,\ 20\,s_d]$ (from wiggles between neighbouring points to a function
-//! that is linear across the data), $\sigma_f^2 \in [10^{-4}v,\ 10\,v]$ and
-//! $\sigma_n^2 \in [10^{-4}v,\ 10\,v]$; the noise floor keeps the condition number of $K_y$
+//! $\ell_d \in [0.05\\,s_d,\ 20\\,s_d]$ (from wiggles between neighbouring points to a function
+//! that is linear across the data), $\sigma_f^2 \in [10^{-4}v,\ 10\\,v]$ and
+//! $\sigma_n^2 \in [10^{-4}v,\ 10\\,v]$; the noise floor keeps the condition number of $K_y$
 //! below about $n\cdot 10^5$.
 //!
 //! **Starts** ([`start`]): the hand-set hyperparameters (clamped into the bounds), then the

@@ -6,13 +6,13 @@
 //! 1. the *active set*: coordinates at a bound whose gradient points out of the box
 //!    ($\theta_i = l_i, g_i > 0$ or $\theta_i = u_i, g_i < 0$); the projected gradient
 //!    $\mathbf g^P$ is $\mathbf g$ with those entries zeroed. Stop when
-//!    $\|\mathbf g^P\|_\infty \le$ `gtol`;
+//!    $\|\mathbf g^P\|\_\infty \le$ `gtol`;
 //! 2. direction $\mathbf d = -H\mathbf g$ on the free coordinates by the L-BFGS two-loop recursion
 //!    over the last `memory` pairs $(\mathbf s, \mathbf y)$ restricted to them (initial scaling
 //!    $\mathbf s^T\mathbf y/\mathbf y^T\mathbf y$), zero on the active ones; steepest descent
 //!    $-\mathbf g^P$ if that is not a descent direction;
 //! 3. backtracking (halving) along the projected path $P(\boldsymbol\theta + t\mathbf d)$ until
-//!    the Armijo condition $f_{new} \le f + 10^{-4}\,\mathbf g^T(\boldsymbol\theta_{new} -
+//!    the Armijo condition $f_{new} \le f + 10^{-4}\\,\mathbf g^T(\boldsymbol\theta_{new} -
 //!    \boldsymbol\theta)$ holds; if it fails, the memory is dropped and steepest descent tried
 //!    once before giving up;
 //! 4. a pair is stored only if $\mathbf s^T\mathbf y > 10^{-12}\|\mathbf s\|\|\mathbf y\|$ (keeps $H$
@@ -25,7 +25,7 @@
 pub struct BoxLbfgsSettings {
     /// Maximum number of iterations.
     pub max_iter: usize,
-    /// Stop when $\|\mathbf g^P\|_\infty \le$ `gtol`.
+    /// Stop when $\|\mathbf g^P\|\_\infty \le$ `gtol`.
     pub gtol: f64,
     /// Stop when $(f_k - f_{k+1}) \le$ `ftol` $\cdot \max(|f_k|, |f_{k+1}|, 1)$.
     pub ftol: f64,
