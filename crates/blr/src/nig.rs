@@ -263,9 +263,9 @@ impl<const D: usize> Nig<D> {
 
     /// Recursive one-point update with weight $l$: the same result as
     /// [`Nig::posterior`] of the one-point statistics, in rank-one form:
-    /// $\Lambda' = \Lambda + l\mathbf x\mathbf x^T$,
-    /// $\mathbf w' = \mathbf w + l V'\mathbf x\\,r$, $a' = a + l/2$,
-    /// $b' = b + \tfrac12\\, l r^2 / (1 + l\\,\mathbf x^TV\mathbf x)$, with $r = y - \mathbf w^T\mathbf x$.
+    /// $\Lambda\' = \Lambda + l\mathbf x\mathbf x^T$,
+    /// $\mathbf w\' = \mathbf w + l V\'\mathbf x\\,r$, $a\' = a + l/2$,
+    /// $b\' = b + \tfrac12\\, l r^2 / (1 + l\\,\mathbf x^TV\mathbf x)$, with $r = y - \mathbf w^T\mathbf x$.
     ///
     /// # Errors
     /// A non-finite point or a weight outside $[0, 1]$; the model is unchanged on error.

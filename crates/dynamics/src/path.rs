@@ -14,7 +14,7 @@
 //! circle's curvature is right up to its ends) whose knots are the cumulative **arc length of the
 //! spline itself** (found by a fixed-point iteration with 5-point Gauss–Legendre quadrature). So
 //! the path parameter $d$ is the arc length at every vertex, and between vertices the parameter
-//! speed $\|r'(d)\|$ differs from 1 only by the spline's tiny departure from an arc-length
+//! speed $\|r\'(d)\|$ differs from 1 only by the spline's tiny departure from an arc-length
 //! parametrisation; [`PathPoint::speed`] reports it and the derivatives below use it, so they are
 //! exact derivatives of the reference the controller sees. Position, tangent, normal, heading and
 //! curvature are continuous in $d$; curvature is continuous because the spline is $C^2$.
@@ -29,7 +29,7 @@
 //! $e^{lag} > 0$: the robot is ahead of $r(d)$; $e^c > 0$: the robot is to the **left** of the path
 //! (counter-clockwise side). Curvature is signed the same way: $\kappa > 0$ turns left.
 //!
-//! With the parameter speed $\sigma = \|r'(d)\|$, $t' = \sigma\kappa n$ and $n' = -\sigma\kappa t$,
+//! With the parameter speed $\sigma = \|r\'(d)\|$, $t\' = \sigma\kappa n$ and $n\' = -\sigma\kappa t$,
 //! so
 //! $$ \frac{\partial e^{lag}}{\partial p} = t,\quad \frac{\partial e^{c}}{\partial p} = n,\quad
 //! \frac{\partial e^{lag}}{\partial d} = \sigma(\kappa e^c - 1),\quad
@@ -169,7 +169,7 @@ impl Spline2 {
         i.saturating_sub(1).min(self.segments() - 1)
     }
 
-    /// $(r, r', r'')$ at local parameter `tau` of segment `i`.
+    /// $(r, r\', r\'\')$ at local parameter `tau` of segment `i`.
     fn eval_local(&self, i: usize, tau: f64) -> [Vector2<f64>; 3] {
         let [cx, cy] = &self.coef[i];
         let p = |c: &[f64; 4]| c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
@@ -254,7 +254,7 @@ pub struct PathPoint {
     pub heading: f64,
     /// Signed curvature $\kappa$, 1/m ($> 0$ turns left).
     pub curvature: f64,
-    /// Parameter speed $\sigma = \|r'(d)\|$ (1 for an exact arc-length parametrisation).
+    /// Parameter speed $\sigma = \|r\'(d)\|$ (1 for an exact arc-length parametrisation).
     pub speed: f64,
 }
 

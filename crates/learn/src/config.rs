@@ -84,7 +84,7 @@ pub struct PriorConfig {
 }
 
 /// Fixed hyperparameters of the GP baseline for one actuator (squared-exponential ARD kernel
-/// $k(\mathbf x, \mathbf x') = \sigma_f^2 \exp(-\tfrac12\sum_d (x_d - x'_d)^2/\ell_d^2)$ on
+/// $k(\mathbf x, \mathbf x\') = \sigma_f^2 \exp(-\tfrac12\sum_d (x_d - x\'_d)^2/\ell_d^2)$ on
 /// $\mathbf x = [u^{cmd}, \text{state}]$, plus i.i.d. noise $\sigma_n^2$ on $y$).
 ///
 /// The GP models the residual of the static prior's nominal linear model (its mean function is

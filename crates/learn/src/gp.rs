@@ -6,7 +6,7 @@
 //! ([`GpMean`]).
 //!
 //! Model: $y = \mathbf w_0^T\mathbf x + f(\mathbf x) + \varepsilon$, $f \sim \mathcal{GP}(0, k)$,
-//! $k(\mathbf x, \mathbf x') = \sigma_f^2\exp(-\tfrac12\sum_d (x_d - x_d')^2/\ell_d^2)$,
+//! $k(\mathbf x, \mathbf x\') = \sigma_f^2\exp(-\tfrac12\sum_d (x_d - x_d\')^2/\ell_d^2)$,
 //! $\varepsilon \sim \mathcal N(0, \sigma_n^2)$; the linear mean $\mathbf w_0^T\mathbf x$
 //! (by default the static prior's) is what the GP falls back to away from data. With
 //! $K_y = K + \sigma_n^2 I = LL^T$ (Cholesky) and $\boldsymbol\alpha = K_y^{-1}(\mathbf y -

@@ -13,7 +13,7 @@
 //!    count $K$ = the points with $|y_j - \hat\mu_{ij}| > 2\hat\sigma_{ij}$ ($\hat\sigma$ the
 //!    predictive standard deviation). Under $\hat m_i$ each point is beyond with probability
 //!    $p = P(|T_\nu| > 2\sqrt{\nu/(\nu-2)})$ ($\nu = 2a$, the model's own two-sided tail), so
-//!    $K \sim \mathrm{Bin}(N_n, p)$; reject when the upper tail $P(K' \ge K) < \alpha$.
+//!    $K \sim \mathrm{Bin}(N_n, p)$; reject when the upper tail $P(K\' \ge K) < \alpha$.
 //! 3. **Likelihood against the prior.** $\ln p(\mathcal D_n^- \mid \hat m_i) = \sum_j \ln
 //!    \mathcal T(y_j \mid \hat m_i)$ (eq. 17); with equal run priors this is the log run
 //!    posterior (16) up to a constant. Reject the run if it is below the same sum under the

@@ -1,7 +1,7 @@
 //! The clarabel (interior-point) backend.
 //!
 //! # Problem conversion
-//! Clarabel solves $\min \tfrac12 z^T P z + q^T z$ s.t. $A' z + s = b$, $s \in K$ with $K$ a
+//! Clarabel solves $\min \tfrac12 z^T P z + q^T z$ s.t. $A\' z + s = b$, $s \in K$ with $K$ a
 //! product of cones. Each row $l_i \le a_i^T z \le u_i$ of a [`QpProblem`] becomes
 //!
 //! | row | clarabel rows | cone |
@@ -105,18 +105,18 @@ impl Layout {
     }
 }
 
-/// How the converted rows and the converted $A'$ are built from the original data.
+/// How the converted rows and the converted $A\'$ are built from the original data.
 #[derive(Debug, Clone)]
 struct Conversion {
     layout: Layout,
-    /// Pattern of $A'$.
+    /// Pattern of $A\'$.
     ap_colptr: Vec<usize>,
     ap_rowval: Vec<usize>,
-    /// Row of $A'$ for the equality / upper side of original row `i` (`usize::MAX`: none).
+    /// Row of $A\'$ for the equality / upper side of original row `i` (`usize::MAX`: none).
     row_eq_or_upper: Vec<usize>,
-    /// Row of $A'$ for the lower side of original row `i` (`usize::MAX`: none).
+    /// Row of $A\'$ for the lower side of original row `i` (`usize::MAX`: none).
     row_lower: Vec<usize>,
-    /// For each stored entry of $A'$: the index of the original stored entry, and its sign.
+    /// For each stored entry of $A\'$: the index of the original stored entry, and its sign.
     a_source: Vec<(usize, f64)>,
     /// Number of equality rows (the zero cone), then nonnegative rows.
     n_eq: usize,
@@ -200,13 +200,13 @@ impl Conversion {
         }
     }
 
-    /// Values of $A'$ in its stored order, written into `out` (reused between solves).
+    /// Values of $A\'$ in its stored order, written into `out` (reused between solves).
     fn fill_a_values(&self, a: &CscMatrix, out: &mut Vec<f64>) {
         out.clear();
         out.extend(self.a_source.iter().map(|&(k, s)| s * a.nzval[k]));
     }
 
-    /// $A'$ itself.
+    /// $A\'$ itself.
     fn a_matrix(&self, a: &CscMatrix) -> ClCsc<f64> {
         let mut values = Vec::new();
         self.fill_a_values(a, &mut values);
@@ -219,7 +219,7 @@ impl Conversion {
         )
     }
 
-    /// The right-hand side $b$, written into `b` (reused between solves). Every row of $A'$
+    /// The right-hand side $b$, written into `b` (reused between solves). Every row of $A\'$
     /// is one side of one original row, so every entry is written.
     fn fill_b_values(&self, l: &[f64], u: &[f64], b: &mut Vec<f64>) {
         b.clear();
@@ -252,7 +252,7 @@ impl Conversion {
         cones
     }
 
-    /// Clarabel's duals $z$ (length of $A'$ rows) to OSQP-convention $y$ (original rows).
+    /// Clarabel's duals $z$ (length of $A\'$ rows) to OSQP-convention $y$ (original rows).
     fn duals(&self, z: &[f64]) -> Vec<f64> {
         (0..self.layout.kinds.len())
             .map(|i| {
@@ -274,7 +274,7 @@ impl Conversion {
 struct Built {
     solver: DefaultSolver<f64>,
     conversion: Conversion,
-    /// Scratch for the values of $A'$ and $b$ on updates (no allocation after the first).
+    /// Scratch for the values of $A\'$ and $b$ on updates (no allocation after the first).
     a_buf: Vec<f64>,
     b_buf: Vec<f64>,
 }
