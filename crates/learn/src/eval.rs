@@ -22,7 +22,7 @@
 //! - *GP* ([`Predictor::Gp`]): the mean through the GP, $\bar y_{j+1} = \bar y_j +
 //!   dt\\,\mu([u_j, \bar y_j])$; the variance $P \leftarrow (1 + dt\\,\partial\mu/\partial y)^2 P +
 //!   dt^2\sigma^2_{GP}([u_j, \bar y_j])$: first-order propagation through the GP mean plus
-//!     the GP's predictive variance (which includes $\sigma_n^2$) accumulated at each step.
+//!   the GP's predictive variance (which includes $\sigma_n^2$) accumulated at each step.
 
 use crate::learner::{
     ActuatorLearner, ActuatorSample, Axis, ModelQuery, Predictor, learner_by_name,
