@@ -1,8 +1,9 @@
 //! Learners: long-term model construction per control step against the number of past runs
-//! (target: ≤ 50 µs with 100 runs, linear in runs), and the GP baseline's fit + predict
+//! (targets: ≤ 50 µs with 100 runs, ≤ 0.5 ms with 10,000), and the GP baseline's fit + predict
 //! against the BLR equivalent (target: BLR ≥ 100× cheaper at 300 points).
 //!
-//! Measured (2-core machine shared with other builds, load average 7-8, so upper bounds):
+//! Measured before the run index (2-core machine shared with other builds, load average 7-8,
+//! so upper bounds):
 //!
 //! | bench | median |
 //! |---|---|
@@ -12,6 +13,26 @@
 //! | `learn_step/fastslow_model_both_axes/10000` | 11.8 ms (65 MB of statistics: cache misses) |
 //! | `learn_fit_predict/gp/30`, `/100`, `/300` | 15 µs, 0.24 ms, 3.0 ms |
 //! | `learn_fit_predict/blr/300` | 0.88 µs (3,500× cheaper than the GP) |
+//!
+//! With the run index (2026-12-15, load average 15-19 on the 2 cores, so criterion's means are
+//! dominated by preemption; the per-step medians of `crates/learn/examples/select_profile.rs`,
+//! exhaustive selection and indexed `model` timed back to back, are the fair comparison):
+//!
+//! | past runs | exhaustive selection, median per step | indexed `model`, median | steps that refit (new vertex) |
+//! |---|---|---|---|
+//! | 100 | 24.5 µs | 10.0 µs | 23 µs |
+//! | 1,000 | 261 µs | 92 µs | 243 µs |
+//! | 10,000 | 19–35 ms | 1.1–1.9 ms on steps that keep the section | 7–18 ms |
+//!
+//! Criterion means, the binaries before and after run back to back (load average 16):
+//! `fastslow_model_both_axes` 582 → 296 µs at 1,000 runs and 8.96 → 6.22 ms at 10,000;
+//! `fastslow_observe_model_both_axes` 742 → 454 µs and 14.1 → 7.2 ms (means include the
+//! preemption and memory-bandwidth contention of the loaded machine).
+//!
+//! The floor of the exact method here is the log-likelihood of every run that passes the
+//! binomial test (in this data every run does for $v$, half for $\omega$: 15,000 per step at
+//! 10,000 runs, about 40 ns each). `fastslow_observe_model_both_axes` is the streaming step
+//! (observe, then model) the closed loop runs; `fastslow_model_both_axes` re-queries one state.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fastslow_blr::{Nig, SuffStats};
@@ -95,10 +116,39 @@ fn bench_longterm(c: &mut Criterion) {
             g.sample_size(10).measurement_time(Duration::from_secs(3));
         }
         let mut l = learner_with_runs(BlrKind::FastSlow, n);
+        // The same state queried again and again (no new live point in between).
         g.bench_with_input(
             BenchmarkId::new("fastslow_model_both_axes", n),
             &n,
             |b, _| b.iter(|| black_box(l.model(black_box(&query)).unwrap())),
+        );
+        // One control step as the closed loop does it: observe the newest sample, then the
+        // model for the horizon ahead. The live run (condition of the even runs) cycles through
+        // its 300 samples and restarts, so the recent section moves as on the path (a new
+        // vertex every 6 steps) and the share of steps right after a restart (fewer than
+        // `min_live_points` live points, no selection) is 3 %.
+        let live = run_samples(0, &mut Lcg(99));
+        let mut k = 0usize;
+        l.start_run();
+        g.bench_with_input(
+            BenchmarkId::new("fastslow_observe_model_both_axes", n),
+            &n,
+            |b, _| {
+                b.iter(|| {
+                    if k == live.len() {
+                        l.start_run();
+                        k = 0;
+                    }
+                    let s = &live[k];
+                    l.observe(s).unwrap();
+                    k += 1;
+                    let q = ModelQuery {
+                        vertex: s.vertex,
+                        upcoming: 8,
+                    };
+                    black_box(l.model(black_box(&q)).unwrap())
+                })
+            },
         );
         drop(l);
     }

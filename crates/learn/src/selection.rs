@@ -166,6 +166,10 @@ pub struct DofCache {
     /// Per entry: $(n, k^*)$, the smallest count of $n$ live points that fails the binomial
     /// test (`usize::MAX` until needed).
     critical: Vec<(usize, usize)>,
+    /// Per entry: $(n, [P(K \ge c)]_{c=0..=n})$, the binomial p-values of every count of $n$
+    /// live points (NaN until needed): the same numbers [`binomial_upper_tail`] gives, computed
+    /// once per distinct $(\nu, n, c)$ instead of once per run and step.
+    p_values: Vec<(usize, Vec<f64>)>,
     /// Index of the last hit: consecutive runs mostly share $\nu$.
     last: usize,
 }
@@ -184,12 +188,14 @@ impl DofCache {
         if self.entries.len() >= Self::CAPACITY {
             self.entries.clear();
             self.critical.clear();
+            self.p_values.clear();
         }
         let c = ln_gamma(0.5 * (nu + 1.0))
             - ln_gamma(0.5 * nu)
             - 0.5 * (nu * std::f64::consts::PI).ln();
         self.entries.push((nu, c, f64::NAN));
         self.critical.push((usize::MAX, usize::MAX));
+        self.p_values.push((usize::MAX, Vec::new()));
         self.last = self.entries.len() - 1;
         self.last
     }
@@ -228,7 +234,22 @@ impl DofCache {
     /// `count` of `n` live points beyond the band of a model with $\nu$ degrees of freedom.
     fn binomial_tail(&mut self, nu: f64, k: f64, count: usize, n: usize) -> f64 {
         let p = self.tail(nu, k);
-        binomial_upper_tail(count, n, p)
+        let i = self.index(nu);
+        let (memo_n, memo) = &mut self.p_values[i];
+        if *memo_n != n {
+            *memo_n = n;
+            memo.clear();
+            memo.resize(n + 1, f64::NAN);
+        }
+        match memo.get_mut(count) {
+            Some(v) => {
+                if v.is_nan() {
+                    *v = binomial_upper_tail(count, n, p);
+                }
+                *v
+            }
+            None => binomial_upper_tail(count, n, p),
+        }
     }
 }
 
@@ -459,6 +480,553 @@ pub fn select_runs(
     Ok(stats)
 }
 
+/// A past run's local model with the per-model constants of the test, as the index keeps it.
+#[derive(Debug, Clone, Copy)]
+struct Tested {
+    m: Local,
+    /// $k^2 s^2\nu/(\nu-2)$: point $j$ is beyond the band iff $r_j^2 > \text{band}\cdot q_j$.
+    band: f64,
+    /// $1/(\nu s^2)$.
+    inv_nu_s2: f64,
+    /// $\ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi) - \tfrac12\ln s^2$.
+    c: f64,
+    /// Band half-width $k$ in standard deviations (`sigma_bound`).
+    k: f64,
+}
+
+impl Tested {
+    fn new(m: Local, k: f64, cache: &mut DofCache) -> Self {
+        let (s2, nu) = (m.s2, m.nu);
+        // The same expressions as `window_log_lik_cached`, so every number is bit-identical.
+        let band = if nu > 2.0 {
+            k * k * s2 * nu / (nu - 2.0)
+        } else {
+            f64::INFINITY
+        };
+        Self {
+            m,
+            band,
+            inv_nu_s2: 1.0 / (nu * s2),
+            c: cache.log_const(nu) - 0.5 * s2.ln(),
+            k,
+        }
+    }
+}
+
+/// Whether live point `j` is beyond the band of a model (as `window_log_lik_cached` counts:
+/// the same expressions, so the same decision).
+#[inline]
+fn outside(fm: &FlagModel, live: &LiveWindow, j: usize) -> bool {
+    let [w0, w1, v00, v01, v11, band] = *fm;
+    let (a, b) = (live.x0[j], live.x1[j]);
+    let f = live.quad[j];
+    let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
+    let r = live.y[j] - w0 * a - w1 * b;
+    r * r > band * q1
+}
+
+/// The past runs' prefix sums vertex-major: `rows[v][run]` = [`ExperienceStore::prefix_at`]
+/// `(run, v)`. A window of every run is then two sequential rows instead of two cache misses
+/// per run (the runs' own arrays are kilobytes apart). Runs are appended as the store grows;
+/// the copy is rebuilt only when the store's runs are replaced. Not kept (`usable` false) when
+/// it would exceed [`VertexMajor::MAX_ENTRIES`] statistics.
+#[derive(Debug, Clone, Default)]
+struct VertexMajor {
+    /// False until the first sync.
+    synced: bool,
+    epoch: u64,
+    n_runs: usize,
+    usable: bool,
+    rows: Vec<Vec<SuffStats<2>>>,
+    /// Largest [`ExperienceStore::span_end`] of the runs so far.
+    end: u64,
+    has_vertices: Vec<bool>,
+    totals: Vec<SuffStats<2>>,
+}
+
+impl VertexMajor {
+    /// 2²⁵ statistics (2 GiB would be 2²⁵ · 64 B): enough for 10,000 runs of a 3,000-vertex
+    /// path; beyond it the index reads the store directly.
+    const MAX_ENTRIES: u64 = 1 << 25;
+
+    fn sync(&mut self, store: &ExperienceStore) {
+        if !self.synced || self.epoch != store.epoch() || self.n_runs > store.n_runs() {
+            *self = Self {
+                synced: true,
+                epoch: store.epoch(),
+                usable: true,
+                ..Self::default()
+            };
+        }
+        if !self.usable {
+            return;
+        }
+        let n = store.n_runs();
+        if n == self.n_runs && !self.rows.is_empty() {
+            return;
+        }
+        // Only the new runs can move the end of the covered vertices.
+        let end = (self.n_runs..n)
+            .filter_map(|r| store.span_end(r))
+            .fold(self.end, u64::max);
+        self.end = end;
+        if (end + 1).saturating_mul(n as u64) > Self::MAX_ENTRIES {
+            self.usable = false;
+            self.rows = Vec::new();
+            return;
+        }
+        for run in self.n_runs..n {
+            for (v, row) in self.rows.iter_mut().enumerate() {
+                row.push(store.prefix_at(run, v as u32));
+            }
+            self.has_vertices.push(store.has_vertices(run));
+            self.totals.push(store.total(run));
+        }
+        // New rows (a run reached further along the path) hold every run.
+        let end = end as usize;
+        while self.rows.len() <= end {
+            let v = self.rows.len() as u32;
+            self.rows
+                .push((0..n).map(|run| store.prefix_at(run, v)).collect());
+        }
+        self.n_runs = n;
+    }
+
+    /// [`ExperienceStore::section`] of every run, in run order, into `out`.
+    fn sections(&self, store: &ExperienceStore, section: Section, out: &mut Vec<SuffStats<2>>) {
+        out.clear();
+        match section {
+            Section::Vertices(v0, v1) if self.usable && !self.rows.is_empty() => {
+                let last = self.rows.len() - 1;
+                let row = |v: u32| &self.rows[(v as usize).min(last)];
+                let (a, b) = (row(v0), row(v1));
+                let it = a.iter().zip(b).zip(&self.has_vertices).zip(&self.totals);
+                out.extend(it.map(|(((pa, pb), &hv), tot)| {
+                    if !hv {
+                        *tot
+                    } else if v0 >= v1 {
+                        SuffStats::zero()
+                    } else {
+                        *pb - *pa
+                    }
+                }));
+            }
+            _ => out.extend((0..store.n_runs()).map(|run| store.section(run, section))),
+        }
+    }
+}
+
+/// What the index reads of one past run at every step (kept small: at 10,000 runs the
+/// per-step passes stream this array, the models are read only for runs that pass).
+#[derive(Debug, Clone, Copy)]
+struct IndexedRun {
+    /// Effective number of its points in the recent section.
+    n_local: f64,
+    /// Bit $i$ set iff the $i$-th newest live point is beyond its band.
+    flags: u64,
+    /// Its local model's $\nu$ (NaN when it has too little data in the recent section).
+    nu: f64,
+    /// Critical count $k^*$ for the window length the index last saw.
+    kc: usize,
+    /// `(count, n, p-value)` of the last binomial p-value computed for it.
+    p_memo: (usize, usize, f64),
+}
+
+/// What scoring one new live point needs of a local model: $w_0, w_1, V_{00}, V_{01}, V_{11}$
+/// and the band.
+type FlagModel = [f64; 6];
+
+/// Widest live window the index keeps excursion flags for (bits of a `u64`); wider windows
+/// are scored by the exhaustive loop, with the same result.
+const MAX_FLAGGED: usize = 64;
+
+/// Runs scored together by [`lanes_flags`]: independent computations in flight hide the
+/// latency and let the compiler use SIMD across runs.
+const LANES: usize = 4;
+
+/// An index over the past runs' local models that makes run selection cheap per step while
+/// giving exactly the selection of [`select_runs`] (same verdicts, counts, p-values,
+/// log-likelihoods and weights, bit for bit; tested against it).
+///
+/// Why it is exact and what it saves:
+/// - **Local models** $\hat m_i$ depend only on the stored runs and the recent section
+///   $\mathcal D_i^-$, so they are fitted once per change of either (the store's
+///   [`ExperienceStore::generation`] and [`ExperienceStore::recent_section`]), not at every step:
+///   the section changes when the robot enters a new vertex, the window slides every step.
+/// - **Excursion flags**: for each run, one bit per live point, set iff the point lies beyond
+///   $\pm k\hat\sigma_{ij}$. While the local model is unchanged a point's bit never changes, so
+///   when the window slides by $d$ points only the $d$ new points are scored ($O(1)$ per run and
+///   step) and the count $K$ is a popcount. A run with $K \ge k^*$ fails the binomial test — the
+///   exhaustive loop reports exactly this (it stops at $k^*$, records $k^*$ and its p-value, no
+///   likelihood), so such runs cost a few nanoseconds.
+/// - **Log-likelihoods** (17) are needed only for runs that pass the test; they are computed by
+///   the exhaustive formula over all passing runs at once (`SoaModels::log_liks`: per run the
+///   same operations in the same order, so the same bits).
+///
+/// Memory: 96 bytes per past run and actuator.
+#[derive(Debug, Clone, Default)]
+pub struct RunIndex {
+    /// (store generation, recent section) the local models were fitted for.
+    models_for: Option<(u64, Section)>,
+    /// (live serial, live pushes, window length) the flags are up to date with.
+    flags_for: Option<(u64, u64, usize)>,
+    /// Window length the critical counts are for.
+    kc_for: usize,
+    /// (store generation, upcoming section) the runs' `upcoming` statistics are for.
+    upcoming_for: Option<(u64, Section)>,
+    /// The prior's constants (its $\nu$ changes every step; kept apart so they do not crowd
+    /// the local models' entries out of the shared cache).
+    prior_cache: DofCache,
+    runs: Vec<IndexedRun>,
+    /// Scratch: the pending runs' models as arrays, for [`SoaModels::log_liks`].
+    soa: SoaModels,
+    /// Per run: its local model (`None`: too little data in the recent section).
+    models: Vec<Option<Tested>>,
+    /// Per run: what scoring a new point needs of its model (compact, read every step).
+    flag_models: Vec<FlagModel>,
+    /// Per run: its statistics over the upcoming section of `upcoming_for`.
+    upcoming: Vec<SuffStats<2>>,
+    /// Scratch: the runs' statistics in the recent or upcoming section.
+    locals: Vec<SuffStats<2>>,
+    /// The store's prefix sums vertex-major.
+    vm: VertexMajor,
+    /// Scratch: runs that pass the binomial test this step, with their models.
+    pending: Vec<(usize, Tested)>,
+}
+
+impl RunIndex {
+    /// The upcoming-section statistics of every run, refreshed when the section moved.
+    fn refresh_upcoming(&mut self, store: &ExperienceStore, upcoming: Section) {
+        let key = (store.generation(), upcoming);
+        if self.upcoming_for != Some(key) {
+            self.vm.sync(store);
+            self.vm.sections(store, upcoming, &mut self.locals);
+            self.upcoming.clone_from(&self.locals);
+            self.upcoming_for = Some(key);
+        }
+    }
+
+    /// Brings local models, flags and critical counts up to date.
+    fn refresh(
+        &mut self,
+        store: &ExperienceStore,
+        live: &LiveWindow,
+        weak: &WeakPrior,
+        recent: Section,
+        params: &SelectionParams,
+        cache: &mut DofCache,
+    ) -> Result<(), LearnError> {
+        let k = params.sigma_bound;
+        let n = live.len();
+        let key = (store.generation(), recent);
+        if self.models_for != Some(key) || self.runs.len() != store.n_runs() {
+            self.models_for = None;
+            self.flags_for = None;
+            self.kc_for = usize::MAX;
+            self.runs.clear();
+            self.models.clear();
+            self.flag_models.clear();
+            // Every run's window first, from the vertex-major copy (two sequential rows).
+            self.vm.sync(store);
+            self.vm.sections(store, recent, &mut self.locals);
+            for local in &self.locals {
+                let local = *local;
+                let tested = if local.sum_w >= params.min_local_points {
+                    let m = match weak.fit(&local) {
+                        Some(m) => m,
+                        None => Local::of(&weak.nig().posterior(&local)?),
+                    };
+                    Some(Tested::new(m, k, cache))
+                } else {
+                    None
+                };
+                self.runs.push(IndexedRun {
+                    n_local: local.sum_w,
+                    flags: 0,
+                    nu: tested.map_or(f64::NAN, |t| t.m.nu),
+                    kc: usize::MAX,
+                    p_memo: (usize::MAX, usize::MAX, f64::NAN),
+                });
+                self.flag_models.push(tested.map_or([0.0; 6], |t| {
+                    [t.m.w[0], t.m.w[1], t.m.v[0], t.m.v[1], t.m.v[2], t.band]
+                }));
+                self.models.push(tested);
+            }
+            self.models_for = Some(key);
+            self.upcoming_for = None;
+        }
+        if self.kc_for != n {
+            for r in &mut self.runs {
+                if !r.nu.is_nan() {
+                    r.kc = cache.critical_count(r.nu, k, n, params.alpha);
+                }
+            }
+            self.kc_for = n;
+        }
+        let (serial, pushes) = store.live_stamp();
+        let fresh = match self.flags_for {
+            Some((s, p, _)) if s == serial && p <= pushes && pushes - p <= n as u64 => {
+                Some((pushes - p) as usize)
+            }
+            _ => None,
+        };
+        let mask = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
+        match fresh {
+            Some(0) => {}
+            Some(d) => {
+                // The window slid by d points: shift the old bits up, score the d new points
+                // (window positions n-d..n, newest at bit 0).
+                for (r, fm) in self.runs.iter_mut().zip(&self.flag_models) {
+                    if !r.nu.is_nan() {
+                        let mut bits = r.flags.checked_shl(d as u32).unwrap_or(0);
+                        for j in n - d..n {
+                            bits |= u64::from(outside(fm, live, j)) << (n - 1 - j);
+                        }
+                        r.flags = bits & mask;
+                    }
+                }
+            }
+            None => {
+                // Every point under every model, LANES runs at a time.
+                self.pending.clear();
+                for (run, m) in self.models.iter().enumerate() {
+                    if let Some(t) = m {
+                        self.pending.push((run, *t));
+                    }
+                }
+                for chunk in self.pending.chunks(LANES) {
+                    let pick = |l: usize| chunk[l.min(chunk.len() - 1)].1;
+                    let ts: [Tested; LANES] = std::array::from_fn(pick);
+                    let bits = lanes_flags(&ts, live);
+                    for (&(run, _), &b) in chunk.iter().zip(bits.iter()) {
+                        self.runs[run].flags = b;
+                    }
+                }
+            }
+        }
+        self.flags_for = Some((serial, pushes, n));
+        Ok(())
+    }
+}
+
+/// The excursion bits of every live point under [`LANES`] local models at once (bit
+/// $n-1-j$ for point $j$, as [`outside`] decides it: the same expressions).
+fn lanes_flags(ts: &[Tested; LANES], live: &LiveWindow) -> [u64; LANES] {
+    let mut w0 = [0.0; LANES];
+    let mut w1 = [0.0; LANES];
+    let mut v00 = [0.0; LANES];
+    let mut v01 = [0.0; LANES];
+    let mut v11 = [0.0; LANES];
+    let mut band = [0.0; LANES];
+    for (l, t) in ts.iter().enumerate() {
+        w0[l] = t.m.w[0];
+        w1[l] = t.m.w[1];
+        v00[l] = t.m.v[0];
+        v01[l] = t.m.v[1];
+        v11[l] = t.m.v[2];
+        band[l] = t.band;
+    }
+    let mut bits = [0u64; LANES];
+    let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
+    for (((&a, &b), &y), f) in points {
+        for l in 0..LANES {
+            let q1 = 1.0 + v00[l] * f[0] + v01[l] * f[1] + v11[l] * f[2];
+            let r = y - w0[l] * a - w1[l] * b;
+            // Oldest point first: after all n points, point j sits at bit n-1-j.
+            bits[l] = (bits[l] << 1) | u64::from(r * r > band[l] * q1);
+        }
+    }
+    bits
+}
+
+/// Local models as structure-of-arrays, so the log-likelihood loop over runs is a plain loop
+/// over slices that the compiler vectorises.
+#[derive(Debug, Clone, Default)]
+struct SoaModels {
+    w0: Vec<f64>,
+    w1: Vec<f64>,
+    v00: Vec<f64>,
+    v01: Vec<f64>,
+    v11: Vec<f64>,
+    inv: Vec<f64>,
+    prod_q: Vec<f64>,
+    prod_r: Vec<f64>,
+    /// Output: the log-likelihoods, in the order of the models given.
+    ll: Vec<f64>,
+}
+
+impl SoaModels {
+    /// The log-likelihood (17) of the live window under each model of `ts`, bit for bit what
+    /// `window_log_lik_cached` gives, with one pass over the models per live point.
+    ///
+    /// Why it can drop the per-point flush test of the scalar loop: every factor of the two
+    /// products is at least 1 ($q_j = 1 + \mathbf x_j^TV\mathbf x_j \ge 1$ and $q_j +
+    /// r_j^2/(\nu s^2) \ge q_j$; round-off can take $q_j$ below 1 by $10^{-16}$ at most), so the
+    /// products grow monotonically and a final product below $10^{99}$ proves that no partial
+    /// product exceeded the $10^{100}$ at which the scalar loop flushes: both then take one
+    /// logarithm of the same product. The rare model whose product ends above $10^{99}$ (a bad
+    /// fit that passed the binomial test with a few gross excursions) is recomputed by the
+    /// scalar loop itself. The loop body is then branch-free and vectorises.
+    fn log_liks(&mut self, ts: &[(usize, Tested)], live: &LiveWindow, cache: &mut DofCache) {
+        let m = ts.len();
+        for v in [
+            &mut self.w0,
+            &mut self.w1,
+            &mut self.v00,
+            &mut self.v01,
+            &mut self.v11,
+            &mut self.inv,
+        ] {
+            v.clear();
+        }
+        for (_, t) in ts {
+            self.w0.push(t.m.w[0]);
+            self.w1.push(t.m.w[1]);
+            self.v00.push(t.m.v[0]);
+            self.v01.push(t.m.v[1]);
+            self.v11.push(t.m.v[2]);
+            self.inv.push(t.inv_nu_s2);
+        }
+        self.prod_q.clear();
+        self.prod_q.resize(m, 1.0);
+        self.prod_r.clear();
+        self.prod_r.resize(m, 1.0);
+        let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
+        for (((&a, &b), &y), f) in points {
+            let runs = self
+                .prod_q
+                .iter_mut()
+                .zip(self.prod_r.iter_mut())
+                .zip(self.w0.iter().zip(&self.w1))
+                .zip(self.v00.iter().zip(&self.v01))
+                .zip(self.v11.iter().zip(&self.inv));
+            for ((((pq, pr), (w0, w1)), (v00, v01)), (v11, inv)) in runs {
+                let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
+                let r = y - w0 * a - w1 * b;
+                let r2 = r * r;
+                *pq *= q1;
+                *pr *= q1 + r2 * inv;
+            }
+        }
+        let n = live.y.len() as f64;
+        self.ll.clear();
+        for (((_, t), &pq), &pr) in ts.iter().zip(&self.prod_q).zip(&self.prod_r) {
+            // `!(p <= 1e99)` also catches an overflow to infinity or a NaN.
+            let ll = if !(pq <= 1e99 && pr <= 1e99) {
+                window_log_lik_cached(&t.m, live, t.k, usize::MAX, cache).0
+            } else {
+                let lq = 0.0 + pq.ln();
+                let lr = 0.0 + pr.ln();
+                let nu = t.m.nu;
+                let half_nu1 = 0.5 * (nu + 1.0);
+                t.c * n + 0.5 * nu * lq - half_nu1 * lr
+            };
+            self.ll.push(ll);
+        }
+    }
+}
+
+/// [`select_runs`] through a [`RunIndex`]: the same result, bit for bit, at a fraction of the
+/// cost per step (see [`RunIndex`]). The index must be used with one store, weak prior and
+/// `params` only (the learner keeps one per actuator).
+///
+/// # Errors
+/// As [`select_runs`].
+#[allow(clippy::too_many_arguments)]
+pub fn select_runs_indexed(
+    store: &ExperienceStore,
+    live: &LiveWindow,
+    prior: &Nig<2>,
+    weak: &WeakPrior,
+    upcoming: Section,
+    params: &SelectionParams,
+    cache: &mut DofCache,
+    index: &mut RunIndex,
+    out: &mut AxisSelection,
+) -> Result<SuffStats<2>, LearnError> {
+    if live.len() > MAX_FLAGGED {
+        return select_runs(store, live, prior, weak, upcoming, params, cache, out);
+    }
+    out.runs.clear();
+    out.n_live = live.len();
+    out.fit_points = 0.0;
+    out.prior_log_lik = f64::NEG_INFINITY;
+    if live.len() < params.min_live_points || store.n_runs() == 0 {
+        return Ok(SuffStats::zero());
+    }
+    let k = params.sigma_bound;
+    let (prior_ll, _) = window_log_lik_cached(
+        &Local::of(prior),
+        live,
+        k,
+        usize::MAX,
+        &mut index.prior_cache,
+    );
+    out.prior_log_lik = prior_ll;
+    let recent = store.recent_section();
+    let n = live.len();
+    index.refresh(store, live, weak, recent, params, cache)?;
+    index.pending.clear();
+    for (run, r) in index.runs.iter_mut().enumerate() {
+        let mut verdict = RunVerdict {
+            run,
+            n_local: r.n_local,
+            outside: 0,
+            p_value: 1.0,
+            log_lik: f64::NEG_INFINITY,
+            verdict: Verdict::TooLittleData,
+            weight: 0.0,
+        };
+        // A NaN ν marks a run with too little data (no model).
+        if !r.nu.is_nan() {
+            let count = r.flags.count_ones() as usize;
+            // Where the exhaustive loop stops: at the critical count.
+            let reported = count.min(r.kc);
+            if reported > 0 {
+                if r.p_memo.0 != reported || r.p_memo.1 != n {
+                    r.p_memo = (reported, n, cache.binomial_tail(r.nu, k, reported, n));
+                }
+                verdict.p_value = r.p_memo.2;
+            }
+            verdict.outside = reported;
+            if count >= r.kc {
+                verdict.log_lik = f64::NAN;
+                verdict.verdict = Verdict::FailedBinomial;
+            } else if let Some(t) = index.models[run] {
+                index.pending.push((run, t));
+            }
+        }
+        out.runs.push(verdict);
+    }
+    let mut best = f64::NEG_INFINITY;
+    index.soa.log_liks(&index.pending, live, cache);
+    for (&(run, _), &ll) in index.pending.iter().zip(&index.soa.ll) {
+        let v = &mut out.runs[run];
+        v.log_lik = ll;
+        v.verdict = if ll < prior_ll || ll.is_nan() {
+            Verdict::LessLikelyThanPrior
+        } else {
+            best = best.max(ll);
+            Verdict::Accepted
+        };
+    }
+    let mut stats = SuffStats::zero();
+    if best > f64::NEG_INFINITY {
+        index.refresh_upcoming(store, upcoming);
+        for r in out
+            .runs
+            .iter_mut()
+            .filter(|r| r.verdict == Verdict::Accepted)
+        {
+            r.weight = (r.log_lik - best).exp();
+            let s = index.upcoming[r.run];
+            out.fit_points += r.weight * s.sum_w;
+            stats += s.scaled(r.weight);
+        }
+    }
+    Ok(stats)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -556,5 +1124,146 @@ mod weak_tests {
             assert!((a - b).abs() < 1e-10 * (1.0 + a.abs()), "{a} vs {b}");
         }
         assert!((exact.s2 - fast.s2).abs() < 1e-12 && exact.nu == fast.nu);
+    }
+}
+
+#[cfg(test)]
+mod index_tests {
+    use super::*;
+    use crate::store::LivePoint;
+    use nalgebra::{Matrix2, Vector2};
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+
+    fn same_bits(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    fn assert_same(a: &AxisSelection, b: &AxisSelection, sa: &SuffStats<2>, sb: &SuffStats<2>) {
+        assert_eq!(a.n_live, b.n_live);
+        assert!(same_bits(a.prior_log_lik, b.prior_log_lik));
+        assert!(same_bits(a.fit_points, b.fit_points));
+        assert_eq!(a.runs.len(), b.runs.len());
+        for (x, y) in a.runs.iter().zip(&b.runs) {
+            assert_eq!(
+                (x.run, x.outside, x.verdict),
+                (y.run, y.outside, y.verdict),
+                "{x:?} vs {y:?}"
+            );
+            assert!(same_bits(x.n_local, y.n_local), "{x:?} vs {y:?}");
+            assert!(same_bits(x.p_value, y.p_value), "{x:?} vs {y:?}");
+            assert!(same_bits(x.log_lik, y.log_lik), "{x:?} vs {y:?}");
+            assert!(same_bits(x.weight, y.weight), "{x:?} vs {y:?}");
+        }
+        let bits = |s: &SuffStats<2>| {
+            let mut v: Vec<u64> = s
+                .xtlx
+                .iter()
+                .chain(s.xtly.iter())
+                .map(|x| x.to_bits())
+                .collect();
+            v.push(s.ytly.to_bits());
+            v.push(s.sum_w.to_bits());
+            v
+        };
+        assert_eq!(bits(sa), bits(sb));
+    }
+
+    /// One point of a run in condition `gain` at step `k` (two-tone command, rate noise), with
+    /// occasional gross spikes so that some runs pass the test with excursions and some
+    /// products must be flushed.
+    fn point(rng: &mut StdRng, k: usize, gain: f64, spikes: bool) -> LivePoint {
+        let t = k as f64 * 0.1;
+        let x = Vector2::new(
+            0.4 * (0.3 * t).sin() + 0.2 * (1.1 * t).sin(),
+            0.3 * (0.2 * t + 0.4).sin(),
+        );
+        let mut y = 2.3 * gain * x[0] - 2.8 * x[1] + 0.2 * (rng.random::<f64>() - 0.5);
+        if spikes && rng.random::<f64>() < 0.02 {
+            y += 1e4 * (rng.random::<f64>() - 0.5);
+        }
+        LivePoint {
+            x,
+            y,
+            vertex: (rng.random::<f64>() < 0.97).then_some((k / 4) as u32),
+        }
+    }
+
+    /// The index gives the exhaustive selection bit for bit: over many steps of live runs in
+    /// several conditions against stores of up to 60 runs in four conditions, with gross
+    /// spikes, points without vertex, model calls after 0, 1 or several new points, run
+    /// restarts, a growing store, and windows of every length up to `n_recent`.
+    #[test]
+    fn indexed_selection_equals_exhaustive() {
+        let weak = WeakPrior::new(
+            Nig::from_strength(
+                Vector2::new(2.3, -2.8),
+                0.04,
+                2.0,
+                Matrix2::new(0.04, 0.036, 0.036, 0.04),
+            )
+            .unwrap(),
+        );
+        let prior = Nig::from_strength(
+            Vector2::new(2.0, -2.8),
+            0.04,
+            100.0,
+            Matrix2::new(0.04, 0.036, 0.036, 0.04),
+        )
+        .unwrap();
+        let gains = [1.0, 1.3, 0.7, 1.05];
+        let mut compared = [0usize; 4];
+        for (seed, n_recent) in [(1u64, 30usize), (2, 12), (3, 64), (4, 30)] {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let params = SelectionParams {
+                alpha: 0.05,
+                sigma_bound: 2.0,
+                min_live_points: 10.min(n_recent),
+                min_local_points: 10.0,
+            };
+            let mut store = ExperienceStore::new(n_recent);
+            let (mut c1, mut c2) = (DofCache::default(), DofCache::default());
+            let mut index = RunIndex::default();
+            let mut live = LiveWindow::default();
+            let (mut a, mut b) = (AxisSelection::default(), AxisSelection::default());
+            for run in 0..60usize {
+                store.start_run();
+                let gain = gains[run % gains.len()];
+                let len = 80 + (run * 37) % 200;
+                let spikes = run % 3 == 0;
+                let mut k = 0;
+                while k < len {
+                    // 0, 1 or several new points between model calls.
+                    let d = [1usize, 1, 1, 0, 2, 5][rng.random_range(0..6)];
+                    for _ in 0..d {
+                        store.push(point(&mut rng, k, gain, spikes)).unwrap();
+                        k += 1;
+                    }
+                    live.fill(&store);
+                    let upcoming = Section::Vertices((k / 4) as u32, (k / 4) as u32 + 9);
+                    let sa = select_runs(
+                        &store, &live, &prior, &weak, upcoming, &params, &mut c1, &mut a,
+                    )
+                    .unwrap();
+                    let sb = select_runs_indexed(
+                        &store, &live, &prior, &weak, upcoming, &params, &mut c2, &mut index,
+                        &mut b,
+                    )
+                    .unwrap();
+                    assert_same(&a, &b, &sa, &sb);
+                    for v in &a.runs {
+                        compared[match v.verdict {
+                            Verdict::Accepted => 0,
+                            Verdict::FailedBinomial => 1,
+                            Verdict::LessLikelyThanPrior => 2,
+                            Verdict::TooLittleData => 3,
+                        }] += 1;
+                    }
+                }
+                store.finish_run();
+            }
+        }
+        // Every verdict occurred many times, so each path of the index was compared.
+        assert!(compared.iter().all(|&c| c > 1000), "{compared:?}");
     }
 }
