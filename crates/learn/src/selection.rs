@@ -656,8 +656,8 @@ const LANES: usize = 4;
 /// - **Excursion flags**: for each run, one bit per live point, set iff the point lies beyond
 ///   $\pm k\hat\sigma_{ij}$. While the local model is unchanged a point's bit never changes, so
 ///   when the window slides by $d$ points only the $d$ new points are scored ($O(1)$ per run and
-///   step) and the count $K$ is a popcount. A run with $K \ge k^*$ fails the binomial test — the
-///   exhaustive loop reports exactly this (it stops at $k^*$, records $k^*$ and its p-value, no
+///   step) and the count $K$ is a popcount. A run with $K \ge k^\*$ fails the binomial test — the
+///   exhaustive loop reports exactly this (it stops at $k^\*$, records $k^\*$ and its p-value, no
 ///   likelihood), so such runs cost a few nanoseconds.
 /// - **Log-likelihoods** (17) are needed only for runs that pass the test; they are computed by
 ///   the exhaustive formula over all passing runs at once (`SoaModels::log_liks`: per run the

@@ -2,7 +2,7 @@
 //! Grizzly (loaded, turn-rate commands × 0.7) around the paper's circle, with a learner
 //! (`fast` adaptation, or any name of `fastslow_learn::LEARNER_NAMES`) giving the model each step.
 //!
-//! `cargo run --release -p fastslow-mpc --example mpc_getting_started [learner] [osqp|clarabel]`
+//! `cargo run --release -p fastslow-mpc --example mpc_getting_started [learner] [osqp|clarabel|riccati]`
 
 use fastslow_dynamics::{DT, Input, State};
 use fastslow_learn::{ActuatorSample, LearnerConfig, ModelQuery, learner_by_name};

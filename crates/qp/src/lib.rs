@@ -33,7 +33,7 @@
 //!
 //! | example | what it shows |
 //! |---|---|
-//! | `qp_getting_started` | one small QP on every backend of `BACKEND_NAMES`, then an in-place re-solve |
+//! | `qp_getting_started` | one small optimal-control QP on every backend of `BACKEND_NAMES`, then an in-place re-solve |
 
 pub mod clarabel_backend;
 pub mod csc;

@@ -8,15 +8,15 @@
 //!
 //! $$
 //! \min \sum_{k=0}^{N} \Big( \tfrac12 x_k^T Q_k x_k + u_k^T S_k x_k + \tfrac12 u_k^T R_k u_k +
-//!   q_k^T x_k + r_k^T u_k + \sum_j \big( z^{l}_{k,j}\sigma_{k,j} +
-//!   \tfrac12 z^{q}_{k,j}\sigma_{k,j}^2 \big) \Big)
+//!   q_k^T x_k + r_k^T u_k + \sum_j \big( z^{l}\_{k,j}\sigma_{k,j} +
+//!   \tfrac12 z^{q}\_{k,j}\sigma_{k,j}^2 \big) \Big)
 //! $$
 //! subject to, for every stage,
 //! $$
 //! \begin{aligned}
-//! x_{k+1} &= A_k x_k + B_k u_k + b_k \quad (k < N) \\
-//! \underline x_k \le x_k &\le \overline x_k, \qquad \underline u_k \le u_k \le \overline u_k \\
-//! \underline g_k \le C_k x_k &+ D_k u_k \le \overline g_k \\
+//! x_{k+1} &= A_k x_k + B_k u_k + b_k \quad (k < N) \\\\
+//! \underline x_k \le x_k &\le \overline x_k, \qquad \underline u_k \le u_k \le \overline u_k \\\\
+//! \underline g_k \le C_k x_k &+ D_k u_k \le \overline g_k \\\\
 //! \underline s_k - \sigma_k \le C^s_k x_k &+ D^s_k u_k \le \overline s_k + \sigma_k,
 //!   \qquad \sigma_k \ge 0 .
 //! \end{aligned}

@@ -9,7 +9,7 @@
 //! $$
 //! \begin{aligned}
 //! r_d &= H z + f + E^T \pi - G^T \lambda = 0, &
-//! r_e &= E z + e = 0, \\
+//! r_e &= E z + e = 0, \\\\
 //! r_g &= G z - h - t = 0, &
 //! t \circ \lambda &= 0,\ t, \lambda \ge 0 .
 //! \end{aligned}
@@ -19,9 +19,9 @@
 //! $r_c = t \circ \lambda$ for the predictor and
 //! $r_c = t\circ\lambda + \Delta t^{a}\circ\Delta\lambda^{a} - \sigma\mu$ for the corrector) leaves
 //! $$
-//! \begin{bmatrix} H + G^T D G & E^T \\ E & 0 \end{bmatrix}
-//! \begin{bmatrix} \Delta z \\ \Delta\pi \end{bmatrix}
-//! = -\begin{bmatrix} r_d + G^T T^{-1}(r_c + \Lambda r_g) \\ r_e \end{bmatrix},
+//! \begin{bmatrix} H + G^T D G & E^T \\\\ E & 0 \end{bmatrix}
+//! \begin{bmatrix} \Delta z \\\\ \Delta\pi \end{bmatrix}
+//! = -\begin{bmatrix} r_d + G^T T^{-1}(r_c + \Lambda r_g) \\\\ r_e \end{bmatrix},
 //! \qquad D = \Lambda T^{-1},
 //! $$
 //! the KKT system of an equality-constrained QP with the stage structure of the original.
@@ -42,9 +42,9 @@
 //! \begin{aligned}
 //! R^e_k &= \tilde R_k + B_k^T P_{k+1} B_k, &
 //! S^e_k &= \tilde S_k + B_k^T P_{k+1} A_k, &
-//! Q^e_k &= \tilde Q_k + A_k^T P_{k+1} A_k, \\
+//! Q^e_k &= \tilde Q_k + A_k^T P_{k+1} A_k, \\\\
 //! K_k &= -(R^e_k)^{-1} S^e_k, &
-//! P_k &= Q^e_k + (S^e_k)^T K_k, \\
+//! P_k &= Q^e_k + (S^e_k)^T K_k, \\\\
 //! k_k &= -(R^e_k)^{-1}\big(\tilde r_k + B_k^T (P_{k+1}\beta_k + p_{k+1})\big), &
 //! p_k &= \tilde q_k + A_k^T (P_{k+1}\beta_k + p_{k+1}) + (S^e_k)^T k_k,
 //! \end{aligned}
@@ -62,20 +62,20 @@
 //! slightly inexact, not the answer.
 //!
 //! # Termination and status
-//! - `Solved` when $\|r_e\|_\infty, \|r_g\|_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
-//!   \max(\|e\|_\infty, \|h\|_\infty, 1)$,
-//!   $\|r_d\|_\infty \le \varepsilon_{abs} + \varepsilon_{rel}\max(\|f\|_\infty, 1)$ and
+//! - `Solved` when $\|r_e\|\_\infty, \|r_g\|\_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
+//!   \max(\|e\|\_\infty, \|h\|\_\infty, 1)$,
+//!   $\|r_d\|\_\infty \le \varepsilon_{abs} + \varepsilon_{rel}\max(\|f\|\_\infty, 1)$ and
 //!   $\max_i t_i \lambda_i \le \varepsilon_{abs}$ (with `eps_abs`, `eps_rel` from
 //!   [`QpSettings`]).
 //! - `AlmostSolved` when the iteration limit is hit, or the factorisation breaks down near the
 //!   solution, with all three within $10^3$ times those tolerances.
 //! - `PrimalInfeasible` when the dual step $(\Delta\pi, \Delta\lambda)$, normalised to
-//!   $\|\cdot\|_\infty = 1$, is a Farkas certificate: $\|E^T\Delta\pi - G^T\Delta\lambda\|_\infty
+//!   $\|\cdot\|\_\infty = 1$, is a Farkas certificate: $\|E^T\Delta\pi - G^T\Delta\lambda\|\_\infty
 //!   \le 10^{-7}$, $\Delta\lambda \ge -10^{-7}$ and $h^T\Delta\lambda + e^T\Delta\pi > 10^{-7}$
 //!   (for a feasible $z$, $E^T\pi = G^T\lambda$ with $\lambda \ge 0$ would give
 //!   $-e^T\pi = \lambda^T G z \ge \lambda^T h$).
 //! - `DualInfeasible` when the primal step $\Delta z$, normalised, is an unbounded direction:
-//!   $\|H \Delta z\|_\infty$, $\|E\Delta z\|_\infty \le 10^{-7}$, $G\Delta z \ge -10^{-7}$ and
+//!   $\|H \Delta z\|\_\infty$, $\|E\Delta z\|\_\infty \le 10^{-7}$, $G\Delta z \ge -10^{-7}$ and
 //!   $f^T\Delta z < -10^{-7}$.
 //! - `MaxIterations` after `max_iter` iterations; `TimeLimit` past `time_limit`;
 //!   `NumericalError` when a factorisation fails (a non-convex stage) or an iterate stops being
@@ -562,7 +562,7 @@ impl Workspace {
         Ok(())
     }
 
-    /// Residuals at the iterate. Returns $(\|r_e, r_g\|_\infty, \|r_d\|_\infty,
+    /// Residuals at the iterate. Returns $(\|r_e, r_g\|\_\infty, \|r_d\|\_\infty,
     /// \max t_i\lambda_i, \mu)$.
     fn residuals(&mut self, ocp: &OcpQp) -> (f64, f64, f64, f64) {
         let n = self.stages.len();
