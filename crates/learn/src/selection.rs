@@ -13,7 +13,7 @@
 //!    count $K$ = the points with $|y_j - \hat\mu_{ij}| > 2\hat\sigma_{ij}$ ($\hat\sigma$ the
 //!    predictive standard deviation). Under $\hat m_i$ each point is beyond with probability
 //!    $p = P(|T_\nu| > 2\sqrt{\nu/(\nu-2)})$ ($\nu = 2a$, the model's own two-sided tail), so
-//!    $K \sim \mathrm{Bin}(N_n, p)$; reject when the upper tail $P(K' \ge K) < \alpha$.
+//!    $K \sim \mathrm{Bin}(N_n, p)$; reject when the upper tail $P(K\' \ge K) < \alpha$.
 //! 3. **Likelihood against the prior.** $\ln p(\mathcal D_n^- \mid \hat m_i) = \sum_j \ln
 //!    \mathcal T(y_j \mid \hat m_i)$ (eq. 17); with equal run priors this is the log run
 //!    posterior (16) up to a constant. Reject the run if it is below the same sum under the
@@ -160,7 +160,7 @@ impl LiveWindow {
 /// and incomplete-beta evaluations dominate the per-run cost otherwise.
 #[derive(Debug, Clone, Default)]
 pub struct DofCache {
-    /// $(\nu,\; \ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi),\; p)$ with
+    /// $(\nu,\\; \ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi),\\; p)$ with
     /// $p$ the tail probability beyond `sigma_bound` (NaN until needed).
     entries: Vec<(f64, f64, f64)>,
     /// Per entry: $(n, k^*)$, the smallest count of $n$ live points that fails the binomial
@@ -656,8 +656,8 @@ const LANES: usize = 4;
 /// - **Excursion flags**: for each run, one bit per live point, set iff the point lies beyond
 ///   $\pm k\hat\sigma_{ij}$. While the local model is unchanged a point's bit never changes, so
 ///   when the window slides by $d$ points only the $d$ new points are scored ($O(1)$ per run and
-///   step) and the count $K$ is a popcount. A run with $K \ge k^*$ fails the binomial test — the
-///   exhaustive loop reports exactly this (it stops at $k^*$, records $k^*$ and its p-value, no
+///   step) and the count $K$ is a popcount. A run with $K \ge k^\*$ fails the binomial test — the
+///   exhaustive loop reports exactly this (it stops at $k^\*$, records $k^\*$ and its p-value, no
 ///   likelihood), so such runs cost a few nanoseconds.
 /// - **Log-likelihoods** (17) are needed only for runs that pass the test; they are computed by
 ///   the exhaustive formula over all passing runs at once (`SoaModels::log_liks`: per run the

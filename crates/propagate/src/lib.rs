@@ -1,9 +1,9 @@
 //! Uncertainty propagation over the MPC horizon (paper IV-C.3, IV-C.4, V-B).
 //!
-//! Given the belief $\mathcal N(\bar s_0, \Sigma^{ss}_0)$ over the robot state, the learned
+//! Given the belief $\mathcal N(\bar s_0, \Sigma^{ss}\_0)$ over the robot state, the learned
 //! actuator models (mean weights $\bar{\mathbf w}$, weight covariance $\Sigma^{ww}$, noise
 //! variance), the feed-forward commands $u_0..u_{N-1}$ and the ancillary feedback (32), a
-//! [`Propagator`] returns the means and covariances $\bar s_k, \Sigma^{ss}_k$, $k = 0..N$, and
+//! [`Propagator`] returns the means and covariances $\bar s_k, \Sigma^{ss}\_k$, $k = 0..N$, and
 //! the standard deviations of the feedback errors needed by the input tightening (26).
 //!
 //! | propagator | what | median, 30 steps |
@@ -46,6 +46,16 @@
 //! assert_eq!(out.covs().len(), 31);
 //! assert!(out.covs()[30][(1, 1)] > 0.0);
 //! ```
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-propagate --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `compare_propagators` | EKF vs sigma-point vs Monte Carlo propagation of one command sequence |
 
 #![warn(missing_docs)]
 

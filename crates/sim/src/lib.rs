@@ -49,8 +49,8 @@
 //! ```
 //!
 //! ## The actuators
-//! For $y \in \{v, \omega\}$ with command $u$: $\dot y = (K u - y)/\tau + \eta$, discretised
-//! exactly (zero-order hold) at $dt = 0.1$ s: $y_{k+1} = a y_k + (1-a) K u_k + dt\,\eta_k$ with
+//! For $y \in \\{v, \omega\\}$ with command $u$: $\dot y = (K u - y)/\tau + \eta$, discretised
+//! exactly (zero-order hold) at $dt = 0.1$ s: $y_{k+1} = a y_k + (1-a) K u_k + dt\\,\eta_k$ with
 //! $a = e^{-dt/\tau}$. This is exactly linear in $[u_k, y_k]$, so it is the regression model of
 //! eq. (31) with $\mathbf w = [(1-a)K/dt, -(1-a)/dt]$ ([`DriveParams::discrete_weights`]); the
 //! learners' job is to find $K$ and $\tau$ as they change along the path and between runs. Two
@@ -163,6 +163,18 @@
 //! ## Log records
 //! [`SimSample`] rows are 1-based in `run` (run 1 is the paper's run 1), one per 0.1 s, with the
 //! measured state and the command sent at that time.
+//!
+//! # Examples
+//!
+//! Run from the repository root with
+//! `cargo run --release -p fastslow-sim --example NAME` (every example of the workspace:
+//! `EXAMPLES.md` at the repository root):
+//!
+//! | example | what it shows |
+//! |---|---|
+//! | `follower_stats` | the plant driven by the pure-pursuit follower on every course and configuration (getting started) |
+//! | `course_svgs` | writes the course pictures `crates/sim/docs/*.svg` |
+//! | `identify_warthog` | identifies the Warthog's parameter table from the real DRIVE logs |
 
 pub mod course;
 pub mod error;
