@@ -265,6 +265,73 @@ fn bad_input_gives_one_clear_error_line() {
     std::fs::remove_dir_all(&d).ok();
 }
 
+#[test]
+fn all_zero_weights_are_an_error_not_a_null_variance() {
+    let d = scratch("zero");
+    let p = d.join("zero.csv");
+    std::fs::write(&p, "a,y,w\n1,2,0\n2,4,0\n3,6,0\n").unwrap();
+    let e = fails(&[
+        "fit",
+        "--dataset",
+        p.to_str().unwrap(),
+        "--x",
+        "a",
+        "--y",
+        "y",
+        "--weight",
+        "w",
+    ]);
+    assert!(
+        e.contains("zero.csv") && e.contains("every weight in column `w` is 0"),
+        "{e}"
+    );
+    // One positive weight is data: a result, with a finite noise variance under the prior.
+    std::fs::write(&p, "a,y,w\n1,2,0\n2,4,1\n3,6,0\n4,8,1\n5,10.5,1\n").unwrap();
+    let out = fastslow(&[
+        "fit",
+        "--dataset",
+        p.to_str().unwrap(),
+        "--x",
+        "a",
+        "--y",
+        "y",
+        "--weight",
+        "w",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["n_eff"].as_f64(), Some(3.0));
+    assert!(j["sigma2_mean"].as_f64().is_some_and(f64::is_finite), "{j}");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn missing_files_print_the_os_error_once() {
+    let d = scratch("absent");
+    let e = fails(&["fit", "--dataset", "nope.csv", "--x", "a", "--y", "y"]);
+    assert!(e.contains("nope.csv"), "{e}");
+    assert_eq!(e.matches("No such file").count(), 1, "{e}");
+    let prior = d.join("nope.json");
+    let e = fails(&[
+        "fit",
+        "--dataset",
+        "datasets/fit/actuator.csv",
+        "--x",
+        "v_cmd,v",
+        "--y",
+        "rate",
+        "--prior",
+        prior.to_str().unwrap(),
+    ]);
+    assert!(e.contains("--prior") && e.contains("nope.json"), "{e}");
+    assert_eq!(e.matches("No such file").count(), 1, "{e}");
+    std::fs::remove_dir_all(&d).ok();
+}
+
 fn scratch(name: &str) -> PathBuf {
     common::scratch("fit", name)
 }

@@ -122,3 +122,55 @@ fn bad_settings_are_one_line_errors() {
 fn scratch(name: &str) -> PathBuf {
     common::scratch("sim", name)
 }
+
+#[test]
+fn flags_a_scenario_ignores_and_a_clamped_speed_are_errors() {
+    let d = scratch("flags");
+    let out = d.join("x.csv");
+    let out = out.to_str().unwrap();
+    let one_line = |args: &[&str]| {
+        let o = fastslow(args);
+        assert!(!o.status.success(), "{args:?}");
+        let e = String::from_utf8_lossy(&o.stderr).trim().to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        e
+    };
+    let e = one_line(&[
+        "simulate",
+        "--scenario",
+        "fig4",
+        "--runs",
+        "5",
+        "--out",
+        out,
+    ]);
+    assert!(e.contains("--runs") && e.contains("--scenario fig4"), "{e}");
+    let e = one_line(&[
+        "simulate",
+        "--scenario",
+        "fig4",
+        "--config",
+        "loaded",
+        "--out",
+        out,
+    ]);
+    assert!(e.contains("--config"), "{e}");
+    let e = one_line(&[
+        "simulate", "--course", "circle", "--speed", "100", "--out", out,
+    ]);
+    assert!(e.contains("--speed 100") && e.contains("3 m/s"), "{e}");
+    let e = one_line(&[
+        "simulate", "--course", "circle", "--runs", "5000000", "--out", out,
+    ]);
+    assert!(e.contains("--runs 5000000"), "{e}");
+    assert!(
+        !d.join("x.csv").exists(),
+        "nothing is written on a bad flag"
+    );
+    // The limit itself is allowed.
+    let o = fastslow(&[
+        "simulate", "--course", "circle", "--speed", "3", "--out", out,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use fastslow_experiments::plot::{ConfigSpan, Fig4Data, Fig4Series, RunQuartiles, fig4_prediction};
-use fastslow_io::{Log, Table};
+use fastslow_io::{Log, ReadOptions, Table};
 use fastslow_learn::{Axis, Block, LEARNER_NAMES, LearnerConfig, RunMetrics, evaluate_sequence};
 use rayon::prelude::*;
 
@@ -48,11 +48,22 @@ struct Sequence {
     runs: Vec<i64>,
     dt: f64,
     missing: String,
+    /// Per value column: missing values and the first one as "`file`: data row N".
+    gaps: BTreeMap<&'static str, (usize, String)>,
 }
 
 /// Labels too long or too specific to be useful columns of a results table.
 const SKIPPED_LABELS: [&str; 1] = ["source_file"];
 
+/// Columns of a log that `eval` never reads: not loaded at all (saves memory on large logs).
+const UNUSED_COLUMNS: [&str; 3] = ["x", "y", "theta"];
+
+/// The value columns of the learner blocks.
+const VALUE_COLUMNS: [&str; 4] = ["v_cmd", "omega_cmd", "v", "omega"];
+
+/// Loads the logs as one sequence. Memory: each log is read without the columns `eval` never
+/// uses, and its columns are moved into the blocks one at a time (each freed once copied), so
+/// the peak is about one log's parsed columns plus one column's copy.
 fn load(paths: &[PathBuf]) -> Result<Sequence> {
     let mut seq = Sequence {
         blocks: Vec::new(),
@@ -60,10 +71,18 @@ fn load(paths: &[PathBuf]) -> Result<Sequence> {
         runs: Vec::new(),
         dt: 0.0,
         missing: String::new(),
+        gaps: BTreeMap::new(),
+    };
+    let options = ReadOptions {
+        skip: UNUSED_COLUMNS
+            .iter()
+            .chain(&SKIPPED_LABELS)
+            .map(|s| s.to_string())
+            .collect(),
     };
     let mut offset = 0i64;
     for path in paths {
-        let log = Log::read(path)?;
+        let mut log = Log::read_with(path, &options)?;
         if seq.dt == 0.0 {
             seq.dt = log.sample_period;
         } else if (log.sample_period - seq.dt).abs() > 0.05 * seq.dt {
@@ -81,20 +100,39 @@ fn load(paths: &[PathBuf]) -> Result<Sequence> {
                 log.missing
             ));
         }
+        for name in VALUE_COLUMNS {
+            let col = log.numeric(name).unwrap_or_default();
+            if let Some(i) = col.iter().position(|x| x.is_nan()) {
+                let n = col.iter().filter(|x| x.is_nan()).count();
+                let entry = seq
+                    .gaps
+                    .entry(name)
+                    .or_insert_with(|| (0, format!("{}: data row {}", path.display(), i + 1)));
+                entry.0 += n;
+            }
+        }
         let shift = if seq.runs.is_empty() {
             0
         } else {
             offset - log.run.iter().copied().min().unwrap_or(0)
         };
-        for block in log.blocks() {
+        let ranges: Vec<fastslow_io::Block> = log.blocks().collect();
+        let first_block = seq.blocks.len();
+        for block in &ranges {
             let vertex = match &log.vertex {
                 Some(v) => Some(
                     block
                         .slice(v)
                         .iter()
-                        .map(|&x| {
+                        .enumerate()
+                        .map(|(k, &x)| {
                             u32::try_from(x).with_context(|| {
-                                format!("{}: vertex {x} is negative", path.display())
+                                format!(
+                                    "{}: data row {}, column `vertex`: {x} is out of range (vertices are 0 to {})",
+                                    path.display(),
+                                    block.rows.start + k + 1,
+                                    u32::MAX
+                                )
                             })
                         })
                         .collect::<Result<Vec<u32>>>()?,
@@ -109,15 +147,12 @@ fn load(paths: &[PathBuf]) -> Result<Sequence> {
                 run,
                 segment: block.segment.unwrap_or(0),
                 vertex,
-                v_cmd: block.slice(&log.v_cmd).to_vec(),
-                omega_cmd: block.slice(&log.omega_cmd).to_vec(),
-                v: block.slice(&log.v).to_vec(),
-                omega: block.slice(&log.omega).to_vec(),
+                v_cmd: Vec::new(),
+                omega_cmd: Vec::new(),
+                v: Vec::new(),
+                omega: Vec::new(),
             });
             for (name, values) in &log.labels {
-                if SKIPPED_LABELS.contains(&name.as_str()) {
-                    continue;
-                }
                 let vals = block.slice(values);
                 let uniform = vals.iter().all(|v| v == &vals[0]);
                 let value = if uniform {
@@ -134,6 +169,22 @@ fn load(paths: &[PathBuf]) -> Result<Sequence> {
                         entry.insert(run, value);
                     }
                 }
+            }
+        }
+        log.vertex = None;
+        log.labels.clear();
+        // One column at a time: copy into the blocks, then free the log's column.
+        type Field = fn(&mut Block) -> &mut Vec<f64>;
+        let moves: [(Vec<f64>, Field); 4] = [
+            (std::mem::take(&mut log.v_cmd), |b| &mut b.v_cmd),
+            (std::mem::take(&mut log.omega_cmd), |b| &mut b.omega_cmd),
+            (std::mem::take(&mut log.v), |b| &mut b.v),
+            (std::mem::take(&mut log.omega), |b| &mut b.omega),
+        ];
+        drop(log);
+        for (column, field) in moves {
+            for (b, r) in seq.blocks[first_block..].iter_mut().zip(&ranges) {
+                *field(b) = r.slice(&column).to_vec();
             }
         }
         offset = seq.runs.iter().copied().max().unwrap_or(0) + 1;
@@ -167,8 +218,18 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     if args.jobs == 0 {
         bail!("--jobs: must be at least 1");
     }
+    fastslow_io::ensure_writable_dir(&args.out).context("--out")?;
     let seq = load(&args.dataset)?;
-    let steps = (args.horizon / seq.dt).round().max(1.0) as usize;
+    let longest_len = seq.blocks.iter().map(Block::len).max().unwrap_or(0);
+    let longest = longest_len as f64 * seq.dt;
+    let steps_f = (args.horizon / seq.dt).round().max(1.0);
+    if steps_f >= longest_len as f64 {
+        bail!(
+            "--horizon {} s: no prediction window fits, the longest contiguous block (run/segment) lasts {longest:.2} s; give a shorter --horizon",
+            args.horizon
+        );
+    }
+    let steps = steps_f as usize;
     let cfg = LearnerConfig::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs)
@@ -184,15 +245,25 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             .collect::<Result<Vec<_>>>()
     })?;
     if results.iter().all(|(_, m)| m.is_empty()) {
-        let longest = seq.blocks.iter().map(Block::len).max().unwrap_or(0) as f64 * seq.dt;
+        let (cmd, out) = match axis {
+            Axis::Omega => ("omega_cmd", "omega"),
+            Axis::V => ("v_cmd", "v"),
+        };
+        for name in [out, cmd] {
+            if let Some((n, first)) = seq.gaps.get(name) {
+                bail!(
+                    "column `{name}`: {n} missing values (the first at {first}) leave no complete prediction window of {} s on axis `{}`; fill the gaps or evaluate a part of the log without them",
+                    args.horizon,
+                    args.axis
+                );
+            }
+        }
         bail!(
             "--horizon {} s: no prediction window fits, the longest contiguous block (run/segment) lasts {longest:.2} s; give a shorter --horizon",
             args.horizon
         );
     }
     let table = metrics_table(&results, &seq)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("--out {}: cannot create it", args.out.display()))?;
     table.write_parquet(args.out.join("table.parquet"))?;
     table.write_csv(args.out.join("table.csv"))?;
     let unit = if axis == Axis::Omega { "rad/s" } else { "m/s" };

@@ -1,11 +1,15 @@
 //! `fastslow fit`: one weighted BLR posterior from a table, printed as JSON.
+//!
+//! Data with all weights 0 are an error (the "posterior" would be the prior). With some weight,
+//! `sigma2_mean` (the posterior mean of the noise variance, $b_N/(a_N-1)$) is `null` when
+//! $a_N \le 1$, where that mean does not exist (e.g. one data point under the weak default
+//! prior); `a_n` and `b_n` are printed in every case.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use fastslow_blr::{Nig, SuffStats};
 use nalgebra::{SMatrix, SVector};
-use serde::Deserialize;
 
 /// Arguments of `fastslow fit`.
 #[derive(clap::Args, Debug)]
@@ -19,23 +23,13 @@ pub struct FitArgs {
     /// Target column.
     #[arg(long)]
     y: String,
-    /// Optional data-weight column, values in [0, 1] (default: every weight 1).
+    /// Optional data-weight column, values in [0, 1], not all 0 (default: every weight 1).
     #[arg(long)]
     weight: Option<String>,
     /// Prior as JSON `{"w0": [..], "v0": [[..],..], "a0": .., "b0": ..}`. Default: the weak prior
     /// w0 = 0, V0 = 10^4·I, a0 = b0 = 0.01 (worth 0.02 data points; prior noise scale 1).
     #[arg(long)]
     prior: Option<PathBuf>,
-}
-
-/// The prior file's schema.
-#[derive(Deserialize, Debug)]
-#[serde(deny_unknown_fields)]
-struct PriorFile {
-    w0: Vec<f64>,
-    v0: Vec<Vec<f64>>,
-    a0: f64,
-    b0: f64,
 }
 
 /// Weak default prior: `V0 = WEAK_V0_SCALE · I`.
@@ -65,20 +59,7 @@ fn load_prior<const D: usize>(path: &Option<PathBuf>) -> Result<Nig<D>> {
             WEAK_A0_B0,
         )?);
     };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("--prior {}: cannot read the file", path.display()))?;
-    let p: PriorFile = serde_json::from_str(&text).with_context(|| {
-        format!(
-            "--prior {}: not a prior JSON {{\"w0\", \"v0\", \"a0\", \"b0\"}}",
-            path.display()
-        )
-    })?;
-    if p.w0.len() != D || p.v0.len() != D || p.v0.iter().any(|r| r.len() != D) {
-        bail!(
-            "--prior {}: w0 must have {D} entries and v0 must be {D}x{D} to match --x",
-            path.display()
-        );
-    }
+    let p = fastslow_io::PriorSpec::read(path, D).context("--prior")?;
     let w0 = SVector::<f64, D>::from_iterator(p.w0.iter().copied());
     let v0 = SMatrix::<f64, D, D>::from_fn(|i, j| p.v0[i][j]);
     Nig::new(w0, v0, p.a0, p.b0)
@@ -112,6 +93,15 @@ fn fit<const D: usize>(args: &FitArgs) -> Result<serde_json::Value> {
                 }
             )
         })?;
+    }
+    if stats.sum_w == 0.0 {
+        // The posterior would be the prior itself: almost surely a mistake (a wrong weight
+        // column), and with a weak prior its noise variance is undefined (`null`).
+        bail!(
+            "{}: every weight in column `{}` is 0, so the data carry no information and the posterior would be the prior; give some rows a positive weight",
+            args.dataset.display(),
+            args.weight.as_deref().unwrap_or("weight"),
+        );
     }
     let post = prior.posterior(&stats).with_context(|| {
         format!(

@@ -20,18 +20,18 @@ pub struct SimulateArgs {
         conflicts_with = "scenario"
     )]
     course: Option<String>,
-    /// Operating configuration: nominal, loaded, understeer, oversteer, loaded-understeer,
-    /// loaded-oversteer.
-    #[arg(long, default_value = "nominal")]
-    config: String,
+    /// Operating configuration (with --course; default nominal): nominal, loaded, understeer,
+    /// oversteer, loaded-understeer, loaded-oversteer.
+    #[arg(long)]
+    config: Option<String>,
     /// A named run sequence instead of --course/--config: `fig4` (the paper's 20 runs of Fig. 4
     /// on the fig4 course).
     #[arg(long)]
     scenario: Option<String>,
-    /// Number of runs (with --course).
-    #[arg(long, default_value_t = 1)]
-    runs: u32,
-    /// Speed set-point of the follower, m/s.
+    /// Number of runs (with --course; default 1).
+    #[arg(long)]
+    runs: Option<u32>,
+    /// Speed set-point of the follower, m/s (at most the follower's speed limit, 3 m/s).
     #[arg(long, default_value_t = 1.5)]
     speed: f64,
     /// Base seed; each run's seed is derived from it and the run number.
@@ -41,6 +41,9 @@ pub struct SimulateArgs {
     #[arg(long)]
     out: PathBuf,
 }
+
+/// Most runs one call simulates (each takes up to [`MAX_RUN_TIME`] of simulated time).
+const MAX_RUNS: u32 = 1000;
 
 /// Longest a single run may take before it counts as not finished, seconds.
 const MAX_RUN_TIME: f64 = 600.0;
@@ -52,33 +55,55 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             args.speed
         );
     }
+    let follower = PurePursuit::new(args.speed);
+    let limit = follower.limits.v_max;
+    if args.speed > limit {
+        // The follower would clamp every command to the limit: the log would not be what was
+        // asked for.
+        bail!(
+            "--speed {}: above the follower's speed limit of {limit} m/s (limits.v_max); give at most {limit}",
+            args.speed
+        );
+    }
+    if let Some(s) = &args.scenario {
+        // A named scenario fixes its runs and configurations: a flag it would ignore is an error.
+        for (flag, given) in [
+            ("--runs", args.runs.is_some()),
+            ("--config", args.config.is_some()),
+        ] {
+            if given {
+                bail!(
+                    "{flag}: not used with --scenario {s} (the scenario fixes its runs and configurations); drop {flag} or use --course"
+                );
+            }
+        }
+    }
     let (course, configurations) = match (&args.scenario, &args.course) {
         (Some(s), _) if s == "fig4" => (Course::fig4(), fig4_sequence()),
         (Some(s), _) => bail!("--scenario: unknown scenario '{s}' (expected: fig4)"),
         (None, Some(c)) => {
             let course = Course::by_name(c).with_context(|| format!("--course {c}"))?;
-            let config: Configuration = args
-                .config
+            let name = args.config.as_deref().unwrap_or("nominal");
+            let config: Configuration = name
                 .parse()
-                .map_err(|e| anyhow::anyhow!("--config {}: {e}", args.config))?;
-            if args.runs == 0 {
-                bail!("--runs: must be at least 1");
+                .map_err(|e| anyhow::anyhow!("--config {name}: {e}"))?;
+            let runs = args.runs.unwrap_or(1);
+            if !(1..=MAX_RUNS).contains(&runs) {
+                bail!("--runs {runs}: give 1 to {MAX_RUNS} runs");
             }
-            (course, vec![config; args.runs as usize])
+            (course, vec![config; runs as usize])
         }
         (None, None) => bail!("give --course or --scenario"),
     };
+    fastslow_io::Format::from_path(&args.out).context("--out")?;
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        fastslow_io::ensure_writable_dir(dir).context("--out")?;
+    }
     let base = PlantConfig {
         seed: args.seed,
         ..PlantConfig::default()
     };
-    let samples = simulate_runs(
-        &course,
-        &configurations,
-        &base,
-        &PurePursuit::new(args.speed),
-        MAX_RUN_TIME,
-    )?;
+    let samples = simulate_runs(&course, &configurations, &base, &follower, MAX_RUN_TIME)?;
     let log = to_log(&samples)?;
     log.write(&args.out)?;
     eprintln!(

@@ -44,15 +44,75 @@ pub(crate) fn row_desc(row: usize, line: Option<usize>) -> String {
 #[non_exhaustive]
 pub enum IoError {
     /// Reading, writing or renaming a file failed at the operating-system level.
-    #[error("{}: {action} failed: {source}", path.display())]
+    ///
+    /// The OS error is part of the message and deliberately not a `source()`, so that a
+    /// printer of the whole error chain (`anyhow`'s `{:#}`) shows it once.
+    #[error("{}: {action} failed: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// What was attempted ("reading", "writing", "renaming to ...").
         action: String,
         /// The OS error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
+    },
+    /// A path that must be a directory (an output folder) is a file.
+    #[error("{}: exists and is not a directory", path.display())]
+    NotADirectory {
+        /// The path.
+        path: PathBuf,
+    },
+    /// An integer that does not fit the column's type.
+    #[error("{at}: '{text}' is out of range (this column holds integers from {min} to {max})")]
+    IntegerOutOfRange {
+        /// The cell.
+        at: CellLocation,
+        /// The offending text (or the value as printed).
+        text: String,
+        /// Smallest allowed value.
+        min: i128,
+        /// Largest allowed value.
+        max: i128,
+    },
+    /// The inferred sample period is outside what a robot log can have, which almost always
+    /// means that `t` is not in seconds.
+    #[error(
+        "{}: implausible sample period {period} s (the median time step; expected {} s to {} s): {hint}",
+        path.display(),
+        crate::log::MIN_SAMPLE_PERIOD,
+        crate::log::MAX_SAMPLE_PERIOD
+    )]
+    ImplausiblePeriod {
+        /// The file.
+        path: PathBuf,
+        /// The inferred period (s).
+        period: f64,
+        /// The likely cause, e.g. "is `t` in milliseconds? `t` must be in seconds".
+        hint: String,
+    },
+    /// A file of a versioned format (an experience file) has another format version.
+    #[error(
+        "{}: {what} format version {found}, but this build reads version {expected}; write it again with a matching fastslow or convert it",
+        path.display()
+    )]
+    WrongVersion {
+        /// The file.
+        path: PathBuf,
+        /// Which format ("experience file").
+        what: String,
+        /// Version found in the file.
+        found: i64,
+        /// Version this build reads.
+        expected: i64,
+    },
+    /// A file has the right container format but content that breaks its schema's rules
+    /// (an experience file whose rows do not fit together, a prior with wrong shapes, ...).
+    #[error("{}: {message}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming row and column where they apply.
+        message: String,
     },
     /// Polars could not parse or write the file (malformed CSV, corrupt Parquet, ...).
     #[error("{}: {action} failed: {message}", path.display())]

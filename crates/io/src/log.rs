@@ -8,12 +8,50 @@ use polars::prelude::{Column as PlColumn, DataFrame};
 
 use crate::atomic::write_frame;
 use crate::error::{IoError, Result};
-use crate::raw::{Format, RawTable};
+use crate::raw::{Format, LineMap, Plan, RawColumn, RawTable, Spec};
 
 /// Relative tolerance of each within-block time step around the inferred sample period
 /// (0.25: a 0.05 s log accepts steps in [0.0375, 0.0625] s). Real timestamps jitter by a few
 /// percent (DRIVE rawlog files: 0.0477–0.0520 s around 0.05 s); a skipped sample doubles the step.
 pub const PERIOD_TOLERANCE: f64 = 0.25;
+
+/// Largest plausible sample period (s). A robot log sampled more slowly than this cannot be
+/// used for multi-step prediction of actuator dynamics; a median step above it almost always
+/// means `t` is in milliseconds (a 10 Hz log in ms has a step of 100).
+pub const MAX_SAMPLE_PERIOD: f64 = 10.0;
+
+/// Smallest plausible sample period (s): 10 kHz. Below it, `t` is likely in minutes or hours.
+pub const MIN_SAMPLE_PERIOD: f64 = 1e-4;
+
+/// Options of [`Log::read_with`].
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Columns to leave out (not stored, not checked). Required columns are always read.
+    pub skip: Vec<String>,
+}
+
+/// [`IoError::ImplausiblePeriod`] unless `period` lies in
+/// [[`MIN_SAMPLE_PERIOD`], [`MAX_SAMPLE_PERIOD`]], with the likely cause.
+fn check_plausible_period(path: &Path, period: f64) -> Result<()> {
+    let hint = if period > MAX_SAMPLE_PERIOD {
+        if (20.0..=1000.0).contains(&period) {
+            "is `t` in milliseconds? `t` must be in seconds"
+        } else if period > 1000.0 {
+            "is `t` in microseconds or nanoseconds? `t` must be in seconds"
+        } else {
+            "a log this sparse cannot show actuator dynamics; is `t` in seconds?"
+        }
+    } else if period < MIN_SAMPLE_PERIOD {
+        "is `t` in minutes or hours? `t` must be in seconds"
+    } else {
+        return Ok(());
+    };
+    Err(IoError::ImplausiblePeriod {
+        path: path.to_path_buf(),
+        period: round_sig(period),
+        hint: hint.to_owned(),
+    })
+}
 
 /// The required columns, in file order.
 pub const REQUIRED_COLUMNS: [&str; 6] = ["run", "t", "v_cmd", "omega_cmd", "v", "omega"];
@@ -204,65 +242,100 @@ impl Log {
     ///
     /// # Errors
     /// One [`IoError`] naming the file, the data row (1-based, header not counted) and the column:
-    /// a missing required column, text that is not a number, NaN/inf, a non-integer or empty
-    /// `run`/`segment`/`vertex`, an empty `t`, time not increasing or a non-uniform sample period
-    /// within a block, or rows of one run that are not contiguous.
+    /// a missing or repeated column, text that is not a number, NaN/inf, a non-integer, out-of-range
+    /// or empty `run`/`segment`/`vertex`, an empty `t`, time not increasing or a non-uniform
+    /// sample period within a block, an implausible sample period (`t` not in seconds), or rows
+    /// of one run that are not contiguous.
     pub fn read(path: impl AsRef<Path>) -> Result<Log> {
-        let raw = RawTable::read(path.as_ref())?;
-        Self::from_raw(&raw)
+        Self::read_with(path, &ReadOptions::default())
     }
 
-    fn from_raw(raw: &RawTable) -> Result<Log> {
+    /// [`Log::read`] with options, e.g. to leave out columns a caller does not need (which are
+    /// then neither stored nor checked).
+    ///
+    /// # Errors
+    /// As [`Log::read`].
+    pub fn read_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Log> {
+        let plan = |name: &str| {
+            if REQUIRED_COLUMNS.contains(&name) {
+                match name {
+                    "run" => Plan::Int,
+                    _ => Plan::Float,
+                }
+            } else if options.skip.iter().any(|s| s == name) {
+                Plan::Skip
+            } else {
+                match name {
+                    "segment" | "vertex" => Plan::Int,
+                    "x" | "y" | "theta" => Plan::Float,
+                    _ => Plan::Auto,
+                }
+            }
+        };
+        let raw = RawTable::read(
+            path.as_ref(),
+            &Spec {
+                plan: &plan,
+                required: &REQUIRED_COLUMNS,
+            },
+        )?;
+        Self::from_raw(raw)
+    }
+
+    fn from_raw(mut raw: RawTable) -> Result<Log> {
         if raw.n_rows == 0 {
             return Err(IoError::NoRows {
                 path: raw.path.clone(),
             });
         }
-        for name in REQUIRED_COLUMNS {
-            raw.require(name)?;
-        }
         let mut missing = BTreeMap::new();
-        let mut floats = |name: &str| -> Result<Option<Vec<f64>>> {
-            match raw.get(name) {
-                None => Ok(None),
-                Some(col) => {
-                    let (v, n) = raw.floats(name, col)?;
-                    missing.insert(name.to_owned(), n);
-                    Ok(Some(v))
+        let mut floats = |raw: &mut RawTable, name: &str| -> Option<Vec<f64>> {
+            match raw.take(name) {
+                Some(RawColumn::Floats(v)) => {
+                    missing.insert(name.to_owned(), v.iter().filter(|x| x.is_nan()).count());
+                    Some(v)
                 }
+                _ => None,
             }
         };
-        let v_cmd = floats("v_cmd")?.unwrap_or_default();
-        let omega_cmd = floats("omega_cmd")?.unwrap_or_default();
-        let v = floats("v")?.unwrap_or_default();
-        let omega = floats("omega")?.unwrap_or_default();
-        let x = floats("x")?;
-        let y = floats("y")?;
-        let theta = floats("theta")?;
-        let run = raw.ints_required("run", raw.require("run")?)?;
-        let t = raw.floats_required("t", raw.require("t")?)?;
-        let ints = |name: &str| {
-            raw.get(name)
-                .map(|c| raw.ints_required(name, c))
-                .transpose()
+        let mut required =
+            |raw: &mut RawTable, name: &str| floats(raw, name).ok_or_else(|| raw.missing(name));
+        let v_cmd = required(&mut raw, "v_cmd")?;
+        let omega_cmd = required(&mut raw, "omega_cmd")?;
+        let v = required(&mut raw, "v")?;
+        let omega = required(&mut raw, "omega")?;
+        let x = floats(&mut raw, "x");
+        let y = floats(&mut raw, "y");
+        let theta = floats(&mut raw, "theta");
+        let t = match raw.take("t") {
+            Some(RawColumn::Floats(v)) => v,
+            _ => return Err(raw.missing("t")),
         };
-        let segment = ints("segment")?;
-        let vertex = ints("vertex")?;
+        if let Some(i) = t.iter().position(|x| x.is_nan()) {
+            return Err(IoError::EmptyCell { at: raw.at(i, "t") });
+        }
+        let ints = |raw: &mut RawTable, name: &str| match raw.take(name) {
+            Some(RawColumn::Ints(v)) => Some(v),
+            _ => None,
+        };
+        let run = ints(&mut raw, "run").ok_or_else(|| raw.missing("run"))?;
+        let segment = ints(&mut raw, "segment");
+        let vertex = ints(&mut raw, "vertex");
 
         let mut labels = BTreeMap::new();
         let mut extras = BTreeMap::new();
-        for (name, col) in &raw.columns {
-            if REQUIRED_COLUMNS.contains(&name.as_str())
-                || OPTIONAL_COLUMNS.contains(&name.as_str())
-            {
-                continue;
-            }
-            if RawTable::is_numeric(col) {
-                let vals = raw.floats_lenient(col);
-                missing.insert(name.clone(), vals.iter().filter(|x| x.is_nan()).count());
-                extras.insert(name.clone(), vals);
-            } else {
-                labels.insert(name.clone(), RawTable::texts(col));
+        for (name, col) in std::mem::take(&mut raw.columns) {
+            match col {
+                RawColumn::Floats(v) => {
+                    missing.insert(name.clone(), v.iter().filter(|x| x.is_nan()).count());
+                    extras.insert(name, v);
+                }
+                RawColumn::Text(v) => {
+                    labels.insert(name, v);
+                }
+                RawColumn::Ints(v) => {
+                    extras.insert(name, v.into_iter().map(|k| k as f64).collect());
+                }
             }
         }
         let mut log = Log {
@@ -283,7 +356,7 @@ impl Log {
             extras,
             missing: MissingCounts(missing),
         };
-        log.sample_period = log.check_time(raw.lines.as_deref())?;
+        log.sample_period = log.check_time(raw.lines.as_ref())?;
         Ok(log)
     }
 
@@ -395,8 +468,8 @@ impl Log {
     }
 
     /// Checks contiguity and time steps; returns the inferred sample period.
-    fn check_time(&self, lines: Option<&[usize]>) -> Result<f64> {
-        let line = |i: usize| lines.and_then(|l| l.get(i).copied());
+    fn check_time(&self, lines: Option<&LineMap>) -> Result<f64> {
+        let line = |i: usize| lines.and_then(|l| l.line(i));
         let path = self.source();
         // Contiguity: a run, or a (run, segment) pair, may not reappear after it ended.
         let mut finished_runs = HashSet::new();
@@ -459,6 +532,7 @@ impl Log {
         } else {
             0.5 * (sorted[m / 2 - 1] + sorted[m / 2])
         };
+        check_plausible_period(&path, median)?;
         let tol = PERIOD_TOLERANCE * median;
         for b in self.blocks() {
             for i in b.rows.start + 1..b.rows.end {

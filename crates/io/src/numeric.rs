@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::error::{IoError, Result};
-use crate::raw::{Cell, RawTable};
+use crate::raw::{Plan, RawColumn, RawTable, Spec};
 
 /// Reads the named columns of a `.csv` or `.parquet` file as finite floats, one `Vec` per
 /// requested column, in the order asked (`out[j][i]` = column `columns[j]`, data row `i + 1`).
@@ -16,21 +16,15 @@ use crate::raw::{Cell, RawTable};
 /// One [`IoError`] naming the file, the 1-based data row and the column: a missing column, text
 /// that is not a number, NaN/inf, or an empty cell; or a file with no data rows.
 pub fn read_numeric_table(path: impl AsRef<Path>, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
-    let raw = RawTable::read(path.as_ref())?;
-    if raw.n_rows == 0 {
-        return Err(IoError::NoRows {
-            path: raw.path.clone(),
-        });
+    let (raw, cols) = read(path.as_ref(), columns)?;
+    for (name, col) in columns.iter().zip(&cols) {
+        if let Some(i) = col.iter().position(|x| x.is_nan()) {
+            return Err(IoError::EmptyCell {
+                at: raw.at(i, name),
+            });
+        }
     }
-    let cols = columns
-        .iter()
-        .map(|c| raw.require(c))
-        .collect::<Result<Vec<_>>>()?;
-    columns
-        .iter()
-        .zip(cols)
-        .map(|(name, col)| raw.floats_required(name, col))
-        .collect()
+    Ok(cols)
 }
 
 /// Like [`read_numeric_table`], but a row with an empty cell in any requested column is dropped
@@ -43,7 +37,34 @@ pub fn read_numeric_table_skip_missing(
     path: impl AsRef<Path>,
     columns: &[&str],
 ) -> Result<(Vec<Vec<f64>>, usize)> {
-    let raw = RawTable::read(path.as_ref())?;
+    let (raw, mut cols) = read(path.as_ref(), columns)?;
+    let keep: Vec<bool> = (0..raw.n_rows)
+        .map(|i| cols.iter().all(|c| !c[i].is_nan()))
+        .collect();
+    let dropped = keep.iter().filter(|k| !**k).count();
+    for c in &mut cols {
+        let mut k = keep.iter();
+        c.retain(|_| *k.next().unwrap_or(&true));
+    }
+    Ok((cols, dropped))
+}
+
+/// The requested columns as floats (NaN = empty cell), only those read and checked.
+fn read(path: &Path, columns: &[&str]) -> Result<(RawTable, Vec<Vec<f64>>)> {
+    let plan = |name: &str| {
+        if columns.contains(&name) {
+            Plan::Float
+        } else {
+            Plan::Skip
+        }
+    };
+    let raw = RawTable::read(
+        path,
+        &Spec {
+            plan: &plan,
+            required: columns,
+        },
+    )?;
     if raw.n_rows == 0 {
         return Err(IoError::NoRows {
             path: raw.path.clone(),
@@ -51,25 +72,10 @@ pub fn read_numeric_table_skip_missing(
     }
     let cols = columns
         .iter()
-        .map(|c| raw.require(c))
+        .map(|c| match raw.get(c) {
+            Some(RawColumn::Floats(v)) => Ok(v.clone()),
+            _ => Err(raw.missing(c)),
+        })
         .collect::<Result<Vec<_>>>()?;
-    let mut out = vec![Vec::with_capacity(raw.n_rows); columns.len()];
-    let mut dropped = 0;
-    let mut row = Vec::with_capacity(columns.len());
-    for i in 0..raw.n_rows {
-        row.clear();
-        for (name, col) in columns.iter().zip(&cols) {
-            if let Cell::Value(x) = raw.float_cell(name, col, i)? {
-                row.push(x);
-            }
-        }
-        if row.len() == columns.len() {
-            for (o, x) in out.iter_mut().zip(&row) {
-                o.push(*x);
-            }
-        } else {
-            dropped += 1;
-        }
-    }
-    Ok((out, dropped))
+    Ok((raw, cols))
 }

@@ -5,9 +5,7 @@
 
 use std::path::Path;
 
-use polars::prelude::{
-    Column as PlColumn, DataFrame, DataType, ParquetReader, PolarsError, SerReader,
-};
+use polars::prelude::{Column as PlColumn, DataFrame, DataType, PolarsError};
 
 use crate::atomic::write_frame;
 use crate::error::{IoError, Result};
@@ -466,14 +464,7 @@ impl Table {
             action: action.to_owned(),
             message: e.to_string(),
         };
-        let file = std::fs::File::open(path).map_err(|e| IoError::Io {
-            path: path.to_path_buf(),
-            action: "opening".into(),
-            source: e,
-        })?;
-        let df = ParquetReader::new(file)
-            .finish()
-            .map_err(|e| fail("reading", e))?;
+        let df = crate::raw::read_parquet_frame(path, None)?;
         let mut t = Table::new();
         for col in df.columns() {
             let name = col.name().to_string();

@@ -479,3 +479,110 @@ fn line_numbers_follow_blank_lines_quotes_crlf_and_bom() {
     );
     assert_eq!(Log::read(&p).unwrap().len(), 4);
 }
+
+#[test]
+fn duplicate_csv_header_is_an_error_naming_column_and_file() {
+    let dir = TempDir::new("dup");
+    let rows: Vec<String> = good_rows(3).iter().map(|r| format!("{r},7")).collect();
+    let p = dir.write("dup.csv", &csv(&format!("{HEADER},v"), &rows));
+    let (e, msg) = err_of(&p);
+    assert!(
+        matches!(&e, IoError::DuplicateColumn { column, .. } if column == "v"),
+        "{e:?}"
+    );
+    assert!(msg.contains("dup.csv") && msg.contains("`v`"), "{msg}");
+    // Also for a column nobody asked for, and for the numeric table reader.
+    let p = dir.write("dup2.csv", "a,b,a\n1,2,3\n");
+    let e = read_numeric_table(&p, &["b"]).unwrap_err();
+    assert!(
+        matches!(&e, IoError::DuplicateColumn { column, .. } if column == "a"),
+        "{e:?}"
+    );
+    // polars' renamed twin is no column of the file.
+    let p = dir.write("dup3.csv", "a,b,a\n1,2,3\n");
+    assert!(read_numeric_table(&p, &["a_duplicated_0"]).is_err());
+}
+
+#[test]
+fn out_of_range_integers_are_called_out_of_range() {
+    let dir = TempDir::new("range");
+    let mut rows = good_rows(3);
+    rows[2] = "99999999999999999999,0.2,1.0,0.5,0.2,0.1".into();
+    let p = dir.write("big.csv", &csv(HEADER, &rows));
+    let (e, msg) = err_of(&p);
+    assert!(
+        matches!(&e, IoError::IntegerOutOfRange { at, .. } if at.row == 3 && at.column == "run"),
+        "{e:?}"
+    );
+    assert!(
+        msg.contains("out of range") && !msg.contains("negative"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn implausible_sample_periods_name_the_likely_unit() {
+    let dir = TempDir::new("period");
+    let log_with = |name: &str, dt: f64| {
+        let rows: Vec<String> = (0..6)
+            .map(|i| format!("0,{},1.0,0.5,0.1,0.05", i as f64 * dt))
+            .collect();
+        dir.write(name, &csv(HEADER, &rows))
+    };
+    // A 10 Hz log with `t` in milliseconds.
+    let (e, msg) = err_of(&log_with("ms.csv", 100.0));
+    assert!(matches!(e, IoError::ImplausiblePeriod { .. }), "{e:?}");
+    assert!(
+        msg.contains("milliseconds") && msg.contains("ms.csv"),
+        "{msg}"
+    );
+    let (_, msg) = err_of(&log_with("ns.csv", 1e8));
+    assert!(msg.contains("nanoseconds"), "{msg}");
+    let (_, msg) = err_of(&log_with("slow.csv", 15.0));
+    assert!(msg.contains("implausible sample period 15 s"), "{msg}");
+    let (_, msg) = err_of(&log_with("hours.csv", 0.05 / 3600.0));
+    assert!(msg.contains("hours"), "{msg}");
+    // The limits themselves are fine.
+    assert!(Log::read(log_with("ok_slow.csv", 10.0)).is_ok());
+    assert!(Log::read(log_with("ok_fast.csv", 0.001)).is_ok());
+}
+
+#[test]
+fn a_missing_file_states_the_os_error_once() {
+    let dir = TempDir::new("absent");
+    for name in ["nope.csv", "nope.parquet"] {
+        let e = Log::read(dir.path(name)).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains(name), "{msg}");
+        assert_eq!(msg.matches("os error").count(), 1, "{msg}");
+        // Not repeated as a source: a chain printer shows it once too.
+        assert!(std::error::Error::source(&e).is_none(), "{e:?}");
+    }
+}
+
+#[test]
+fn skipped_columns_are_not_read_or_checked() {
+    let dir = TempDir::new("skip");
+    let rows: Vec<String> = good_rows(3)
+        .iter()
+        .map(|r| format!("{r},oops,long text"))
+        .collect();
+    let p = dir.write("skip.csv", &csv(&format!("{HEADER},x,source_file"), &rows));
+    // `x` must be a number when read ...
+    let (e, _) = err_of(&p);
+    assert!(
+        matches!(&e, IoError::NotANumber { at, .. } if at.column == "x"),
+        "{e:?}"
+    );
+    // ... and is not looked at when skipped.
+    let options = fastslow_io::ReadOptions {
+        skip: vec!["x".into(), "source_file".into(), "run".into()],
+    };
+    let log = Log::read_with(&p, &options).unwrap();
+    assert!(log.x.is_none() && log.labels.is_empty());
+    assert_eq!(
+        log.runs().len(),
+        2,
+        "required columns are read even if skipped"
+    );
+}
