@@ -274,7 +274,9 @@ impl ExperienceFile {
         kind.extend(std::iter::repeat_n("run", nr));
         kind.extend(std::iter::repeat_n("vertex", nv));
         kind.extend(std::iter::repeat_n("point", np));
-        let none = |k: usize| std::iter::repeat_n(None, k);
+        fn none<T: Clone>(k: usize) -> std::iter::RepeatN<Option<T>> {
+            std::iter::repeat_n(None, k)
+        }
         let run: Vec<Option<i64>> = none(1)
             .chain(self.runs.run.iter().map(|r| Some(*r)))
             .chain(self.vertices.run.iter().map(|r| Some(*r)))

@@ -130,11 +130,6 @@ impl RawTable {
         }
     }
 
-    /// Names of all columns, comma-separated (for error messages).
-    pub fn names(&self) -> String {
-        self.all_names.join(", ")
-    }
-
     /// The column called `name`, if it was read.
     pub fn get(&self, name: &str) -> Option<&RawColumn> {
         self.columns.iter().find(|(n, _)| n == name).map(|(_, c)| c)
