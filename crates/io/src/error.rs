@@ -70,9 +70,9 @@ pub enum IoError {
         /// The offending text (or the value as printed).
         text: String,
         /// Smallest allowed value.
-        min: i128,
+        min: i64,
         /// Largest allowed value.
-        max: i128,
+        max: i64,
     },
     /// The inferred sample period is outside what a robot log can have, which almost always
     /// means that `t` is not in seconds.

@@ -265,8 +265,8 @@ fn out_of_range(at: CellLocation, text: &str) -> IoError {
     IoError::IntegerOutOfRange {
         at,
         text: shown(text),
-        min: i64::MIN.into(),
-        max: i64::MAX.into(),
+        min: i64::MIN,
+        max: i64::MAX,
     }
 }
 
