@@ -43,6 +43,39 @@ fn failed(what: &str, e: impl std::fmt::Display) -> ExperimentError {
 /// when the course, plant, controller or learner cannot be set up, or the plant rejects a
 /// command (never expected: commands are clamped by the controller).
 pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<ClosedLoopUnit> {
+    run_closed_loop_unit_traced(scenario, unit, &mut |_| {})
+}
+
+/// What [`run_closed_loop_unit_traced`] reports of each control step (diagnostics of the
+/// learners inside the loop; nothing of it is stored in the unit's tables).
+#[derive(Debug, Clone, Copy)]
+pub struct StepTrace {
+    /// Run number (from 1).
+    pub run: u32,
+    /// Vertex the model was queried at.
+    pub vertex: u32,
+    /// Measured state at the step.
+    pub measured: fastslow_dynamics::State,
+    /// Command applied.
+    pub command: fastslow_dynamics::Input,
+    /// Model handed to the MPC.
+    pub model: RobotModel,
+    /// Rotational axis: accepted past runs and effective points of the long-term fit (0 for
+    /// learners without long-term learning).
+    pub omega_accepted: usize,
+    /// As `omega_accepted`: $\sum_i l_i n_i$.
+    pub omega_fit_points: f64,
+}
+
+/// As [`run_closed_loop_unit`], calling `trace` once per control step.
+///
+/// # Errors
+/// As [`run_closed_loop_unit`].
+pub fn run_closed_loop_unit_traced(
+    scenario: &Scenario,
+    unit: &UnitSpec,
+    trace: &mut dyn FnMut(&StepTrace),
+) -> Result<ClosedLoopUnit> {
     if scenario.kind == Kind::Predictive {
         return Err(ExperimentError::ScenarioInvalid {
             file: format!("scenarios/{}.toml", scenario.name).into(),
@@ -136,6 +169,16 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
             plant
                 .step(out.command)
                 .map_err(|e| failed("plant step", e))?;
+            let sel = learner.selection().map(|s| &s.omega);
+            trace(&StepTrace {
+                run,
+                vertex,
+                measured: m,
+                command: out.command,
+                model,
+                omega_accepted: sel.map_or(0, |s| s.n_accepted()),
+                omega_fit_points: sel.map_or(0.0, |s| s.fit_points),
+            });
             previous = Some((m, out.command, vertex));
             let s = plant.true_state();
             rec.vertex.push(plant.current_vertex() as u32);

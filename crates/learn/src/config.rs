@@ -22,6 +22,9 @@
 //! | `gp_mean` | `"prior"` | GP mean function: `prior` (the static prior's $\mathbf w_0^T\mathbf x$, the paper's), `zero` or `linear-fit` ([`GpMean`]) | `prior`, `zero`, `linear-fit` |
 //! | `gp_restarts` | 4 | ML-II starts: the hand-set values, then fixed Halton points of the bounds | 1..=64 |
 //! | `gp_fit_max_points` | 200 | cap on the ML-II fitting set (evenly thinned beyond; O(n³) per iteration) | 10..=5000 |
+//! | `upcoming_scale` | 1 | fraction of the horizon's vertices in the long-term fit's upcoming section ([`crate::variants`]) | [0, 10] |
+//! | `selection_threshold` | `"fit-prior"` | model an accepted run must beat on $\mathcal D_n^-$: `fit-prior` (the fast model for `fastslow`) or `static` ([`crate::SelectionThreshold`]) | `fit-prior`, `static` |
+//! | `past_run_weight` | 1 | factor on every accepted run's weight $l_i$ (trust of past runs against the live prior; 0: no long-term learning) | [0, 1000] |
 //!
 //! The defaults of the static prior are a nominal identification of the Grizzly on concrete
 //! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
@@ -185,6 +188,19 @@ pub struct LearnerConfig {
     pub gp_restarts: usize,
     /// Cap on the number of points the ML-II fit uses.
     pub gp_fit_max_points: usize,
+    /// Fraction of the horizon's vertices in the upcoming section ([`crate::variants`]).
+    #[serde(default = "one")]
+    pub upcoming_scale: f64,
+    /// The model an accepted past run must beat ([`crate::variants`]).
+    #[serde(default)]
+    pub selection_threshold: crate::SelectionThreshold,
+    /// Factor on the accepted runs' weights ([`crate::variants`]).
+    #[serde(default = "one")]
+    pub past_run_weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for LearnerConfig {
@@ -222,6 +238,9 @@ impl Default for LearnerConfig {
             gp_mean: GpMean::Prior,
             gp_restarts: 4,
             gp_fit_max_points: 200,
+            upcoming_scale: 1.0,
+            selection_threshold: crate::SelectionThreshold::FitPrior,
+            past_run_weight: 1.0,
         }
     }
 }
@@ -357,7 +376,7 @@ impl LearnerConfig {
                 format!("must be in 10..=5000, got {}", self.gp_fit_max_points),
             ));
         }
-        Ok(())
+        crate::variants::LongTermVariants::of(self).check()
     }
 
     /// The static prior of one actuator as a NIG.

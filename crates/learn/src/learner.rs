@@ -250,6 +250,7 @@ pub struct BlrLearner {
     cache: DofCache,
     n0: f64,
     params: SelectionParams,
+    variants: crate::LongTermVariants,
 }
 
 impl BlrLearner {
@@ -288,6 +289,7 @@ impl BlrLearner {
                 min_live_points: cfg.min_live_points,
                 min_local_points: cfg.min_local_points,
             },
+            variants: crate::LongTermVariants::of(cfg),
         })
     }
 
@@ -323,16 +325,21 @@ impl BlrLearner {
             Axis::V => &mut self.selection.v,
             Axis::Omega => &mut self.selection.omega,
         };
+        let threshold = match self.variants.threshold {
+            crate::SelectionThreshold::FitPrior => base,
+            crate::SelectionThreshold::Static => self.static_prior[i],
+        };
         let stats = select_runs(
             &self.stores[i],
             &self.live,
-            &base,
+            &threshold,
             &self.weak[i],
-            query.section(),
+            self.variants.section(query),
             &self.params,
             &mut self.cache,
             out,
         )?;
+        let stats = self.variants.weigh(stats);
         if stats.sum_w > 0.0 {
             Ok(base.posterior(&stats)?)
         } else {

@@ -33,7 +33,8 @@
 //!
 //! Modules: [`config`] (parameters and their table), [`learner`] (trait, samples, BLR
 //! learners), [`store`] (per-(run, vertex) statistics with prefix sums), [`selection`]
-//! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`].
+//! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`], [`variants`]
+//! (named alternatives of long-term learning).
 
 pub mod config;
 mod error;
@@ -43,6 +44,7 @@ pub mod learner;
 pub mod selection;
 mod special;
 pub mod store;
+pub mod variants;
 
 pub use config::{GpFit, GpHyper, GpMean, LearnerConfig, PriorConfig};
 pub use error::LearnError;
@@ -55,3 +57,4 @@ pub use learner::{
 pub use selection::{AxisSelection, DofCache, RunVerdict, Selection, Verdict, WeakPrior};
 pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
 pub use store::{ExperienceStore, LivePoint, Section};
+pub use variants::{LongTermVariants, SelectionThreshold};
