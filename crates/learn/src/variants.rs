@@ -86,11 +86,7 @@ impl LongTermVariants {
             return query.section();
         }
         let upcoming = (self.upcoming_scale * f64::from(query.upcoming)).ceil() as u32;
-        ModelQuery {
-            upcoming,
-            ..*query
-        }
-        .section()
+        ModelQuery { upcoming, ..*query }.section()
     }
 
     /// The accepted runs' statistics with `past_run_weight` applied (unchanged at 1).

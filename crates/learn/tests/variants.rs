@@ -138,6 +138,9 @@ fn the_static_threshold_accepts_a_run_the_fast_model_outscores() {
         l.model(&q).unwrap();
         l.selection().unwrap().omega.runs[0].verdict
     };
-    assert_eq!(run(SelectionThreshold::FitPrior), Verdict::LessLikelyThanPrior);
+    assert_eq!(
+        run(SelectionThreshold::FitPrior),
+        Verdict::LessLikelyThanPrior
+    );
     assert_eq!(run(SelectionThreshold::Static), Verdict::Accepted);
 }
