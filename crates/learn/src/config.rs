@@ -25,6 +25,9 @@
 //! | `gate_z` | 0 (off) | reject a live sample whose predictive z-score exceeds this ([`crate::learner`], *Data gate*) | 0 or ≥ 1 |
 //! | `gate_run` | 3 | that many consecutive outliers are a change of the dynamics and are learnt | 1..=1000 |
 //! | `prior_floor` | 0 (off) | fraction $\phi$ of the static prior's information fast adaptation always keeps ([`fastslow_blr::Nig::adapt_with_floor`]) | $[0, 1)$ |
+//! | `upcoming_scale` | 1 | fraction of the horizon's vertices in the long-term fit's upcoming section ([`crate::variants`]) | [0, 10] |
+//! | `selection_threshold` | `"fit-prior"` | model an accepted run must beat on $\mathcal D_n^-$: `fit-prior` (the fast model for `fastslow`) or `static` ([`crate::SelectionThreshold`]) | `fit-prior`, `static` |
+//! | `past_run_weight` | 1 | factor on every accepted run's weight $l_i$ (trust of past runs against the live prior; 0: no long-term learning) | [0, 1000] |
 //!
 //! The defaults of the static prior are a nominal identification of the Grizzly on concrete
 //! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
@@ -202,10 +205,23 @@ pub struct LearnerConfig {
     /// (14)-(15) may never forget (0 = none, the paper's method).
     #[serde(default)]
     pub prior_floor: f64,
+    /// Fraction of the horizon's vertices in the upcoming section ([`crate::variants`]).
+    #[serde(default = "one")]
+    pub upcoming_scale: f64,
+    /// The model an accepted past run must beat ([`crate::variants`]).
+    #[serde(default)]
+    pub selection_threshold: crate::SelectionThreshold,
+    /// Factor on the accepted runs' weights ([`crate::variants`]).
+    #[serde(default = "one")]
+    pub past_run_weight: f64,
 }
 
 fn default_gate_run() -> usize {
     3
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for LearnerConfig {
@@ -246,6 +262,9 @@ impl Default for LearnerConfig {
             gate_z: 0.0,
             gate_run: default_gate_run(),
             prior_floor: 0.0,
+            upcoming_scale: 1.0,
+            selection_threshold: crate::SelectionThreshold::FitPrior,
+            past_run_weight: 1.0,
         }
     }
 }
@@ -402,7 +421,7 @@ impl LearnerConfig {
                 format!("must be in [0, 1), got {}", self.prior_floor),
             ));
         }
-        Ok(())
+        crate::variants::LongTermVariants::of(self).check()
     }
 
     /// The static prior of one actuator as a NIG.

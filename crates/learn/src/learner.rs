@@ -350,6 +350,7 @@ pub struct BlrLearner {
     /// Share $\alpha_t$ of the static prior in each fast model (see
     /// [`Nig::adapt_with_floor`]).
     prior_share: [f64; 2],
+    variants: crate::LongTermVariants,
 }
 
 /// The gate's state and counts of one actuator.
@@ -415,6 +416,7 @@ impl BlrLearner {
             gate_ref: static_prior,
             prior_floor: cfg.prior_floor,
             prior_share: [1.0; 2],
+            variants: crate::LongTermVariants::of(cfg),
         })
     }
 
@@ -528,17 +530,22 @@ impl BlrLearner {
             Axis::V => &mut self.selection.v,
             Axis::Omega => &mut self.selection.omega,
         };
+        let threshold = match self.variants.threshold {
+            crate::SelectionThreshold::FitPrior => base,
+            crate::SelectionThreshold::Static => self.static_prior[i],
+        };
         let stats = select_runs_indexed(
             &self.stores[i],
             &self.live,
-            &base,
+            &threshold,
             &self.weak[i],
-            query.section(),
+            self.variants.section(query),
             &self.params,
             &mut self.cache,
             &mut self.index[i],
             out,
         )?;
+        let stats = self.variants.weigh(stats);
         if stats.sum_w > 0.0 {
             Ok(base.posterior(&stats)?)
         } else {

@@ -33,7 +33,8 @@
 //!
 //! Modules: [`config`] (parameters and their table), [`learner`] (trait, samples, BLR
 //! learners), [`store`] (per-(run, vertex) statistics with prefix sums), [`selection`]
-//! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`].
+//! (binomial test, run posterior (16)-(17), weights), [`gp`], [`eval`], [`variants`]
+//! (named alternatives of long-term learning).
 //!
 //! # Examples
 //!
@@ -53,6 +54,7 @@ pub mod learner;
 pub mod selection;
 mod special;
 pub mod store;
+pub mod variants;
 
 pub use config::{GpFit, GpHyper, GpMean, LearnerConfig, PriorConfig};
 pub use error::LearnError;
@@ -68,3 +70,4 @@ pub use store::{
     EXPERIENCE_SCHEMA_VERSION, ExperienceStore, LivePoint, RunExport, STATS_FIELDS, Section,
     StoreExport,
 };
+pub use variants::{LongTermVariants, SelectionThreshold};
