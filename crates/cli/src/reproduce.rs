@@ -116,13 +116,7 @@ impl CommonArgs {
 
 /// Creates `out` and checks it can be written, before any unit runs.
 fn ensure_writable(out: &Path) -> Result<()> {
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("--out {}: cannot create the folder", out.display()))?;
-    let probe = out.join(format!(".fastslow-write-test.{}", std::process::id()));
-    std::fs::write(&probe, b"ok")
-        .with_context(|| format!("--out {}: cannot write into the folder", out.display()))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
+    fastslow_io::ensure_writable_dir(out).with_context(|| format!("--out {}", out.display()))
 }
 
 /// Checks the resources of the scenarios before anything runs.

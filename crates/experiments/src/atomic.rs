@@ -3,7 +3,6 @@
 //! A reader (or a restarted sweep) therefore sees either no file or the complete file, never a
 //! half-written one; this is what makes resume safe after a killed job.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -42,29 +41,18 @@ pub fn commit_temp(temp: &Path, target: &Path) -> Result<()> {
     })
 }
 
-/// Writes `bytes` to `path` atomically (temporary file in the same directory, flush, rename).
-///
-/// Creates the parent directory when missing.
+/// Writes `bytes` to `path` atomically: [`fastslow_io::write_atomic`] (a unique temporary file
+/// in the same folder, fsynced, renamed over the target, the folder fsynced), creating the
+/// folder first.
 ///
 /// # Errors
-/// [`ExperimentError::Io`] naming `path` when the directory cannot be created or the file cannot be
-/// written or renamed; no temporary file is left behind in that case.
+/// [`ExperimentError::Table`] with io's error naming the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .map_err(|e| ExperimentError::io("cannot create directory", dir, e))?;
     }
-    let temp = temp_path_for(path);
-    let written = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&temp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    })();
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&temp);
-        return Err(ExperimentError::io("cannot write", path, e));
-    }
-    commit_temp(&temp, path)
+    Ok(fastslow_io::write_atomic(path, bytes)?)
 }
 
 #[cfg(test)]
