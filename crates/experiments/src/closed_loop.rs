@@ -80,6 +80,21 @@ pub struct StepLog {
     pub qp_status: Vec<String>,
     /// Whether the step fell back to the shifted previous plan.
     pub fallback: Vec<bool>,
+    /// Contouring error of the plan's first predicted mean state $\bar s_1$ (m, positive left),
+    /// by the path geometry the plant reports with (`Path::project`, `Path::lag_contouring`):
+    /// the controller's prediction of the next step's error, set against the true error after
+    /// the step (`ClosedLoopRun::lateral_error` of the same step) by the tube calibration of
+    /// [`crate::safety`]. NaN when the step has no plan; empty in records written before it
+    /// existed.
+    #[serde(default)]
+    pub ec_pred: Vec<f64>,
+    /// The controller's own contouring error of the measured position (`ControlOutput::e_c`,
+    /// m); empty in records written before it existed.
+    #[serde(default)]
+    pub ec_measured: Vec<f64>,
+    /// True turn rate after the step (rad/s); empty in records written before it existed.
+    #[serde(default)]
+    pub omega_true: Vec<f64>,
 }
 
 /// One unit's closed-loop runs: a learner's sequence with one propagator and backend.

@@ -35,6 +35,18 @@ fn failed(what: &str, e: impl std::fmt::Display) -> ExperimentError {
     }
 }
 
+/// Contouring error of the plan's first predicted state $\bar s_1$ by the plant's path geometry
+/// (projection started at the plan's own progress $d_1$); NaN without a plan.
+fn predicted_ec(path: &fastslow_dynamics::Path, out: &fastslow_mpc::ControlOutput) -> f64 {
+    let Some(s1) = out.plan.first() else {
+        return f64::NAN;
+    };
+    let p = nalgebra::Vector2::new(s1[0], s1[1]);
+    let guess = out.plan_progress.first().copied().unwrap_or(out.progress);
+    let d = path.project(&p, guess);
+    path.lag_contouring(&p, d).e_c
+}
+
 /// Runs one unit (a learner's run sequence with one propagator and backend) in closed loop.
 /// A `timing` scenario stops each run after `timing_steps` control steps.
 ///
@@ -162,6 +174,9 @@ pub fn run_closed_loop_unit(scenario: &Scenario, unit: &UnitSpec) -> Result<Clos
             l.slack.push(out.slack_used);
             l.qp_status.push(out.status.name().to_string());
             l.fallback.push(out.fallback);
+            l.ec_pred.push(predicted_ec(course.path(), &out));
+            l.ec_measured.push(out.e_c);
+            l.omega_true.push(s[4]);
         }
         rec.learner_fallbacks = learner_fallbacks;
         rec.finished = plant.finished();
