@@ -8,14 +8,18 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use fastslow_experiments::closed_loop::ClosedLoopUnit;
 use fastslow_experiments::report::{Finished, report, run_experiment, top_summary};
-use fastslow_experiments::scenario::{ABLATION_NAMES, BUILTIN_NAMES, Kind, Overrides};
+use fastslow_experiments::scenario::{
+    ABLATION_NAMES, BUILTIN_NAMES, Kind, Overrides, SCIENCE_NAMES,
+};
 use fastslow_experiments::{Manifest, Scenario, Shard, output};
 
 /// Arguments of `fastslow reproduce`.
 #[derive(clap::Args, Debug)]
 pub struct ReproduceArgs {
     /// Experiment: fig4, fig5, fig6, fig7, timing, all (the paper's), or ablations (the shipped
-    /// ablation sweeps; not part of all), or one ablation scenario by name.
+    /// ablation sweeps; not part of all), or one ablation scenario by name, or science (issue
+    /// #10's safety and memory scenarios: safety, safety-input, patches, moving-patch,
+    /// payload-drop; not part of all) or one of them by name.
     #[arg(default_value = "all")]
     experiment: String,
     #[command(flatten)]
@@ -193,11 +197,18 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<()> {
     let names: Vec<&str> = match args.experiment.as_str() {
         "all" => BUILTIN_NAMES.to_vec(),
         "ablations" => ABLATION_NAMES.to_vec(),
-        n if BUILTIN_NAMES.contains(&n) || ABLATION_NAMES.contains(&n) => vec![n],
+        "science" => SCIENCE_NAMES.to_vec(),
+        n if BUILTIN_NAMES.contains(&n)
+            || ABLATION_NAMES.contains(&n)
+            || SCIENCE_NAMES.contains(&n) =>
+        {
+            vec![n]
+        }
         n => bail!(
-            "unknown experiment '{n}' (expected one of {}, all, ablations, or one of {})",
+            "unknown experiment '{n}' (expected one of {}, all, ablations, science, or one of {}, {})",
             BUILTIN_NAMES.join(", "),
-            ABLATION_NAMES.join(", ")
+            ABLATION_NAMES.join(", "),
+            SCIENCE_NAMES.join(", ")
         ),
     };
     let start = Instant::now();

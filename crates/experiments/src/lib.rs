@@ -10,6 +10,7 @@
 //! - [`closed_loop`]: closed-loop and timing run records, their summaries and Figs. 5-7 inputs.
 //! - [`output`]: an experiment's folder (table, summary, manifest) and merging sharded folders.
 //! - [`tables`]: the result tables of each scenario kind.
+//! - [`safety`]: the chance-constraint calibration table of `safety` scenarios.
 //! - [`atomic`]: atomic file writes (temporary file + rename).
 //!
 //! # How `fastslow reproduce` uses this crate
@@ -44,6 +45,7 @@ pub mod output;
 pub mod plot;
 pub mod predictive;
 pub mod report;
+pub mod safety;
 pub mod scenario;
 pub mod stats;
 pub mod sweep;

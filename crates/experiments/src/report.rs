@@ -222,6 +222,14 @@ pub fn finish(
         UnitResults::Predictive(v) => tables::predictive_table(scenario, v)?,
         UnitResults::ClosedLoop(v) => tables::closed_loop_table(scenario, v)?,
     };
+    // Safety scenarios (issue #10): `table.*` is the pooled safety table, `runs.*` the per-run
+    // table (see `crate::safety`).
+    let table = match results {
+        UnitResults::ClosedLoop(v) if crate::safety::is_safety(scenario) => {
+            crate::safety::write_safety_tables(dir, scenario, v, &table)?
+        }
+        _ => table,
+    };
     let runs = results.runs();
     let aggregate = aggregate_table(scenario, &runs)?;
     std::fs::create_dir_all(dir)
@@ -494,6 +502,9 @@ fn figures(
             }
             ("timing", UnitResults::ClosedLoop(v)) => {
                 out.push(plot::timing_figure(dir, "timing", &timing_data(v))?);
+            }
+            (crate::safety::SAFETY_FIGURE, UnitResults::ClosedLoop(v)) => {
+                out.extend(crate::safety::safety_figures(dir, scenario, v)?);
             }
             _ => {}
         }

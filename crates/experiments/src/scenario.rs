@@ -75,7 +75,7 @@ pub const MAX_HORIZON_S: f64 = 60.0;
 /// Most timed control steps per run.
 pub const MAX_TIMING_STEPS: u32 = 100_000;
 /// Figures a scenario may ask for (`figures`).
-pub const FIGURES: [&str; 5] = ["fig4", "fig5", "fig6", "fig7", "timing"];
+pub const FIGURES: [&str; 6] = ["fig4", "fig5", "fig6", "fig7", "timing", "safety"];
 
 /// Most work units of one scenario.
 pub const MAX_UNITS: usize = 100_000;
@@ -101,8 +101,20 @@ pub const ABLATION_NAMES: [&str; 5] = [
     "ablation-gp",
 ];
 
+/// Names of the shipped science scenarios of issue #10 (`crates/experiments/scenarios/science/`):
+/// chance-constraint calibration (`safety`, `safety-input`, see [`crate::safety`]) and
+/// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`). Run by name or
+/// all together by `fastslow reproduce science`; not part of `all`.
+pub const SCIENCE_NAMES: [&str; 5] = [
+    "safety",
+    "safety-input",
+    "patches",
+    "moving-patch",
+    "payload-drop",
+];
+
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 10] = [
+const BUILTIN_FILES: [(&str, &str); 15] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -125,6 +137,20 @@ const BUILTIN_FILES: [(&str, &str); 10] = [
         include_str!("../scenarios/ablation/horizon-sqp.toml"),
     ),
     ("ablation-gp", include_str!("../scenarios/ablation/gp.toml")),
+    ("safety", include_str!("../scenarios/science/safety.toml")),
+    (
+        "safety-input",
+        include_str!("../scenarios/science/safety-input.toml"),
+    ),
+    ("patches", include_str!("../scenarios/science/patches.toml")),
+    (
+        "moving-patch",
+        include_str!("../scenarios/science/moving-patch.toml"),
+    ),
+    (
+        "payload-drop",
+        include_str!("../scenarios/science/payload-drop.toml"),
+    ),
 ];
 
 /// What a scenario measures.
@@ -380,7 +406,8 @@ impl Scenario {
         Self::from_toml_str(&text, path)
     }
 
-    /// One of the shipped scenarios by name ([`BUILTIN_NAMES`], [`ABLATION_NAMES`]).
+    /// One of the shipped scenarios by name ([`BUILTIN_NAMES`], [`ABLATION_NAMES`],
+    /// [`SCIENCE_NAMES`]).
     ///
     /// # Errors
     /// [`ExperimentError::ScenarioInvalid`] for an unknown name (listing the known ones).
@@ -393,9 +420,10 @@ impl Scenario {
                     Path::new(name),
                     "name",
                     format!(
-                        "`{name}` is not a built-in scenario (known: {}, {})",
+                        "`{name}` is not a built-in scenario (known: {}, {}, {})",
                         BUILTIN_NAMES.join(", "),
-                        ABLATION_NAMES.join(", ")
+                        ABLATION_NAMES.join(", "),
+                        SCIENCE_NAMES.join(", ")
                     ),
                 )
             })?;

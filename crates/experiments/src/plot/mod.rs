@@ -11,7 +11,10 @@
 //! | [`fig5_lateral_error`] | Fig. 5 | lateral error against vertex, mean ± 1 std per learner, disturbance marked |
 //! | [`fig6_rms_per_run`] | Fig. 6 | RMS lateral error against run per learner |
 //! | [`fig7_paths`] | Fig. 7 | reference path and traverses in the plane, largest error circled |
+//! | [`calibration_figure`] | — | empirical against nominal risk of a `safety` scenario, diagonal drawn |
+//! | [`risk_speed_figure`] | — | empirical risk against mean speed (the price of safety) |
 
+mod calibration;
 mod fig4;
 mod fig5;
 mod fig6;
@@ -20,6 +23,9 @@ mod style;
 mod sweep;
 mod timing;
 
+pub use calibration::{
+    CalibrationData, CalibrationPoint, CalibrationSeries, calibration_figure, risk_speed_figure,
+};
 pub use fig4::{ConfigSpan, Fig4Data, Fig4Series, RunQuartiles, fig4_prediction};
 pub use fig5::{Disturbance, Fig5Data, Fig5Series, VertexStat, fig5_lateral_error};
 pub use fig6::{Fig6Data, Fig6Series, fig6_rms_per_run};

@@ -62,7 +62,11 @@ fn user_with(extra: &str) -> std::result::Result<Scenario, String> {
 
 #[test]
 fn every_shipped_scenario_parses_and_checks() {
-    for name in BUILTIN_NAMES.iter().chain(ABLATION_NAMES.iter()) {
+    for name in BUILTIN_NAMES
+        .iter()
+        .chain(ABLATION_NAMES.iter())
+        .chain(SCIENCE_NAMES.iter())
+    {
         let s = Scenario::builtin(name).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(s.name, *name);
         let q = s.quick().unwrap_or_else(|e| panic!("{name} --quick: {e}"));
@@ -72,6 +76,14 @@ fn every_shipped_scenario_parses_and_checks() {
     // The files on disk are the embedded ones.
     for name in BUILTIN_NAMES {
         let on_disk = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+        assert_eq!(
+            Scenario::load(&on_disk).unwrap().document,
+            Scenario::builtin(name).unwrap().document
+        );
+    }
+    for name in SCIENCE_NAMES {
+        let on_disk =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/science/{name}.toml"));
         assert_eq!(
             Scenario::load(&on_disk).unwrap().document,
             Scenario::builtin(name).unwrap().document
