@@ -570,7 +570,9 @@ mod tests {
             r.step_time.push(0.001);
             r.steps.ec_pred.push(mu(k));
             r.steps.sigma_ec.push(sigma);
-            r.steps.omega_true.push(if k % 10 == 0 { 2.0 } else { 0.1 });
+            r.steps
+                .omega_true
+                .push(if k.is_multiple_of(10) { 2.0 } else { 0.1 });
         }
         r.slack_steps = 3;
         r
@@ -609,8 +611,20 @@ mod tests {
         // 100 steps: every 4th step violates by 1 cm; the prediction is off by exactly 2σ on
         // even steps and 0 on odd ones, σ = 1 cm.
         let sigma = 0.01;
-        let e = move |k: usize| if k % 4 == 0 { e_max + 0.01 } else { 0.0 };
-        let mu = move |k: usize| e(k) - if k % 2 == 0 { 2.0 * sigma } else { 0.0 };
+        let e = move |k: usize| {
+            if k.is_multiple_of(4) {
+                e_max + 0.01
+            } else {
+                0.0
+            }
+        };
+        let mu = move |k: usize| {
+            e(k) - if k.is_multiple_of(2) {
+                2.0 * sigma
+            } else {
+                0.0
+            }
+        };
         let u = units(
             &s,
             vec![(0, run(100, e, mu, sigma)), (0, run(100, e, mu, sigma))],

@@ -102,11 +102,13 @@ pub const ABLATION_NAMES: [&str; 5] = [
 ];
 
 /// Names of the shipped science scenarios of issue #10 (`crates/experiments/scenarios/science/`):
-/// chance-constraint calibration (`safety`, `safety-input`, see [`crate::safety`]) and
+/// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`, see
+/// [`crate::safety`]) and
 /// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`). Run by name or
 /// all together by `fastslow reproduce science`; not part of `all`.
-pub const SCIENCE_NAMES: [&str; 5] = [
+pub const SCIENCE_NAMES: [&str; 6] = [
     "safety",
+    "safety-localisation",
     "safety-input",
     "patches",
     "moving-patch",
@@ -114,7 +116,7 @@ pub const SCIENCE_NAMES: [&str; 5] = [
 ];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 15] = [
+const BUILTIN_FILES: [(&str, &str); 16] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -138,6 +140,10 @@ const BUILTIN_FILES: [(&str, &str); 15] = [
     ),
     ("ablation-gp", include_str!("../scenarios/ablation/gp.toml")),
     ("safety", include_str!("../scenarios/science/safety.toml")),
+    (
+        "safety-localisation",
+        include_str!("../scenarios/science/safety-localisation.toml"),
+    ),
     (
         "safety-input",
         include_str!("../scenarios/science/safety-input.toml"),
