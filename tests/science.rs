@@ -36,9 +36,14 @@ fn strs<'a>(t: &'a Table, name: &str) -> &'a [String] {
         .unwrap_or_else(|| panic!("text column {name} missing; have {:?}", t.names()))
 }
 
+fn safety_quick() -> PathBuf {
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| quick("safety")).clone()
+}
+
 #[test]
-fn safety_quick_table_figures_and_monotonicity() {
-    let dir = quick("safety");
+fn safety_quick_table_and_figures() {
+    let dir = safety_quick();
     for f in [
         "table.parquet",
         "table.csv",
@@ -65,11 +70,32 @@ fn safety_quick_table_figures_and_monotonicity() {
     let low = f64s(&t, "violation_ci_low");
     let high = f64s(&t, "violation_ci_high");
     let nominal = f64s(&t, "nominal_risk");
-    for c in ["rms_lateral_m", "mean_speed_mps", "rms_z", "sigma_ec_mean"] {
+    for c in [
+        "rms_lateral_m",
+        "mean_speed_mps",
+        "sigma_ec_mean",
+        "rms_pred_error_m",
+    ] {
         assert!(f64s(&t, c).iter().all(|x| x.is_finite()), "{c} not finite");
     }
-    for c in ["slack_steps", "fallbacks", "calib_steps"] {
+    for c in [
+        "slack_steps",
+        "fallbacks",
+        "calib_steps",
+        "sigma_zero_steps",
+    ] {
         assert!(i64s(&t, c).iter().all(|&x| x >= 0), "{c} negative");
+    }
+    // Calibration is defined exactly where some step has a usable σ (in `safety` the default
+    // zero initial covariance makes the one-step σ 0, so there may be none).
+    let (rms_z, calib, zero) = (
+        f64s(&t, "rms_z"),
+        i64s(&t, "calib_steps"),
+        i64s(&t, "sigma_zero_steps"),
+    );
+    for i in 0..t.n_rows() {
+        assert_eq!(rms_z[i].is_finite(), calib[i] > 0, "row {i}");
+        assert!(calib[i] + zero[i] <= steps[i], "row {i}");
     }
     for i in 0..t.n_rows() {
         assert_eq!(learner[i], "static");
@@ -90,6 +116,25 @@ fn safety_quick_table_figures_and_monotonicity() {
             nominal[i]
         );
     }
+    // The per-run table is the usual closed-loop table.
+    let runs = Table::read_parquet(dir.join("runs.parquet")).unwrap();
+    assert_eq!(runs.n_rows(), 24);
+    assert!(matches!(runs.column("rms_lateral_m"), Some(Column::F64(_))));
+}
+
+/// The brief's criterion: for r_c' > r_c (same propagator), rate(r_c') <= Wilson ci_high(r_c).
+/// On the seeded quick run this FAILS at r_c = 2.5 (`monte-carlo` 9.9 % against the CI high
+/// 9.6 % at r_c = 0; `ekf-no-cross` 9.7 % against 9.6 % at r_c = 2): with the default zero
+/// initial covariance the one-step σ is 0, r_c does not act on the violations, and at 2.5 the
+/// emptied later stages add slack. Kept failing on purpose (reported, not loosened).
+#[test]
+fn safety_quick_violation_rate_does_not_increase_with_r_c() {
+    let dir = safety_quick();
+    let t = Table::read_parquet(dir.join("table.parquet")).unwrap();
+    let propagator = strs(&t, "propagator");
+    let r_c = f64s(&t, "r_c");
+    let rate = f64s(&t, "violation_rate");
+    let high = f64s(&t, "violation_ci_high");
     // Monotonicity: for r_c' > r_c (same propagator) rate(r_c') <= ci_high(r_c).
     let mut breaks = Vec::new();
     for a in 0..t.n_rows() {
@@ -103,8 +148,4 @@ fn safety_quick_table_figures_and_monotonicity() {
         }
     }
     assert!(breaks.is_empty(), "{breaks:#?}");
-    // The per-run table is the usual closed-loop table.
-    let runs = Table::read_parquet(dir.join("runs.parquet")).unwrap();
-    assert_eq!(runs.n_rows(), 24);
-    assert!(matches!(runs.column("rms_lateral_m"), Some(Column::F64(_))));
 }
