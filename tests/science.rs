@@ -105,10 +105,12 @@ fn safety_quick_table_and_figures() {
         assert!(low[i] <= rate[i] && rate[i] <= high[i], "row {i}: CI");
         assert!(e_c_max[i] > 0.0 && e_c_max[i] <= 0.15);
         // 1 - Phi(r_c): 0.5 at 0, 0.00621 at 2.5.
-        let expect = match r_c[i] {
-            x if x == 0.0 => 0.5,
-            x if x == 2.5 => 0.006_209_665,
-            _ => nominal[i],
+        let expect = if r_c[i] == 0.0 {
+            0.5
+        } else if r_c[i] == 2.5 {
+            0.006_209_665
+        } else {
+            nominal[i]
         };
         assert!(
             (nominal[i] - expect).abs() < 1e-8,
