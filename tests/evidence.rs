@@ -248,10 +248,44 @@ fn a_sharded_sweep_merges_into_the_unsharded_tables() {
     ]);
     run(&file, &whole, &[]);
     let read = |d: &Path, f: &str| Table::read_parquet(d.join("mini").join(f)).unwrap();
-    assert_eq!(read(&m, "table.parquet"), read(&whole, "table.parquet"));
+    // Everything but the wall-clock step times is equal.
+    let untimed = |t: Table| {
+        let mut out = Table::new();
+        for name in t.names() {
+            if !name.starts_with("step_ms") {
+                out.push_column(name, t.column(name).unwrap().clone())
+                    .unwrap();
+            }
+        }
+        out
+    };
     assert_eq!(
-        read(&m, "aggregate.parquet"),
-        read(&whole, "aggregate.parquet")
+        untimed(read(&m, "table.parquet")),
+        untimed(read(&whole, "table.parquet"))
+    );
+    let untimed_rows = |t: Table| {
+        let metric = t.str("metric").unwrap().to_vec();
+        let mut rows = Vec::new();
+        for (i, m) in metric.iter().enumerate() {
+            if m.starts_with("step_ms") {
+                continue;
+            }
+            let row: Vec<String> = t
+                .names()
+                .iter()
+                .map(|n| match t.column(n).unwrap() {
+                    fastslow_io::Column::F64(v) => v[i].to_string(),
+                    fastslow_io::Column::I64(v) => v[i].to_string(),
+                    fastslow_io::Column::Str(v) => v[i].clone(),
+                })
+                .collect();
+            rows.push(row);
+        }
+        rows
+    };
+    assert_eq!(
+        untimed_rows(read(&m, "aggregate.parquet")),
+        untimed_rows(read(&whole, "aggregate.parquet"))
     );
     // Merging again over a full folder needs --force.
     let e = fails(&[

@@ -394,10 +394,7 @@ fn bad_section_values_are_named_before_any_unit_runs() {
     let e = user_with("[sweep2]\nx = 1").unwrap_err();
     assert!(e.contains("sweep2"), "{e}");
     // Keys that moved say where to.
-    let e = inline_err(&fig5_text().replace(
-        "[controller]\nhorizon_s = 3.0",
-        "horizon_s = 3.0\n[controller]",
-    ));
+    let e = inline_err(&format!("horizon_s = 3.0\n{}", fig5_text()));
     assert!(
         e.contains("field `horizon_s`") && e.contains("[controller] horizon_s"),
         "{e}"
