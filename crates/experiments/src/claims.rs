@@ -343,7 +343,8 @@ pub enum UnitRuns<'a> {
 }
 
 impl UnitRuns<'_> {
-    fn len(&self) -> usize {
+    /// Number of runs.
+    pub(crate) fn len(&self) -> usize {
         match self {
             UnitRuns::ClosedLoop(u) => u.runs.len(),
             UnitRuns::Predictive(r) => r.len(),
@@ -357,7 +358,14 @@ impl UnitRuns<'_> {
         }
     }
 
-    fn metric(&self, i: usize, metric: &str, filter: &StepFilter, e_c_max: f64) -> Option<f64> {
+    /// Metric `metric` of run `i` ([`METRICS`]), `None` where undefined.
+    pub(crate) fn metric(
+        &self,
+        i: usize,
+        metric: &str,
+        filter: &StepFilter,
+        e_c_max: f64,
+    ) -> Option<f64> {
         match self {
             UnitRuns::ClosedLoop(u) => closed_loop_metric(&u.runs[i], metric, filter, e_c_max),
             UnitRuns::Predictive(r) => {

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use fastslow_io::{Column, Table};
 
-use crate::claims::{self, ClaimResult, StepFilter, UnitRuns, closed_loop_metric};
+use crate::claims::{self, ClaimResult, StepFilter, UnitRuns};
 use crate::closed_loop::{ClosedLoopUnit, fig5_data, fig6_data, fig7_data};
 use crate::error::{ExperimentError, Result};
 use crate::harness::{Shard, Stored, run_units_cached, stored_unit};
@@ -289,8 +289,8 @@ pub fn aggregate_table(scenario: &Scenario, runs: &[(UnitSpec, UnitRuns<'_>)]) -
     for (unit, r) in runs {
         let setting = scenario.setting(unit);
         for m in metrics {
-            let values: Vec<f64> = (0..run_count(r))
-                .filter_map(|i| run_metric(r, i, m, setting.controller.e_c_max))
+            let values: Vec<f64> = (0..r.len())
+                .filter_map(|i| r.metric(i, m, &StepFilter::default(), setting.controller.e_c_max))
                 .collect();
             if values.is_empty() {
                 continue;
@@ -410,31 +410,6 @@ struct AggregateRows {
 
 fn numeric(v: &toml::Value) -> Option<f64> {
     v.as_float().or(v.as_integer().map(|i| i as f64))
-}
-
-fn run_count(r: &UnitRuns<'_>) -> usize {
-    match r {
-        UnitRuns::ClosedLoop(u) => u.runs.len(),
-        UnitRuns::Predictive(p) => p.len(),
-    }
-}
-
-fn run_metric(r: &UnitRuns<'_>, i: usize, metric: &str, e_c_max: f64) -> Option<f64> {
-    match r {
-        UnitRuns::ClosedLoop(u) => {
-            closed_loop_metric(&u.runs[i], metric, &StepFilter::default(), e_c_max)
-        }
-        UnitRuns::Predictive(p) => {
-            let p = &p[i];
-            match metric {
-                "mrmse_median" => Some(p.mrmse[1]),
-                "mrmsz_median" => Some(p.mrmsz[1]),
-                "mean_accepted" => Some(p.mean_accepted),
-                _ => None,
-            }
-            .filter(|x| x.is_finite())
-        }
-    }
 }
 
 /// Runs that spent more than [`FALLBACK_FLAG_FRACTION`] of their steps on the fallback plan.
