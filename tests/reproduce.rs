@@ -204,6 +204,10 @@ fn fig7_quick_high_speed() {
 fn timing_quick() {
     let dir = quick("timing", &[]);
     let t = table(&dir);
+    // The step-time distribution per backend and propagator, the paper's 70 ms marked.
+    figures(&dir, &["timing"]);
+    let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(summary.contains("fastslow reproduce timing --quick"), "{summary}");
     has_columns(
         &t,
         &[
