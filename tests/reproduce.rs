@@ -207,7 +207,10 @@ fn timing_quick() {
     // The step-time distribution per backend and propagator, the paper's 70 ms marked.
     figures(&dir, &["timing"]);
     let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
-    assert!(summary.contains("fastslow reproduce timing --quick"), "{summary}");
+    assert!(
+        summary.contains("fastslow reproduce timing --quick"),
+        "{summary}"
+    );
     has_columns(
         &t,
         &[
