@@ -23,7 +23,7 @@ use crate::harness::{Shard, Stored, run_units_cached, stored_unit};
 use crate::manifest::Manifest;
 use crate::plot::{self, FigureFiles};
 use crate::predictive::{PredictiveRun, fig4_data, run_predictive_unit};
-use crate::scenario::{Kind, Scenario, UnitSpec, value_text};
+use crate::scenario::{Kind, Scenario, UnitSpec};
 use crate::{drive, output, stats, tables};
 
 /// Metrics of the aggregate table of a closed-loop or timing scenario.
@@ -363,17 +363,7 @@ pub fn aggregate_table(scenario: &Scenario, runs: &[(UnitSpec, UnitRuns<'_>)]) -
     let mut t = Table::new().with_column("setting", pick(&long.setting))?;
     for (j, k) in keys.iter().enumerate() {
         let vals: Vec<&toml::Value> = out.rows.iter().map(|&i| &long.swept[i][j]).collect();
-        let col = if vals.iter().all(|v| v.is_integer()) {
-            Column::I64(vals.iter().map(|v| v.as_integer().unwrap_or(0)).collect())
-        } else if vals.iter().all(|v| v.is_integer() || v.is_float()) {
-            Column::F64(
-                vals.iter()
-                    .map(|v| numeric(v).unwrap_or(f64::NAN))
-                    .collect(),
-            )
-        } else {
-            Column::Str(vals.iter().map(|v| value_text(v)).collect())
-        };
+        let col = tables::value_column(&vals);
         t.push_column(k, col)?;
     }
     Ok(t.with_column("learner", pick(&long.learner))?
@@ -406,10 +396,6 @@ struct AggregateRows {
     std: Vec<f64>,
     ci_low: Vec<f64>,
     ci_high: Vec<f64>,
-}
-
-fn numeric(v: &toml::Value) -> Option<f64> {
-    v.as_float().or(v.as_integer().map(|i| i as f64))
 }
 
 /// Runs that spent more than [`FALLBACK_FLAG_FRACTION`] of their steps on the fallback plan.

@@ -32,23 +32,7 @@ pub fn unit_columns(scenario: &Scenario, units: &[&UnitSpec]) -> Vec<(String, Co
                     .unwrap_or(&toml::Value::Boolean(false))
             })
             .collect();
-        let col = if values.iter().all(|v| v.is_integer()) {
-            Column::I64(values.iter().map(|v| v.as_integer().unwrap_or(0)).collect())
-        } else if values.iter().all(|v| v.is_integer() || v.is_float()) {
-            Column::F64(
-                values
-                    .iter()
-                    .map(|v| {
-                        v.as_float()
-                            .or(v.as_integer().map(|i| i as f64))
-                            .unwrap_or(f64::NAN)
-                    })
-                    .collect(),
-            )
-        } else {
-            Column::Str(values.iter().map(|v| value_text(v)).collect())
-        };
-        cols.push((key.to_string(), col));
+        cols.push((key.to_string(), value_column(&values)));
     }
     cols.push((
         "replicate".into(),
@@ -64,6 +48,27 @@ pub fn unit_columns(scenario: &Scenario, units: &[&UnitSpec]) -> Vec<(String, Co
         ),
     ));
     cols
+}
+
+/// A column of swept values, typed by them: integers, floats (integers among them widened), or
+/// text ([`value_text`]) for anything else.
+pub(crate) fn value_column(values: &[&toml::Value]) -> Column {
+    if values.iter().all(|v| v.is_integer()) {
+        Column::I64(values.iter().map(|v| v.as_integer().unwrap_or(0)).collect())
+    } else if values.iter().all(|v| v.is_integer() || v.is_float()) {
+        Column::F64(
+            values
+                .iter()
+                .map(|v| {
+                    v.as_float()
+                        .or(v.as_integer().map(|i| i as f64))
+                        .unwrap_or(f64::NAN)
+                })
+                .collect(),
+        )
+    } else {
+        Column::Str(values.iter().map(|v| value_text(v)).collect())
+    }
 }
 
 fn with_unit_columns(mut t: Table, scenario: &Scenario, units: &[&UnitSpec]) -> Result<Table> {
