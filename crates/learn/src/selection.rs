@@ -121,6 +121,9 @@ pub struct SelectionParams {
 /// The live points of the similarity test in structure-of-arrays form (built once per step).
 #[derive(Debug, Clone, Default)]
 pub struct LiveWindow {
+    /// Absolute index (in the live run) of the first point: the number of points pushed into
+    /// the live run before it.
+    start: u64,
     x0: Vec<f64>,
     x1: Vec<f64>,
     y: Vec<f64>,
@@ -142,6 +145,12 @@ impl LiveWindow {
             self.y.push(p.y);
             self.quad.push([a * a, 2.0 * a * b, b * b]);
         }
+        self.start = store.live_stamp().1 - self.y.len() as u64;
+    }
+
+    /// Absolute index in the live run of the first point (the points pushed before it).
+    pub fn start(&self) -> u64 {
+        self.start
     }
 
     /// Number of points.
@@ -336,6 +345,125 @@ pub fn window_log_lik(m: &Nig<2>, live: &LiveWindow, k: f64) -> (f64, usize) {
     window_log_lik_cached(&Local::of(m), live, k, usize::MAX, &mut DofCache::default())
 }
 
+/// Length of the blocks of the window products (in absolute live-point indices; see
+/// [`blocked_products`]).
+const BLOCK: u64 = 8;
+
+/// What scoring one live point needs of a local model: $w_0, w_1, V_{00}, V_{01}, V_{11}$,
+/// the band $k^2 s^2\nu/(\nu-2)$ and $1/(\nu s^2)$.
+type PointModel = [f64; 7];
+
+/// The two factors of live point `j` under model `pm` and whether it lies beyond the band:
+/// $q_j = 1 + \mathbf x_j^TV\mathbf x_j$, $g_j = q_j + r_j^2/(\nu s^2)$, $r_j^2 > \text{band}
+/// \cdot q_j$. Every path of run selection evaluates a point through these expressions (Rust
+/// never contracts them into fused multiply-adds), so they all see the same bits.
+#[inline(always)]
+fn point_factors(pm: &PointModel, a: f64, b: f64, y: f64, f: [f64; 3]) -> (f64, f64, bool) {
+    let [w0, w1, v00, v01, v11, band, inv] = *pm;
+    let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
+    let r = y - w0 * a - w1 * b;
+    let r2 = r * r;
+    (q1, q1 + r2 * inv, r2 > band * q1)
+}
+
+/// The products $\prod_j q_j$ and $\prod_j g_j$ over the live window, multiplied in a fixed
+/// order that depends only on the window's absolute position, so that a sliding window can
+/// update them exactly (bit for bit) in $O(1)$ per step ([`RunIndex`]).
+///
+/// The window's absolute point indices $[p_0, p_1)$ are cut at the multiples of
+/// [`BLOCK`] into pieces. Each product is $(T \cdot M)\cdot H$ with
+/// - $T$: the first piece multiplied from its last point down to $p_0$ (a suffix product, so
+///   that dropping the oldest point is the next suffix, already computed);
+/// - $M = 1 \cdot P_1 \cdot P_2 \cdots$: the complete blocks in between in order, each block
+///   $P_b$ multiplied from its first point to its last;
+/// - $H$: the last piece from its first point to the newest (a prefix product, so that
+///   appending a point is one multiplication);
+///
+/// and a window inside one block is just $T$. Every partial product starts at 1.
+fn blocked_products(pm: &PointModel, live: &LiveWindow) -> (f64, f64) {
+    let n = live.len() as u64;
+    if n == 0 {
+        return (1.0, 1.0);
+    }
+    let p0 = live.start;
+    let factors = |j: usize| {
+        let (q, g, _) = point_factors(pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        (q, g)
+    };
+    let product = |range: std::ops::Range<usize>, backwards: bool| {
+        let (mut pq, mut pg) = (1.0f64, 1.0f64);
+        let mut step = |j: usize| {
+            let (q, g) = factors(j);
+            pq *= q;
+            pg *= g;
+        };
+        if backwards {
+            range.rev().for_each(&mut step);
+        } else {
+            range.for_each(&mut step);
+        }
+        (pq, pg)
+    };
+    let (bt, bh) = (p0 / BLOCK, (p0 + n - 1) / BLOCK);
+    if bt == bh {
+        return product(0..n as usize, true);
+    }
+    let at = |b: u64| (b * BLOCK - p0) as usize;
+    let t = product(0..at(bt + 1), true);
+    let mut m = (1.0f64, 1.0f64);
+    for b in bt + 1..bh {
+        let p = product(at(b)..at(b + 1), false);
+        m.0 *= p.0;
+        m.1 *= p.1;
+    }
+    let h = product(at(bh)..n as usize, false);
+    ((t.0 * m.0) * h.0, (t.1 * m.1) * h.1)
+}
+
+/// Products up to this are taken as they are; beyond (or an infinity or NaN: a grossly wrong
+/// model) the log-likelihood is summed by [`flushed_log_lik`] instead. All factors are at
+/// least 1 (up to round-off), so a final product below it proves that no partial product
+/// overflowed.
+const PRODUCT_LIMIT: f64 = 1e300;
+
+/// $\sum_j \ln\mathcal T(y_j \mid m)$ from the window products (see [`blocked_products`]):
+/// $\ln T_j = c - \tfrac12\ln q_j - \tfrac{\nu+1}2\ln(1 + r_j^2/(\nu s^2q_j)) = c +
+/// \tfrac\nu2\ln q_j - \tfrac{\nu+1}2\ln g_j$, so the sum needs two logarithms per model,
+/// not two per point.
+fn log_lik_of(t: &Tested, pq: f64, pg: f64, live: &LiveWindow) -> f64 {
+    if pq <= PRODUCT_LIMIT && pg <= PRODUCT_LIMIT {
+        let nu = t.m.nu;
+        t.c * live.len() as f64 + 0.5 * nu * pq.ln() - 0.5 * (nu + 1.0) * pg.ln()
+    } else {
+        flushed_log_lik(t, live)
+    }
+}
+
+/// The same sum when the products overflow: products flushed into their logarithm before
+/// they could overflow.
+fn flushed_log_lik(t: &Tested, live: &LiveWindow) -> f64 {
+    let pm = t.point_model();
+    let (mut prod_q, mut prod_g) = (1.0f64, 1.0f64);
+    let (mut ln_q, mut ln_g) = (0.0, 0.0);
+    for j in 0..live.len() {
+        let (q, g, _) = point_factors(&pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        prod_q *= q;
+        prod_g *= g;
+        if prod_q > 1e100 {
+            ln_q += prod_q.ln();
+            prod_q = 1.0;
+        }
+        if prod_g > 1e100 {
+            ln_g += prod_g.ln();
+            prod_g = 1.0;
+        }
+    }
+    ln_q += prod_q.ln();
+    ln_g += prod_g.ln();
+    let nu = t.m.nu;
+    t.c * live.len() as f64 + 0.5 * nu * ln_q - 0.5 * (nu + 1.0) * ln_g
+}
+
 /// As [`window_log_lik`]; stops counting as soon as `stop_at` points are beyond the band
 /// (the run then fails the binomial test whatever the rest) and returns a NaN log-likelihood.
 fn window_log_lik_cached(
@@ -345,50 +473,18 @@ fn window_log_lik_cached(
     stop_at: usize,
     cache: &mut DofCache,
 ) -> (f64, usize) {
-    let w = m.w;
-    let (s2, nu) = (m.s2, m.nu);
-    let [v00, v01, v11] = m.v;
-    let c = cache.log_const(nu) - 0.5 * s2.ln();
-    let half_nu1 = 0.5 * (nu + 1.0);
-    // |r| > kσ  ⟺  r² > k² s²(1+q) ν/(ν−2).
-    let band = if nu > 2.0 {
-        k * k * s2 * nu / (nu - 2.0)
-    } else {
-        f64::INFINITY
-    };
-    let inv_nu_s2 = 1.0 / (nu * s2);
+    let t = Tested::new(*m, k, cache);
+    let pm = t.point_model();
     let mut outside = 0usize;
-    // ln T_j = c − ½ln q_j − (ν+1)/2·ln(1 + r_j²/(νs²q_j)), q_j = 1 + xᵀVx
-    //        = c + (ν/2)·ln q_j − (ν+1)/2·ln(q_j + r_j²/(νs²)).
-    // Both sums of logs are taken as logs of products (all factors ≥ 1), flushed before they
-    // could overflow: no division and only a handful of logs per run instead of 2 N_n.
-    let (mut prod_q, mut prod_r) = (1.0f64, 1.0f64);
-    let (mut ln_q, mut ln_r) = (0.0, 0.0);
-    for j in 0..live.y.len() {
-        let (a, b) = (live.x0[j], live.x1[j]);
-        let f = live.quad[j];
-        let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
-        let r = live.y[j] - w[0] * a - w[1] * b;
-        let r2 = r * r;
-        prod_q *= q1;
-        prod_r *= q1 + r2 * inv_nu_s2;
-        outside += usize::from(r2 > band * q1);
+    for j in 0..live.len() {
+        let (_, _, out) = point_factors(&pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        outside += usize::from(out);
         if outside >= stop_at {
             return (f64::NAN, outside);
         }
-        if prod_q > 1e100 {
-            ln_q += prod_q.ln();
-            prod_q = 1.0;
-        }
-        if prod_r > 1e100 {
-            ln_r += prod_r.ln();
-            prod_r = 1.0;
-        }
     }
-    ln_q += prod_q.ln();
-    ln_r += prod_r.ln();
-    let ll = c * live.y.len() as f64 + 0.5 * nu * ln_q - half_nu1 * ln_r;
-    (ll, outside)
+    let (pq, pg) = blocked_products(&pm, live);
+    (log_lik_of(&t, pq, pg, live), outside)
 }
 
 /// Runs selection for one actuator and returns the weighted statistics of the accepted runs
@@ -490,8 +586,6 @@ struct Tested {
     inv_nu_s2: f64,
     /// $\ln\Gamma(\tfrac{\nu+1}2) - \ln\Gamma(\tfrac\nu2) - \tfrac12\ln(\nu\pi) - \tfrac12\ln s^2$.
     c: f64,
-    /// Band half-width $k$ in standard deviations (`sigma_bound`).
-    k: f64,
 }
 
 impl Tested {
@@ -508,21 +602,21 @@ impl Tested {
             band,
             inv_nu_s2: 1.0 / (nu * s2),
             c: cache.log_const(nu) - 0.5 * s2.ln(),
-            k,
         }
     }
-}
-
-/// Whether live point `j` is beyond the band of a model (as `window_log_lik_cached` counts:
-/// the same expressions, so the same decision).
-#[inline]
-fn outside(fm: &FlagModel, live: &LiveWindow, j: usize) -> bool {
-    let [w0, w1, v00, v01, v11, band] = *fm;
-    let (a, b) = (live.x0[j], live.x1[j]);
-    let f = live.quad[j];
-    let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
-    let r = live.y[j] - w0 * a - w1 * b;
-    r * r > band * q1
+    /// The constants [`point_factors`] needs.
+    fn point_model(&self) -> PointModel {
+        let m = &self.m;
+        [
+            m.w[0],
+            m.w[1],
+            m.v[0],
+            m.v[1],
+            m.v[2],
+            self.band,
+            self.inv_nu_s2,
+        ]
+    }
 }
 
 /// The past runs' prefix sums vertex-major: `rows[v][run]` = [`ExperienceStore::prefix_at`]
@@ -616,33 +710,194 @@ impl VertexMajor {
     }
 }
 
-/// What the index reads of one past run at every step (kept small: at 10,000 runs the
-/// per-step passes stream this array, the models are read only for runs that pass).
-#[derive(Debug, Clone, Copy)]
-struct IndexedRun {
-    /// Effective number of its points in the recent section.
-    n_local: f64,
-    /// Bit $i$ set iff the $i$-th newest live point is beyond its band.
-    flags: u64,
-    /// Its local model's $\nu$ (NaN when it has too little data in the recent section).
-    nu: f64,
-    /// Critical count $k^*$ for the window length the index last saw.
-    kc: usize,
-    /// `(count, n, p-value)` of the last binomial p-value computed for it.
-    p_memo: (usize, usize, f64),
-}
-
-/// What scoring one new live point needs of a local model: $w_0, w_1, V_{00}, V_{01}, V_{11}$
-/// and the band.
-type FlagModel = [f64; 6];
-
 /// Widest live window the index keeps excursion flags for (bits of a `u64`); wider windows
 /// are scored by the exhaustive loop, with the same result.
 const MAX_FLAGGED: usize = 64;
 
-/// Runs scored together by [`lanes_flags`]: independent computations in flight hide the
-/// latency and let the compiler use SIMD across runs.
-const LANES: usize = 4;
+/// Runs scored together: independent computations in flight hide the latency and let the
+/// compiler use SIMD across runs.
+const LANES: usize = 8;
+
+/// Slots of the ring of complete-block products: a window of at most [`MAX_FLAGGED`] points
+/// has at most 7 complete blocks between its first and last piece, plus the one just
+/// completed.
+const RING: usize = MAX_FLAGGED / BLOCK as usize + 2;
+
+/// `LANES` values, one per run of a [`Chunk`].
+type Lanes = [f64; LANES];
+
+/// The two products $(\prod q, \prod g)$ of `LANES` runs.
+type Pair = [Lanes; 2];
+
+/// `LANES` past runs' index state, interleaved (structure of arrays within the chunk, array of
+/// chunks), so a step streams the chunks in order and every lane loop vectorises.
+#[derive(Debug, Clone, Copy)]
+struct Chunk {
+    /// The [`PointModel`] entries (zeros for runs without a model and the padding).
+    pm: [Lanes; 7],
+    /// Per run: bit $i$ set iff the $i$-th newest live point is beyond its band.
+    flags: [u64; LANES],
+    /// Row $k$ (of [`BLOCK`]): the suffix products of the first block from offset $k$ on.
+    tail: [Pair; BLOCK as usize],
+    /// Row `b % RING`: the products of complete block $b$.
+    ring: [Pair; RING],
+    /// $M$: the products of the complete blocks between the first and the last piece.
+    mid: Pair,
+    /// $H$: the products of the last piece.
+    head: Pair,
+    /// The window products $(T\cdot M)\cdot H$.
+    prod: Pair,
+}
+
+impl Chunk {
+    const EMPTY: Self = Self {
+        pm: [[0.0; LANES]; 7],
+        flags: [0; LANES],
+        tail: [[[1.0; LANES]; 2]; BLOCK as usize],
+        ring: [[[1.0; LANES]; 2]; RING],
+        mid: [[1.0; LANES]; 2],
+        head: [[1.0; LANES]; 2],
+        prod: [[1.0; LANES]; 2],
+    };
+
+    /// The factors and excursion bits of live point `j` (as [`point_factors`]: the same
+    /// expressions, so the same bits).
+    #[inline(always)]
+    fn point(&self, live: &LiveWindow, j: usize) -> (Pair, [u64; LANES]) {
+        let (a, b, y, f) = (live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        let [w0, w1, v00, v01, v11, band, inv] = &self.pm;
+        let mut p = [[0.0; LANES]; 2];
+        let mut out = [0u64; LANES];
+        for l in 0..LANES {
+            let q1 = 1.0 + v00[l] * f[0] + v01[l] * f[1] + v11[l] * f[2];
+            let r = y - w0[l] * a - w1[l] * b;
+            let r2 = r * r;
+            p[0][l] = q1;
+            p[1][l] = q1 + r2 * inv[l];
+            out[l] = u64::from(r2 > band[l] * q1);
+        }
+        (p, out)
+    }
+
+    /// Flags and products over the whole window, in the order of [`blocked_products`].
+    #[inline(always)]
+    fn rebuild(&mut self, live: &LiveWindow) {
+        let n = live.len();
+        let p0 = live.start;
+        let (bt, bh) = (p0 / BLOCK, (p0 + n as u64).saturating_sub(1) / BLOCK);
+        let at = |b: u64| (b * BLOCK - p0) as usize;
+        let mut bits = [0u64; LANES];
+        let t_end = if n == 0 || bt == bh { n } else { at(bt + 1) };
+        let mut t = [[1.0; LANES]; 2];
+        for j in (0..t_end).rev() {
+            let (p, o) = self.point(live, j);
+            or_bits(&mut bits, &o, n - 1 - j);
+            mul_pair(&mut t, &p);
+            self.tail[((p0 + j as u64) % BLOCK) as usize] = t;
+        }
+        let mut mid = [[1.0; LANES]; 2];
+        let mut head = [[1.0; LANES]; 2];
+        if t_end < n {
+            for b in bt + 1..bh {
+                let mut block = [[1.0; LANES]; 2];
+                for j in at(b)..at(b + 1) {
+                    let (p, o) = self.point(live, j);
+                    or_bits(&mut bits, &o, n - 1 - j);
+                    mul_pair(&mut block, &p);
+                }
+                self.ring[(b % RING as u64) as usize] = block;
+                mul_pair(&mut mid, &block);
+            }
+            for j in at(bh)..n {
+                let (p, o) = self.point(live, j);
+                or_bits(&mut bits, &o, n - 1 - j);
+                mul_pair(&mut head, &p);
+            }
+        }
+        self.flags = bits;
+        self.finish(t, mid, head);
+    }
+
+    /// Stores $M$, $H$ and the window products $(T\cdot M)\cdot H$.
+    #[inline(always)]
+    fn finish(&mut self, tail: Pair, mid: Pair, head: Pair) {
+        let mut p = tail;
+        mul_pair(&mut p, &mid);
+        mul_pair(&mut p, &head);
+        self.mid = mid;
+        self.head = head;
+        self.prod = p;
+    }
+
+    /// The window slid by one point (see [`RunIndex::slide`] for the arguments).
+    #[inline(always)]
+    fn slide(&mut self, live: &LiveWindow, s: &Slide) {
+        let n = live.len();
+        let (p, o) = self.point(live, n - 1);
+        for l in 0..LANES {
+            self.flags[l] = ((self.flags[l] << 1) | o[l]) & s.mask;
+        }
+        let mut head = self.head;
+        if s.completes {
+            // The previous last block is complete: into the ring; the new point starts H.
+            self.ring[((s.bh - 1) % RING as u64) as usize] = head;
+            head = [[1.0; LANES]; 2];
+        }
+        mul_pair(&mut head, &p);
+        if s.tail_moved {
+            // Block bt (complete, the window's first BLOCK points) becomes the first piece.
+            let mut t = [[1.0; LANES]; 2];
+            for j in (0..BLOCK as usize).rev() {
+                let (p, _) = self.point(live, j);
+                mul_pair(&mut t, &p);
+                self.tail[j] = t;
+            }
+        }
+        let mid = if s.completes || s.tail_moved {
+            let mut mid = [[1.0; LANES]; 2];
+            for b in s.bt + 1..s.bh {
+                mul_pair(&mut mid, &self.ring[(b % RING as u64) as usize]);
+            }
+            mid
+        } else {
+            self.mid
+        };
+        self.finish(self.tail[s.k0], mid, head);
+    }
+}
+
+/// Elementwise `a *= b` of both products.
+#[inline(always)]
+fn mul_pair(a: &mut Pair, b: &Pair) {
+    for i in 0..2 {
+        for l in 0..LANES {
+            a[i][l] *= b[i][l];
+        }
+    }
+}
+
+/// Sets bit `at` of each lane whose `o` is 1.
+#[inline(always)]
+fn or_bits(bits: &mut [u64; LANES], o: &[u64; LANES], at: usize) {
+    for l in 0..LANES {
+        bits[l] |= o[l] << at;
+    }
+}
+
+/// What a one-point slide of the window does, the same for every run.
+struct Slide {
+    /// Keeps the window's `n` bits.
+    mask: u64,
+    /// The new point starts a block (the previous last one is complete).
+    completes: bool,
+    /// The first point left its block: the next block becomes the first piece.
+    tail_moved: bool,
+    /// First and last block of the new window.
+    bt: u64,
+    bh: u64,
+    /// Offset of the new first point in its block.
+    k0: usize,
+}
 
 /// An index over the past runs' local models that makes run selection cheap per step while
 /// giving exactly the selection of [`select_runs`] (same verdicts, counts, p-values,
@@ -655,21 +910,29 @@ const LANES: usize = 4;
 ///   the section changes when the robot enters a new vertex, the window slides every step.
 /// - **Excursion flags**: for each run, one bit per live point, set iff the point lies beyond
 ///   $\pm k\hat\sigma_{ij}$. While the local model is unchanged a point's bit never changes, so
-///   when the window slides by $d$ points only the $d$ new points are scored ($O(1)$ per run and
-///   step) and the count $K$ is a popcount. A run with $K \ge k^\*$ fails the binomial test — the
-///   exhaustive loop reports exactly this (it stops at $k^\*$, records $k^\*$ and its p-value, no
-///   likelihood), so such runs cost a few nanoseconds.
-/// - **Log-likelihoods** (17) are needed only for runs that pass the test; they are computed by
-///   the exhaustive formula over all passing runs at once (`SoaModels::log_liks`: per run the
-///   same operations in the same order, so the same bits).
+///   when the window slides by one point only the new point is scored and the count $K$ is a
+///   popcount. A run with $K \ge k^\*$ fails the binomial test — the exhaustive loop reports
+///   exactly this (it stops at $k^\*$, records $k^\*$ and its p-value, no likelihood).
+/// - **Log-likelihoods** (17) need the products $\prod_j q_j$, $\prod_j g_j$ over the window
+///   (see [`log_lik_of`]). Both paths multiply in the blocked order of [`blocked_products`],
+///   which the index maintains per run as it slides: the newest point multiplies the last
+///   piece $H$; the first piece's suffix products $T$ are computed once when a block becomes
+///   the first one, so dropping the oldest point is a lookup; the complete blocks in between
+///   are kept in a ring and $M$ is re-multiplied when a block enters or leaves. A step that
+///   slides the window by one point thus scores one point per run (plus, every [`BLOCK`]
+///   steps, the block that becomes the first) and forms $(T\cdot M)\cdot H$, instead of
+///   scoring the whole window. Anything else (new local models, a window that grew by more
+///   than one point or moved by more, a restart) rebuilds the products over the whole window
+///   in the same order.
 ///
-/// Memory: 96 bytes per past run and actuator.
+/// Memory: about 450 bytes per past run and actuator.
 #[derive(Debug, Clone, Default)]
 pub struct RunIndex {
     /// (store generation, recent section) the local models were fitted for.
     models_for: Option<(u64, Section)>,
-    /// (live serial, live pushes, window length) the flags are up to date with.
-    flags_for: Option<(u64, u64, usize)>,
+    /// (live serial, $p_0$, $p_1$): the absolute live-point range the flags and products are
+    /// for (`None`: rebuild).
+    window_for: Option<(u64, u64, u64)>,
     /// Window length the critical counts are for.
     kc_for: usize,
     /// (store generation, upcoming section) the runs' `upcoming` statistics are for.
@@ -677,21 +940,26 @@ pub struct RunIndex {
     /// The prior's constants (its $\nu$ changes every step; kept apart so they do not crowd
     /// the local models' entries out of the shared cache).
     prior_cache: DofCache,
-    runs: Vec<IndexedRun>,
-    /// Scratch: the pending runs' models as arrays, for [`SoaModels::log_liks`].
-    soa: SoaModels,
+    /// Per run: effective number of its points in the recent section.
+    n_local: Vec<f64>,
     /// Per run: its local model (`None`: too little data in the recent section).
     models: Vec<Option<Tested>>,
-    /// Per run: what scoring a new point needs of its model (compact, read every step).
-    flag_models: Vec<FlagModel>,
+    /// Per run: critical count $k^*$ for the window length `kc_for`.
+    kc: Vec<usize>,
+    /// Per run: `(count, n, p-value)` of the last binomial p-value computed for it.
+    p_memo: Vec<(usize, usize, f64)>,
+    /// The runs' flags, models and window products, [`LANES`] runs per chunk.
+    chunks: Vec<Chunk>,
     /// Per run: its statistics over the upcoming section of `upcoming_for`.
     upcoming: Vec<SuffStats<2>>,
     /// Scratch: the runs' statistics in the recent or upcoming section.
     locals: Vec<SuffStats<2>>,
     /// The store's prefix sums vertex-major.
     vm: VertexMajor,
-    /// Scratch: runs that pass the binomial test this step, with their models.
-    pending: Vec<(usize, Tested)>,
+    /// How often each path ran: rebuild, slide, slide completing a block, slide moving the
+    /// first piece (for the tests, which must see every path).
+    #[cfg(test)]
+    paths: [usize; 4],
 }
 
 impl RunIndex {
@@ -701,12 +969,63 @@ impl RunIndex {
         if self.upcoming_for != Some(key) {
             self.vm.sync(store);
             self.vm.sections(store, upcoming, &mut self.locals);
-            self.upcoming.clone_from(&self.locals);
+            std::mem::swap(&mut self.upcoming, &mut self.locals);
             self.upcoming_for = Some(key);
         }
     }
 
-    /// Brings local models, flags and critical counts up to date.
+    /// Number of runs padded to a multiple of [`LANES`].
+    /// Refits every run's local model on the recent section.
+    fn refit(
+        &mut self,
+        store: &ExperienceStore,
+        weak: &WeakPrior,
+        recent: Section,
+        params: &SelectionParams,
+        cache: &mut DofCache,
+    ) -> Result<(), LearnError> {
+        let k = params.sigma_bound;
+        self.models_for = None;
+        self.window_for = None;
+        self.kc_for = usize::MAX;
+        self.n_local.clear();
+        self.models.clear();
+        // Every run's window first, from the vertex-major copy (two sequential rows).
+        self.vm.sync(store);
+        self.vm.sections(store, recent, &mut self.locals);
+        let n_runs = self.locals.len();
+        self.chunks.clear();
+        self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
+        for (run, local) in self.locals.iter().enumerate() {
+            let tested = if local.sum_w >= params.min_local_points {
+                let m = match weak.fit(local) {
+                    Some(m) => m,
+                    None => Local::of(&weak.nig().posterior(local)?),
+                };
+                Some(Tested::new(m, k, cache))
+            } else {
+                None
+            };
+            if let Some(t) = &tested {
+                let c = &mut self.chunks[run / LANES];
+                for (v, x) in c.pm.iter_mut().zip(t.point_model()) {
+                    v[run % LANES] = x;
+                }
+            }
+            self.n_local.push(local.sum_w);
+            self.models.push(tested);
+        }
+        self.kc.clear();
+        self.kc.resize(n_runs, usize::MAX);
+        self.p_memo.clear();
+        self.p_memo
+            .resize(n_runs, (usize::MAX, usize::MAX, f64::NAN));
+        self.models_for = Some((store.generation(), recent));
+        self.upcoming_for = None;
+        Ok(())
+    }
+
+    /// Brings local models, critical counts, flags and window products up to date.
     fn refresh(
         &mut self,
         store: &ExperienceStore,
@@ -716,212 +1035,81 @@ impl RunIndex {
         params: &SelectionParams,
         cache: &mut DofCache,
     ) -> Result<(), LearnError> {
-        let k = params.sigma_bound;
         let n = live.len();
         let key = (store.generation(), recent);
-        if self.models_for != Some(key) || self.runs.len() != store.n_runs() {
-            self.models_for = None;
-            self.flags_for = None;
-            self.kc_for = usize::MAX;
-            self.runs.clear();
-            self.models.clear();
-            self.flag_models.clear();
-            // Every run's window first, from the vertex-major copy (two sequential rows).
-            self.vm.sync(store);
-            self.vm.sections(store, recent, &mut self.locals);
-            for local in &self.locals {
-                let local = *local;
-                let tested = if local.sum_w >= params.min_local_points {
-                    let m = match weak.fit(&local) {
-                        Some(m) => m,
-                        None => Local::of(&weak.nig().posterior(&local)?),
-                    };
-                    Some(Tested::new(m, k, cache))
-                } else {
-                    None
-                };
-                self.runs.push(IndexedRun {
-                    n_local: local.sum_w,
-                    flags: 0,
-                    nu: tested.map_or(f64::NAN, |t| t.m.nu),
-                    kc: usize::MAX,
-                    p_memo: (usize::MAX, usize::MAX, f64::NAN),
-                });
-                self.flag_models.push(tested.map_or([0.0; 6], |t| {
-                    [t.m.w[0], t.m.w[1], t.m.v[0], t.m.v[1], t.m.v[2], t.band]
-                }));
-                self.models.push(tested);
-            }
-            self.models_for = Some(key);
-            self.upcoming_for = None;
+        if self.models_for != Some(key) || self.models.len() != store.n_runs() {
+            self.refit(store, weak, recent, params, cache)?;
         }
         if self.kc_for != n {
-            for r in &mut self.runs {
-                if !r.nu.is_nan() {
-                    r.kc = cache.critical_count(r.nu, k, n, params.alpha);
+            // Runs mostly share ν: one critical count per distinct value in a row.
+            let mut last = (f64::NAN, 0usize);
+            for (kc, m) in self.kc.iter_mut().zip(&self.models) {
+                if let Some(t) = m {
+                    if t.m.nu != last.0 {
+                        last = (
+                            t.m.nu,
+                            cache.critical_count(t.m.nu, params.sigma_bound, n, params.alpha),
+                        );
+                    }
+                    *kc = last.1;
                 }
             }
             self.kc_for = n;
         }
-        let (serial, pushes) = store.live_stamp();
-        let fresh = match self.flags_for {
-            Some((s, p, _)) if s == serial && p <= pushes && pushes - p <= n as u64 => {
-                Some((pushes - p) as usize)
+        let serial = store.live_stamp().0;
+        let (p0, p1) = (live.start, live.start + n as u64);
+        match self.window_for {
+            Some(w) if w == (serial, p0, p1) => {}
+            Some((s, q0, q1))
+                if s == serial
+                    && q1 + 1 == p1
+                    && (p0 == q0 || p0 == q0 + 1)
+                    && q0 / BLOCK < (q1 - 1) / BLOCK
+                    && (p0 / BLOCK == q0 / BLOCK || p0 / BLOCK < (q1 - 1) / BLOCK) =>
+            {
+                #[cfg(test)]
+                {
+                    self.paths[1] += 1;
+                    self.paths[2] += usize::from((p1 - 1).is_multiple_of(BLOCK));
+                    self.paths[3] += usize::from(p0 / BLOCK != q0 / BLOCK);
+                }
+                self.slide(live, q0);
             }
-            _ => None,
-        };
-        let mask = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
-        match fresh {
-            Some(0) => {}
-            Some(d) => {
-                // The window slid by d points: shift the old bits up, score the d new points
-                // (window positions n-d..n, newest at bit 0).
-                for (r, fm) in self.runs.iter_mut().zip(&self.flag_models) {
-                    if !r.nu.is_nan() {
-                        let mut bits = r.flags.checked_shl(d as u32).unwrap_or(0);
-                        for j in n - d..n {
-                            bits |= u64::from(outside(fm, live, j)) << (n - 1 - j);
-                        }
-                        r.flags = bits & mask;
-                    }
+            _ => {
+                #[cfg(test)]
+                {
+                    self.paths[0] += 1;
                 }
-            }
-            None => {
-                // Every point under every model, LANES runs at a time.
-                self.pending.clear();
-                for (run, m) in self.models.iter().enumerate() {
-                    if let Some(t) = m {
-                        self.pending.push((run, *t));
-                    }
-                }
-                for chunk in self.pending.chunks(LANES) {
-                    let pick = |l: usize| chunk[l.min(chunk.len() - 1)].1;
-                    let ts: [Tested; LANES] = std::array::from_fn(pick);
-                    let bits = lanes_flags(&ts, live);
-                    for (&(run, _), &b) in chunk.iter().zip(bits.iter()) {
-                        self.runs[run].flags = b;
-                    }
-                }
+                self.rebuild(live);
             }
         }
-        self.flags_for = Some((serial, pushes, n));
+        self.window_for = Some((serial, p0, p1));
         Ok(())
     }
-}
 
-/// The excursion bits of every live point under [`LANES`] local models at once (bit
-/// $n-1-j$ for point $j$, as [`outside`] decides it: the same expressions).
-fn lanes_flags(ts: &[Tested; LANES], live: &LiveWindow) -> [u64; LANES] {
-    let mut w0 = [0.0; LANES];
-    let mut w1 = [0.0; LANES];
-    let mut v00 = [0.0; LANES];
-    let mut v01 = [0.0; LANES];
-    let mut v11 = [0.0; LANES];
-    let mut band = [0.0; LANES];
-    for (l, t) in ts.iter().enumerate() {
-        w0[l] = t.m.w[0];
-        w1[l] = t.m.w[1];
-        v00[l] = t.m.v[0];
-        v01[l] = t.m.v[1];
-        v11[l] = t.m.v[2];
-        band[l] = t.band;
-    }
-    let mut bits = [0u64; LANES];
-    let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
-    for (((&a, &b), &y), f) in points {
-        for l in 0..LANES {
-            let q1 = 1.0 + v00[l] * f[0] + v01[l] * f[1] + v11[l] * f[2];
-            let r = y - w0[l] * a - w1[l] * b;
-            // Oldest point first: after all n points, point j sits at bit n-1-j.
-            bits[l] = (bits[l] << 1) | u64::from(r * r > band[l] * q1);
+    /// Flags and products over the whole window, in the order of [`blocked_products`].
+    fn rebuild(&mut self, live: &LiveWindow) {
+        for c in &mut self.chunks {
+            c.rebuild(live);
         }
     }
-    bits
-}
 
-/// Local models as structure-of-arrays, so the log-likelihood loop over runs is a plain loop
-/// over slices that the compiler vectorises.
-#[derive(Debug, Clone, Default)]
-struct SoaModels {
-    w0: Vec<f64>,
-    w1: Vec<f64>,
-    v00: Vec<f64>,
-    v01: Vec<f64>,
-    v11: Vec<f64>,
-    inv: Vec<f64>,
-    prod_q: Vec<f64>,
-    prod_r: Vec<f64>,
-    /// Output: the log-likelihoods, in the order of the models given.
-    ll: Vec<f64>,
-}
-
-impl SoaModels {
-    /// The log-likelihood (17) of the live window under each model of `ts`, bit for bit what
-    /// `window_log_lik_cached` gives, with one pass over the models per live point.
-    ///
-    /// Why it can drop the per-point flush test of the scalar loop: every factor of the two
-    /// products is at least 1 ($q_j = 1 + \mathbf x_j^TV\mathbf x_j \ge 1$ and $q_j +
-    /// r_j^2/(\nu s^2) \ge q_j$; round-off can take $q_j$ below 1 by $10^{-16}$ at most), so the
-    /// products grow monotonically and a final product below $10^{99}$ proves that no partial
-    /// product exceeded the $10^{100}$ at which the scalar loop flushes: both then take one
-    /// logarithm of the same product. The rare model whose product ends above $10^{99}$ (a bad
-    /// fit that passed the binomial test with a few gross excursions) is recomputed by the
-    /// scalar loop itself. The loop body is then branch-free and vectorises.
-    fn log_liks(&mut self, ts: &[(usize, Tested)], live: &LiveWindow, cache: &mut DofCache) {
-        let m = ts.len();
-        for v in [
-            &mut self.w0,
-            &mut self.w1,
-            &mut self.v00,
-            &mut self.v01,
-            &mut self.v11,
-            &mut self.inv,
-        ] {
-            v.clear();
-        }
-        for (_, t) in ts {
-            self.w0.push(t.m.w[0]);
-            self.w1.push(t.m.w[1]);
-            self.v00.push(t.m.v[0]);
-            self.v01.push(t.m.v[1]);
-            self.v11.push(t.m.v[2]);
-            self.inv.push(t.inv_nu_s2);
-        }
-        self.prod_q.clear();
-        self.prod_q.resize(m, 1.0);
-        self.prod_r.clear();
-        self.prod_r.resize(m, 1.0);
-        let points = live.x0.iter().zip(&live.x1).zip(&live.y).zip(&live.quad);
-        for (((&a, &b), &y), f) in points {
-            let runs = self
-                .prod_q
-                .iter_mut()
-                .zip(self.prod_r.iter_mut())
-                .zip(self.w0.iter().zip(&self.w1))
-                .zip(self.v00.iter().zip(&self.v01))
-                .zip(self.v11.iter().zip(&self.inv));
-            for ((((pq, pr), (w0, w1)), (v00, v01)), (v11, inv)) in runs {
-                let q1 = 1.0 + v00 * f[0] + v01 * f[1] + v11 * f[2];
-                let r = y - w0 * a - w1 * b;
-                let r2 = r * r;
-                *pq *= q1;
-                *pr *= q1 + r2 * inv;
-            }
-        }
-        let n = live.y.len() as f64;
-        self.ll.clear();
-        for (((_, t), &pq), &pr) in ts.iter().zip(&self.prod_q).zip(&self.prod_r) {
-            // `!(p <= 1e99)` also catches an overflow to infinity or a NaN.
-            let ll = if !(pq <= 1e99 && pr <= 1e99) {
-                window_log_lik_cached(&t.m, live, t.k, usize::MAX, cache).0
-            } else {
-                let lq = 0.0 + pq.ln();
-                let lr = 0.0 + pr.ln();
-                let nu = t.m.nu;
-                let half_nu1 = 0.5 * (nu + 1.0);
-                t.c * n + 0.5 * nu * lq - half_nu1 * lr
-            };
-            self.ll.push(ll);
+    /// The window slid by one point (from first point `q0`; it may also have grown by one):
+    /// score the new point, extend $H$, and when a block boundary is crossed move the
+    /// completed block into the ring or make the next block the first piece.
+    fn slide(&mut self, live: &LiveWindow, q0: u64) {
+        let n = live.len();
+        let (p0, p1) = (live.start, live.start + n as u64);
+        let s = Slide {
+            mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
+            completes: (p1 - 1).is_multiple_of(BLOCK),
+            tail_moved: p0 / BLOCK != q0 / BLOCK,
+            bt: p0 / BLOCK,
+            bh: (p1 - 1) / BLOCK,
+            k0: (p0 % BLOCK) as usize,
+        };
+        for c in &mut self.chunks {
+            c.slide(live, &s);
         }
     }
 }
@@ -966,49 +1154,47 @@ pub fn select_runs_indexed(
     let recent = store.recent_section();
     let n = live.len();
     index.refresh(store, live, weak, recent, params, cache)?;
-    index.pending.clear();
-    for (run, r) in index.runs.iter_mut().enumerate() {
+    let mut best = f64::NEG_INFINITY;
+    for run in 0..index.models.len() {
         let mut verdict = RunVerdict {
             run,
-            n_local: r.n_local,
+            n_local: index.n_local[run],
             outside: 0,
             p_value: 1.0,
             log_lik: f64::NEG_INFINITY,
             verdict: Verdict::TooLittleData,
             weight: 0.0,
         };
-        // A NaN ν marks a run with too little data (no model).
-        if !r.nu.is_nan() {
-            let count = r.flags.count_ones() as usize;
+        if let Some(t) = &index.models[run] {
+            let chunk = &index.chunks[run / LANES];
+            let count = chunk.flags[run % LANES].count_ones() as usize;
+            let kc = index.kc[run];
             // Where the exhaustive loop stops: at the critical count.
-            let reported = count.min(r.kc);
+            let reported = count.min(kc);
             if reported > 0 {
-                if r.p_memo.0 != reported || r.p_memo.1 != n {
-                    r.p_memo = (reported, n, cache.binomial_tail(r.nu, k, reported, n));
+                let memo = &mut index.p_memo[run];
+                if memo.0 != reported || memo.1 != n {
+                    *memo = (reported, n, cache.binomial_tail(t.m.nu, k, reported, n));
                 }
-                verdict.p_value = r.p_memo.2;
+                verdict.p_value = memo.2;
             }
             verdict.outside = reported;
-            if count >= r.kc {
+            if count >= kc {
                 verdict.log_lik = f64::NAN;
                 verdict.verdict = Verdict::FailedBinomial;
-            } else if let Some(t) = index.models[run] {
-                index.pending.push((run, t));
+            } else {
+                let prod = chunk.prod;
+                let ll = log_lik_of(t, prod[0][run % LANES], prod[1][run % LANES], live);
+                verdict.log_lik = ll;
+                verdict.verdict = if ll < prior_ll || ll.is_nan() {
+                    Verdict::LessLikelyThanPrior
+                } else {
+                    best = best.max(ll);
+                    Verdict::Accepted
+                };
             }
         }
         out.runs.push(verdict);
-    }
-    let mut best = f64::NEG_INFINITY;
-    index.soa.log_liks(&index.pending, live, cache);
-    for (&(run, _), &ll) in index.pending.iter().zip(&index.soa.ll) {
-        let v = &mut out.runs[run];
-        v.log_lik = ll;
-        v.verdict = if ll < prior_ll || ll.is_nan() {
-            Verdict::LessLikelyThanPrior
-        } else {
-            best = best.max(ll);
-            Verdict::Accepted
-        };
     }
     let mut stats = SuffStats::zero();
     if best > f64::NEG_INFINITY {
@@ -1053,11 +1239,17 @@ mod tests {
         let mut live = LiveWindow::default();
         live.fill(&store);
         assert_eq!(live.len(), 30);
-        for (w, s2) in [
-            (Vector2::new(3.0, -1.0), 0.01),
-            (Vector2::new(-30.0, 40.0), 1e-4),
+        for (w, s2, overflows) in [
+            (Vector2::new(3.0, -1.0), 0.01, false),
+            (Vector2::new(-30.0, 40.0), 1e-4, false),
+            (Vector2::new(-30.0, 40.0), 1e-12, true),
         ] {
             let m = Nig::from_strength(w, s2, 12.0, Matrix2::new(0.5, 0.1, 0.1, 0.2)).unwrap();
+            // The last model is so wrong that the window products overflow and the
+            // log-likelihood is summed by the flushed loop instead.
+            let t = Tested::new(Local::of(&m), 2.0, &mut DofCache::default());
+            let (pq, pg) = blocked_products(&t.point_model(), &live);
+            assert_eq!(!(pq <= PRODUCT_LIMIT && pg <= PRODUCT_LIMIT), overflows);
             let direct: f64 = store.recent().map(|p| m.predictive(&p.x).ln_pdf(p.y)).sum();
             let outside = store
                 .recent()
@@ -1172,7 +1364,7 @@ mod index_tests {
     /// One point of a run in condition `gain` at step `k` (two-tone command, rate noise), with
     /// occasional gross spikes so that some runs pass the test with excursions and some
     /// products must be flushed.
-    fn point(rng: &mut StdRng, k: usize, gain: f64, spikes: bool) -> LivePoint {
+    fn point(rng: &mut StdRng, k: usize, per_vertex: usize, gain: f64, spikes: bool) -> LivePoint {
         let t = k as f64 * 0.1;
         let x = Vector2::new(
             0.4 * (0.3 * t).sin() + 0.2 * (1.1 * t).sin(),
@@ -1185,7 +1377,7 @@ mod index_tests {
         LivePoint {
             x,
             y,
-            vertex: (rng.random::<f64>() < 0.97).then_some((k / 4) as u32),
+            vertex: (rng.random::<f64>() < 0.97).then_some((k / per_vertex) as u32),
         }
     }
 
@@ -1213,6 +1405,7 @@ mod index_tests {
         .unwrap();
         let gains = [1.0, 1.3, 0.7, 1.05];
         let mut compared = [0usize; 4];
+        let mut paths = [0usize; 4];
         for (seed, n_recent) in [(1u64, 30usize), (2, 12), (3, 64), (4, 30)] {
             let mut rng = StdRng::seed_from_u64(seed);
             let params = SelectionParams {
@@ -1231,16 +1424,22 @@ mod index_tests {
                 let gain = gains[run % gains.len()];
                 let len = 80 + (run * 37) % 200;
                 let spikes = run % 3 == 0;
+                // 3 to 9 points per vertex, so that new vertices (refits) fall on every
+                // position relative to the blocks of the window products.
+                let per_vertex = 3 + run % 7;
                 let mut k = 0;
                 while k < len {
                     // 0, 1 or several new points between model calls.
                     let d = [1usize, 1, 1, 0, 2, 5][rng.random_range(0..6)];
                     for _ in 0..d {
-                        store.push(point(&mut rng, k, gain, spikes)).unwrap();
+                        store
+                            .push(point(&mut rng, k, per_vertex, gain, spikes))
+                            .unwrap();
                         k += 1;
                     }
                     live.fill(&store);
-                    let upcoming = Section::Vertices((k / 4) as u32, (k / 4) as u32 + 9);
+                    let v = (k / per_vertex) as u32;
+                    let upcoming = Section::Vertices(v, v + 9);
                     let sa = select_runs(
                         &store, &live, &prior, &weak, upcoming, &params, &mut c1, &mut a,
                     )
@@ -1262,8 +1461,11 @@ mod index_tests {
                 }
                 store.finish_run();
             }
+            paths.iter_mut().zip(index.paths).for_each(|(a, b)| *a += b);
         }
-        // Every verdict occurred many times, so each path of the index was compared.
+        // Every verdict occurred many times, and the index rebuilt and slid its window
+        // products (also across block boundaries) many times, so each path was compared.
         assert!(compared.iter().all(|&c| c > 1000), "{compared:?}");
+        assert!(paths.iter().all(|&c| c > 200), "{paths:?}");
     }
 }
