@@ -1089,9 +1089,13 @@ impl RunIndex {
 
     /// Flags and products over the whole window, in the order of [`blocked_products`].
     fn rebuild(&mut self, live: &LiveWindow) {
-        for c in &mut self.chunks {
-            c.rebuild(live);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { avx2::rebuild(&mut self.chunks, live) };
+            return;
         }
+        rebuild_chunks(&mut self.chunks, live);
     }
 
     /// The window slid by one point (from first point `q0`; it may also have grown by one):
@@ -1108,9 +1112,48 @@ impl RunIndex {
             bh: (p1 - 1) / BLOCK,
             k0: (p0 % BLOCK) as usize,
         };
-        for c in &mut self.chunks {
-            c.slide(live, &s);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { avx2::slide(&mut self.chunks, live, &s) };
+            return;
         }
+        slide_chunks(&mut self.chunks, live, &s);
+    }
+}
+
+/// [`Chunk::rebuild`] of every chunk.
+#[inline(always)]
+fn rebuild_chunks(chunks: &mut [Chunk], live: &LiveWindow) {
+    for c in chunks {
+        c.rebuild(live);
+    }
+}
+
+/// [`Chunk::slide`] of every chunk.
+#[inline(always)]
+fn slide_chunks(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
+    for c in chunks {
+        c.slide(live, s);
+    }
+}
+
+/// The lane loops compiled for AVX2 (4 doubles per instruction instead of SSE2's 2), chosen at
+/// run time. Only the vector width differs: the same IEEE multiplications, additions and
+/// comparisons in the same order (AVX2 without FMA, and Rust never contracts `a * b + c`), so
+/// the results are the same bits as the portable loops and the exhaustive selection's.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Chunk, LiveWindow, Slide, rebuild_chunks, slide_chunks};
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn rebuild(chunks: &mut [Chunk], live: &LiveWindow) {
+        rebuild_chunks(chunks, live);
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn slide(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
+        slide_chunks(chunks, live, s);
     }
 }
 
