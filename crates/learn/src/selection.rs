@@ -23,7 +23,11 @@
 //! 5. **Fit.** The statistics $\sum_i l_i S_i^{\text{upcoming}}$ of the accepted runs over the
 //!    upcoming section, which the caller turns into the posterior of its prior (8)-(11).
 //!
-//! Cost per step: O(runs × $N_n$), with no allocation once the verdict buffer has grown.
+//! Cost per step: O(runs × $N_n$) for [`select_runs`], the reference, with no allocation once
+//! the verdict buffer has grown. [`select_runs_indexed`] gives the same result bit for bit in
+//! O(runs) per step while the local models stay the same (see [`RunIndex`]): the
+//! log-likelihoods are taken from window products multiplied in a fixed blocked order
+//! (`blocked_products`) that a sliding window can maintain exactly.
 
 use fastslow_blr::{Nig, SuffStats, ln_gamma};
 
@@ -346,7 +350,7 @@ pub fn window_log_lik(m: &Nig<2>, live: &LiveWindow, k: f64) -> (f64, usize) {
 }
 
 /// Length of the blocks of the window products (in absolute live-point indices; see
-/// [`blocked_products`]).
+/// `blocked_products`).
 const BLOCK: u64 = 8;
 
 /// What scoring one live point needs of a local model: $w_0, w_1, V_{00}, V_{01}, V_{11}$,
@@ -371,7 +375,7 @@ fn point_factors(pm: &PointModel, a: f64, b: f64, y: f64, f: [f64; 3]) -> (f64, 
 /// update them exactly (bit for bit) in $O(1)$ per step ([`RunIndex`]).
 ///
 /// The window's absolute point indices $[p_0, p_1)$ are cut at the multiples of
-/// [`BLOCK`] into pieces. Each product is $(T \cdot M)\cdot H$ with
+/// `BLOCK` (8) into pieces. Each product is $(T \cdot M)\cdot H$ with
 /// - $T$: the first piece multiplied from its last point down to $p_0$ (a suffix product, so
 ///   that dropping the oldest point is the next suffix, already computed);
 /// - $M = 1 \cdot P_1 \cdot P_2 \cdots$: the complete blocks in between in order, each block
@@ -421,12 +425,12 @@ fn blocked_products(pm: &PointModel, live: &LiveWindow) -> (f64, f64) {
 }
 
 /// Products up to this are taken as they are; beyond (or an infinity or NaN: a grossly wrong
-/// model) the log-likelihood is summed by [`flushed_log_lik`] instead. All factors are at
+/// model) the log-likelihood is summed by `flushed_log_lik` instead. All factors are at
 /// least 1 (up to round-off), so a final product below it proves that no partial product
 /// overflowed.
 const PRODUCT_LIMIT: f64 = 1e300;
 
-/// $\sum_j \ln\mathcal T(y_j \mid m)$ from the window products (see [`blocked_products`]):
+/// $\sum_j \ln\mathcal T(y_j \mid m)$ from the window products (see `blocked_products`):
 /// $\ln T_j = c - \tfrac12\ln q_j - \tfrac{\nu+1}2\ln(1 + r_j^2/(\nu s^2q_j)) = c +
 /// \tfrac\nu2\ln q_j - \tfrac{\nu+1}2\ln g_j$, so the sum needs two logarithms per model,
 /// not two per point.
@@ -604,7 +608,7 @@ impl Tested {
             c: cache.log_const(nu) - 0.5 * s2.ln(),
         }
     }
-    /// The constants [`point_factors`] needs.
+    /// The constants `point_factors` needs.
     fn point_model(&self) -> PointModel {
         let m = &self.m;
         [
@@ -718,12 +722,12 @@ const MAX_FLAGGED: usize = 64;
 /// compiler use SIMD across runs.
 const LANES: usize = 8;
 
-/// Slots of the ring of complete-block products: a window of at most [`MAX_FLAGGED`] points
+/// Slots of the ring of complete-block products: a window of at most `MAX_FLAGGED` points
 /// has at most 7 complete blocks between its first and last piece, plus the one just
 /// completed.
 const RING: usize = MAX_FLAGGED / BLOCK as usize + 2;
 
-/// `LANES` values, one per run of a [`Chunk`].
+/// `LANES` values, one per run of a `Chunk`.
 type Lanes = [f64; LANES];
 
 /// The two products $(\prod q, \prod g)$ of `LANES` runs.
@@ -733,11 +737,11 @@ type Pair = [Lanes; 2];
 /// chunks), so a step streams the chunks in order and every lane loop vectorises.
 #[derive(Debug, Clone, Copy)]
 struct Chunk {
-    /// The [`PointModel`] entries (zeros for runs without a model and the padding).
+    /// The `PointModel` entries (zeros for runs without a model and the padding).
     pm: [Lanes; 7],
     /// Per run: bit $i$ set iff the $i$-th newest live point is beyond its band.
     flags: [u64; LANES],
-    /// Row $k$ (of [`BLOCK`]): the suffix products of the first block from offset $k$ on.
+    /// Row $k$ (of `BLOCK` (8)): the suffix products of the first block from offset $k$ on.
     tail: [Pair; BLOCK as usize],
     /// Row `b % RING`: the products of complete block $b$.
     ring: [Pair; RING],
@@ -760,7 +764,7 @@ impl Chunk {
         prod: [[1.0; LANES]; 2],
     };
 
-    /// The factors and excursion bits of live point `j` (as [`point_factors`]: the same
+    /// The factors and excursion bits of live point `j` (as `point_factors`: the same
     /// expressions, so the same bits).
     #[inline(always)]
     fn point(&self, live: &LiveWindow, j: usize) -> (Pair, [u64; LANES]) {
@@ -779,7 +783,7 @@ impl Chunk {
         (p, out)
     }
 
-    /// Flags and products over the whole window, in the order of [`blocked_products`].
+    /// Flags and products over the whole window, in the order of `blocked_products`.
     #[inline(always)]
     fn rebuild(&mut self, live: &LiveWindow) {
         let n = live.len();
@@ -829,13 +833,13 @@ impl Chunk {
         self.prod = p;
     }
 
-    /// The window slid by one point (see [`RunIndex::slide`] for the arguments).
+    /// The window slid by one point (see `RunIndex::slide` for the arguments).
     #[inline(always)]
     fn slide(&mut self, live: &LiveWindow, s: &Slide) {
         let n = live.len();
         let (p, o) = self.point(live, n - 1);
-        for l in 0..LANES {
-            self.flags[l] = ((self.flags[l] << 1) | o[l]) & s.mask;
+        for (f, o) in self.flags.iter_mut().zip(o) {
+            *f = ((*f << 1) | o) & s.mask;
         }
         let mut head = self.head;
         if s.completes {
@@ -914,18 +918,19 @@ struct Slide {
 ///   popcount. A run with $K \ge k^\*$ fails the binomial test — the exhaustive loop reports
 ///   exactly this (it stops at $k^\*$, records $k^\*$ and its p-value, no likelihood).
 /// - **Log-likelihoods** (17) need the products $\prod_j q_j$, $\prod_j g_j$ over the window
-///   (see [`log_lik_of`]). Both paths multiply in the blocked order of [`blocked_products`],
+///   (see `log_lik_of`). Both paths multiply in the blocked order of `blocked_products`,
 ///   which the index maintains per run as it slides: the newest point multiplies the last
 ///   piece $H$; the first piece's suffix products $T$ are computed once when a block becomes
 ///   the first one, so dropping the oldest point is a lookup; the complete blocks in between
 ///   are kept in a ring and $M$ is re-multiplied when a block enters or leaves. A step that
-///   slides the window by one point thus scores one point per run (plus, every [`BLOCK`]
+///   slides the window by one point thus scores one point per run (plus, every `BLOCK` (8)
 ///   steps, the block that becomes the first) and forms $(T\cdot M)\cdot H$, instead of
 ///   scoring the whole window. Anything else (new local models, a window that grew by more
 ///   than one point or moved by more, a restart) rebuilds the products over the whole window
 ///   in the same order.
 ///
-/// Memory: about 450 bytes per past run and actuator.
+/// Memory per past run and actuator: about 650 bytes (400 of them the window products),
+/// plus the vertex-major copy of its prefix sums (64 bytes per vertex).
 #[derive(Debug, Clone, Default)]
 pub struct RunIndex {
     /// (store generation, recent section) the local models were fitted for.
@@ -948,7 +953,7 @@ pub struct RunIndex {
     kc: Vec<usize>,
     /// Per run: `(count, n, p-value)` of the last binomial p-value computed for it.
     p_memo: Vec<(usize, usize, f64)>,
-    /// The runs' flags, models and window products, [`LANES`] runs per chunk.
+    /// The runs' flags, models and window products, `LANES` runs per chunk.
     chunks: Vec<Chunk>,
     /// Per run: its statistics over the upcoming section of `upcoming_for`.
     upcoming: Vec<SuffStats<2>>,
@@ -974,7 +979,7 @@ impl RunIndex {
         }
     }
 
-    /// Number of runs padded to a multiple of [`LANES`].
+    /// Number of runs padded to a multiple of `LANES`.
     /// Refits every run's local model on the recent section.
     fn refit(
         &mut self,
@@ -994,7 +999,8 @@ impl RunIndex {
         self.vm.sync(store);
         self.vm.sections(store, recent, &mut self.locals);
         let n_runs = self.locals.len();
-        self.chunks.clear();
+        // Only the models are reset: flags and products are rebuilt before they are read
+        // (`window_for` is cleared), and clearing 3 kB per chunk would cost more than the fits.
         self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
         for (run, local) in self.locals.iter().enumerate() {
             let tested = if local.sum_w >= params.min_local_points {
@@ -1006,11 +1012,10 @@ impl RunIndex {
             } else {
                 None
             };
-            if let Some(t) = &tested {
-                let c = &mut self.chunks[run / LANES];
-                for (v, x) in c.pm.iter_mut().zip(t.point_model()) {
-                    v[run % LANES] = x;
-                }
+            let pm = tested.map_or([0.0; 7], |t| t.point_model());
+            let c = &mut self.chunks[run / LANES];
+            for (v, x) in c.pm.iter_mut().zip(pm) {
+                v[run % LANES] = x;
             }
             self.n_local.push(local.sum_w);
             self.models.push(tested);
@@ -1087,7 +1092,7 @@ impl RunIndex {
         Ok(())
     }
 
-    /// Flags and products over the whole window, in the order of [`blocked_products`].
+    /// Flags and products over the whole window, in the order of `blocked_products`.
     fn rebuild(&mut self, live: &LiveWindow) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -1122,7 +1127,7 @@ impl RunIndex {
     }
 }
 
-/// [`Chunk::rebuild`] of every chunk.
+/// `Chunk::rebuild` of every chunk.
 #[inline(always)]
 fn rebuild_chunks(chunks: &mut [Chunk], live: &LiveWindow) {
     for c in chunks {
@@ -1130,7 +1135,7 @@ fn rebuild_chunks(chunks: &mut [Chunk], live: &LiveWindow) {
     }
 }
 
-/// [`Chunk::slide`] of every chunk.
+/// `Chunk::slide` of every chunk.
 #[inline(always)]
 fn slide_chunks(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
     for c in chunks {
