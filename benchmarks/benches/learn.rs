@@ -29,9 +29,27 @@
 //! `fastslow_observe_model_both_axes` 742 → 454 µs and 14.1 → 7.2 ms (means include the
 //! preemption and memory-bandwidth contention of the loaded machine).
 //!
-//! The floor of the exact method here is the log-likelihood of every run that passes the
-//! binomial test (in this data every run does for $v$, half for $\omega$: 15,000 per step at
-//! 10,000 runs, about 40 ns each). `fastslow_observe_model_both_axes` is the streaming step
+//! The log-likelihood of every run that passes the binomial test (in this data every run does
+//! for $v$, half for $\omega$: 15,000 per step at 10,000 runs) was a 30-point pass per run and
+//! step. Since 2026-12 (issue #12, item 4) the window products are multiplied in a blocked order
+//! that the index slides exactly (one new point per run and step while the local models stay;
+//! still bit for bit the exhaustive selection), and the index's lane loops use AVX2 when the
+//! CPU has it. Instructions per step (`crates/learn/examples/step_cost.rs` under callgrind,
+//! 300 steps; independent of the machine's load), before → after:
+//!
+//! | past runs | observe + model (closed-loop step) | model, same state again |
+//! |---|---|---|
+//! | 100 | 219 k → 115 k | 157 k → 73 k |
+//! | 1,000 | 2.02 M → 1.04 M | 1.38 M → 0.64 M |
+//! | 10,000 | 20.0 M → 10.3 M | 13.5 M → 6.2 M |
+//!
+//! Wall clock at 10,000 runs, the two `step_cost` binaries back to back (load average 14 on the
+//! 2 cores): observe + model 6.7–7.3 → 4.8–5.0 ms, model again 3.9–4.4 → 1.9–2.0 ms. Criterion
+//! medians under load 6 (before) and 14 (after), so not comparable with each other nor with
+//! idle figures: `fastslow_model_both_axes` 7.1 / 34 / 247 µs / 3.00 ms → 4.5 / 15 / 155 µs /
+//! 1.73 ms at 10 / 100 / 1,000 / 10,000 runs. What remains per step is about two logarithms
+//! and one exponential per passing run (the reported log-likelihood and weight of each) and,
+//! after each new vertex, the refit and a 30-point pass per run under the new local models. `fastslow_observe_model_both_axes` is the streaming step
 //! (observe, then model) the closed loop runs; `fastslow_model_both_axes` re-queries one state.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
