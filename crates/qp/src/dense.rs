@@ -1,7 +1,8 @@
 //! Small dense kernels on row-major slices, for the Riccati backend's stage blocks.
 //!
 //! The stage blocks are at most about 10 × 10, where straightforward loops beat any blocking;
-//! what matters is that nothing allocates.
+//! what matters is that nothing allocates. (The sparse stage matrices are in
+//! [`crate::block_csr`].)
 
 // Index loops over small dense row-major blocks read like the formulas they implement.
 #![allow(clippy::needless_range_loop)]
@@ -37,6 +38,13 @@ pub(crate) fn cholesky(a: &mut [f64], n: usize) -> bool {
 
 /// Solves $L L^T x = b$ in place (`b` becomes $x$), with $L$ from [`cholesky`].
 pub(crate) fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    lower_solve(l, n, b);
+    upper_solve_t(l, n, b);
+}
+
+/// Solves $L y = b$ in place (forward substitution), with $L$ from [`cholesky`].
+#[inline]
+pub(crate) fn lower_solve(l: &[f64], n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
@@ -44,6 +52,11 @@ pub(crate) fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
         }
         b[i] = s / l[i * n + i];
     }
+}
+
+/// Solves $L^T x = y$ in place (back substitution), with $L$ from [`cholesky`].
+#[inline]
+pub(crate) fn upper_solve_t(l: &[f64], n: usize, b: &mut [f64]) {
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
@@ -82,40 +95,16 @@ pub(crate) fn gemv_t_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
     }
 }
 
-/// $C = A B$ with $A$ `n × k` and $B$ `k × m` (overwrites `c`, `n × m`). Skips the zero
-/// entries of $B$: the dynamics matrices it multiplies are mostly zero (the MPC's $A_k$ has 11
-/// of 81 entries), and the dense factor $A$ gains nothing from a test per entry.
+/// $y \mathrel{-}= M^T x$ for the `rows × cols` matrix $M$.
 #[inline]
-pub(crate) fn gemm(a: &[f64], b: &[f64], c: &mut [f64], n: usize, k: usize, m: usize) {
-    c[..n * m].iter_mut().for_each(|v| *v = 0.0);
-    for p in 0..k {
-        for j in 0..m {
-            let bpj = b[p * m + j];
-            if bpj == 0.0 {
-                continue;
-            }
-            for i in 0..n {
-                c[i * m + j] += a[i * k + p] * bpj;
-            }
-        }
-    }
-}
-
-/// $C \mathrel{+}= A^T B$ with $A$ `k × n` and $B$ `k × m` (`c` is `n × m`).
-#[inline]
-pub(crate) fn gemm_tn_add(a: &[f64], b: &[f64], c: &mut [f64], k: usize, n: usize, m: usize) {
-    if n == 0 || m == 0 {
+pub(crate) fn gemv_t_sub(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
+    if cols == 0 {
         return;
     }
-    let c = &mut c[..n * m];
-    for (arow, brow) in a[..k * n].chunks_exact(n).zip(b[..k * m].chunks_exact(m)) {
-        for (&api, crow) in arow.iter().zip(c.chunks_exact_mut(m)) {
-            if api == 0.0 {
-                continue;
-            }
-            for (cj, bj) in crow.iter_mut().zip(brow) {
-                *cj += api * bj;
-            }
+    let y = &mut y[..cols];
+    for (row, &xi) in m[..rows * cols].chunks_exact(cols).zip(&x[..rows]) {
+        for (yj, a) in y.iter_mut().zip(row) {
+            *yj -= a * xi;
         }
     }
 }
@@ -150,24 +139,10 @@ mod tests {
     #[test]
     fn products_match_their_definitions() {
         let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]; // 2 × 3
-        let b = [1.0, 0.0, -1.0, 2.0, 0.5, 1.0]; // 3 × 2
-        let mut c = [0.0; 4];
-        gemm(&a, &b, &mut c, 2, 3, 2);
-        assert_eq!(
-            c,
-            [
-                1.0 - 2.0 + 1.5,
-                0.0 + 4.0 + 3.0,
-                4.0 - 5.0 + 3.0,
-                10.0 + 6.0
-            ]
-        );
-        let mut ata = [0.0; 9];
-        gemm_tn_add(&a, &a, &mut ata, 2, 3, 3);
-        assert_eq!(ata[0], 17.0);
-        assert_eq!(ata[1], 22.0);
         let mut y = [0.0; 3];
         gemv_t_add(&a, 2, 3, &[1.0, 1.0], &mut y);
         assert_eq!(y, [5.0, 7.0, 9.0]);
+        gemv_t_sub(&a, 2, 3, &[1.0, 1.0], &mut y);
+        assert_eq!(y, [0.0; 3]);
     }
 }

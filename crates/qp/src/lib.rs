@@ -35,6 +35,7 @@
 //! |---|---|
 //! | `qp_getting_started` | one small optimal-control QP on every backend of `BACKEND_NAMES`, then an in-place re-solve |
 
+mod block_csr;
 pub mod clarabel_backend;
 pub mod csc;
 mod dense;

@@ -52,9 +52,16 @@
 //! and forwards $\Delta x_0 = -P_0^{-1} p_0$ (no-op for $n_{x,0} = 0$),
 //! $\Delta u_k = K_k \Delta x_k + k_k$, $\Delta x_{k+1} = A_k\Delta x_k + B_k\Delta u_k + \beta_k$,
 //! $\Delta\pi_{k+1} = P_{k+1}\Delta x_{k+1} + p_{k+1}$. The matrix part (one Cholesky
-//! factorisation of $R^e_k$ per stage) is done once per iteration; the predictor and the
-//! corrector share it and only repeat the vector part. The cost is
+//! factorisation $L_k L_k^T = R^e_k$ per stage) is done once per iteration; the predictor and
+//! the corrector share it and only repeat the vector part. The gain is kept in the square-root
+//! form $W_k = L_k^{-1} S^e_k$: $P_k = Q^e_k - W_k^T W_k$, $k_k = -L_k^{-T} w_k$ with
+//! $w_k = L_k^{-1} r^e_k$, $\Delta u_k = -L_k^{-T}(W_k \Delta x_k + w_k)$. The cost is
 //! $O(N (n_x + n_u)^3)$ per iteration, linear in the horizon.
+//!
+//! The stage matrices $A_k, B_k, Q_k, S_k, R_k, C_k, D_k, C^s_k, D^s_k$ are read over their
+//! nonzeros (reloaded at every solve, [`crate::block_csr`]): the MPC's $A_k$ has 11 of 81
+//! entries, $B_k$ 6 of 27, its constraint rows 1 to 3 of 12, so $P_{k+1}A_k$,
+//! $A_k^T P_{k+1} A_k$ and the residuals cost a fraction of their dense form.
 //!
 //! $R^e_k$ and $P_0$ get a regularisation of $10^{-10}$ on the diagonal: it lets the recursion
 //! run through problems that are only convex (and the unbounded ones, which are detected
@@ -83,18 +90,22 @@
 //!
 //! # Warm start
 //! An interior-point method cannot start *on* the previous solution: its active constraints
-//! have $t = 0$, where the barrier is undefined, and a point pushed just inside them with the
-//! old multipliers makes the first steps tiny. What carries over is the primal point: with
-//! [`RiccatiBackend::set_initial_guess`] (or, with [`QpSettings::warm_start`] on, the last
-//! usable solution) the primal iterate starts there and the slacks and multipliers start at
-//! $t = \max(G z - h, 1)$, $\lambda = 1$ (a cold start instead takes its primal point, slacks
-//! and multipliers from one Newton solve of $\min \tfrac12 z^T H z + f^T z +
-//! \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's `coneqp` does). It never changes
-//! the answer, and it saves little: measured, 8 iterations per SQP iteration in the MPC closed loop with and
-//! without it, and 11 (cold) against 14 (from the solution of a neighbouring problem) on
-//! `synthetic::mpc_like_ocp(30)`. [`QpCapabilities::warm_start`] is therefore
-//! reported `false`: the MPC's warm-start shift (which moves the problem so that the previous
-//! solution stands for the new guess) is for ADMM, where the iterate is the state of the method.
+//! have $t = 0$, where the barrier is undefined. With [`QpSettings::warm_start`] on, a solve
+//! of the same shape as the last usable one starts from all of that solve's iterate: the
+//! primal point $z$, the costates $\pi$, the multipliers pushed off zero,
+//! $\lambda \leftarrow \max(\lambda, 10^{-4})$, and the slacks of the new problem's rows at
+//! $z$, $t = \max(G z - h, 10^{-4})$. The complementarity then starts near $10^{-4}$
+//! instead of 1, and a neighbouring problem (the next SQP iteration, the next control step)
+//! is solved in 3 iterations instead of 8 in the MPC closed loop (`step_profile`), 2 to 3
+//! instead of 14 on `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy, as
+//! HPIPM's warm start does. A guess from [`RiccatiBackend::set_initial_guess`] is primal only:
+//! the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
+//! takes its primal point, slacks and multipliers from one Newton solve of
+//! $\min \tfrac12 z^T H z + f^T z + \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's
+//! `coneqp` does. None of this changes the answer (within the tolerances).
+//! [`QpCapabilities::warm_start`] is reported `false`: the MPC's warm-start *shift* (which
+//! moves the problem so that the previous solution stands for the new guess) is for ADMM,
+//! where the iterate is the state of the method; this backend warm-starts itself.
 //!
 //! # Allocation
 //! Everything is sized at the first solve of a given shape (stage dimensions and which bounds
@@ -112,7 +123,11 @@
 
 use std::time::Instant;
 
-use crate::dense::{cholesky, cholesky_solve, gemm, gemm_tn_add, gemv_add, gemv_t_add, norm_inf};
+use crate::block_csr::BlockCsr;
+use crate::dense::{
+    cholesky, cholesky_solve, gemv_add, gemv_t_add, gemv_t_sub, lower_solve, norm_inf,
+    upper_solve_t,
+};
 use crate::ocp::{OcpQp, OcpStage};
 use crate::problem::{
     QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
@@ -131,6 +146,11 @@ const REFINE_BELOW_MU: f64 = 1e-4;
 const REFINE_STEPS: usize = 3;
 /// Fraction of the step to the boundary that is taken.
 const STEP_FRACTION: f64 = 0.995;
+/// Shortest step the backtracking of the centred step goes down to.
+const MIN_STEP: f64 = 1e-8;
+/// A warm start's slacks and multipliers start at least this far from zero (see the module
+/// docs, "Warm start").
+const WARM_FLOOR: f64 = 1e-4;
 
 /// What one inequality row constrains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,6 +178,48 @@ struct Row {
     csc_row: usize,
 }
 
+/// A stage's matrices over their nonzeros, reloaded at every solve (see [`BlockCsr`]).
+#[derive(Debug, Clone)]
+struct Blocks {
+    a: BlockCsr,
+    b: BlockCsr,
+    q: BlockCsr,
+    s: BlockCsr,
+    r: BlockCsr,
+    c: BlockCsr,
+    d: BlockCsr,
+    cs: BlockCsr,
+    ds: BlockCsr,
+}
+
+impl Blocks {
+    fn new(nx: usize, nu: usize, nx1: usize, ng: usize, ns: usize) -> Self {
+        Self {
+            a: BlockCsr::new(nx1, nx),
+            b: BlockCsr::new(nx1, nu),
+            q: BlockCsr::new(nx, nx),
+            s: BlockCsr::new(nu, nx),
+            r: BlockCsr::new(nu, nu),
+            c: BlockCsr::new(ng, nx),
+            d: BlockCsr::new(ng, nu),
+            cs: BlockCsr::new(ns, nx),
+            ds: BlockCsr::new(ns, nu),
+        }
+    }
+
+    fn load(&mut self, st: &OcpStage) {
+        self.a.load(&st.a);
+        self.b.load(&st.b);
+        self.q.load(&st.q_mat);
+        self.s.load(&st.s_mat);
+        self.r.load(&st.r_mat);
+        self.c.load(&st.c);
+        self.d.load(&st.d);
+        self.cs.load(&st.cs);
+        self.ds.load(&st.ds);
+    }
+}
+
 /// Working memory of one stage.
 #[derive(Debug, Clone)]
 struct StageWs {
@@ -167,9 +229,13 @@ struct StageWs {
     ns: usize,
     nx1: usize,
     rows: Vec<Row>,
+    /// The stage's matrices over their nonzeros.
+    blk: Blocks,
     /// $h$ of each row (refreshed every solve).
     h: Vec<f64>,
     t: Vec<f64>,
+    /// $1 / t$ per row (refreshed at every factorisation).
+    tinv: Vec<f64>,
     lam: Vec<f64>,
     dt: Vec<f64>,
     dlam: Vec<f64>,
@@ -214,9 +280,12 @@ struct StageWs {
     p: Vec<f64>,
     pv: Vec<f64>,
     se: Vec<f64>,
-    k: Vec<f64>,
+    /// $W = L^{-1} S^e$ ($n_u \times n_x$) with $L L^T = R^e$: the gain is $K = -L^{-T} W$.
+    w: Vec<f64>,
+    /// $L^{-1} r^e$ in the backward pass; the feedforward is $-L^{-T}$ of it.
     kff: Vec<f64>,
     lr: Vec<f64>,
+    /// $P_{k+1} A_k$ and $P_{k+1} B_k$.
     pa: Vec<f64>,
     pb: Vec<f64>,
     v: Vec<f64>,
@@ -299,8 +368,10 @@ impl StageWs {
             ns,
             nx1,
             rows,
+            blk: Blocks::new(nx, nu, nx1, ng, ns),
             h: z(nr),
             t: z(nr),
+            tinv: z(nr),
             lam: z(nr),
             dt: z(nr),
             dlam: z(nr),
@@ -337,7 +408,7 @@ impl StageWs {
             p: z(nx * nx),
             pv: z(nx),
             se: z(nu * nx),
-            k: z(nu * nx),
+            w: z(nu * nx),
             kff: z(nu),
             lr: z(nu * nu),
             pa: z(nx1 * nx),
@@ -425,20 +496,19 @@ fn row_value(r: &Row, x: &[f64], u: &[f64], gval: &[f64], sval: &[f64], sg: &[f6
 }
 
 /// `gval = C x + D u`, `sval = Cs x + Ds u`.
-fn general_values(st: &OcpStage, x: &[f64], u: &[f64], gval: &mut [f64], sval: &mut [f64]) {
-    let (nx, nu) = (st.nx, st.nu);
-    gval.iter_mut().for_each(|v| *v = 0.0);
-    sval.iter_mut().for_each(|v| *v = 0.0);
-    gemv_add(&st.c, st.ng(), nx, x, gval);
-    gemv_add(&st.d, st.ng(), nu, u, gval);
-    gemv_add(&st.cs, st.ns(), nx, x, sval);
-    gemv_add(&st.ds, st.ns(), nu, u, sval);
+fn general_values(blk: &Blocks, x: &[f64], u: &[f64], gval: &mut [f64], sval: &mut [f64]) {
+    for (j, g) in gval.iter_mut().enumerate() {
+        *g = blk.c.row_dot(j, x) + blk.d.row_dot(j, u);
+    }
+    for (j, g) in sval.iter_mut().enumerate() {
+        *g = blk.cs.row_dot(j, x) + blk.ds.row_dot(j, u);
+    }
 }
 
 /// Adds $G^T v$ (one stage, `v` per row) to `(ox, ou, os)`; `cg`, `cs` are scratch.
 #[allow(clippy::too_many_arguments)]
 fn scatter_rows(
-    st: &OcpStage,
+    blk: &Blocks,
     rows: &[Row],
     v: &[f64],
     ox: &mut [f64],
@@ -461,11 +531,10 @@ fn scatter_rows(
             Kind::Slack => os[r.idx] += vi,
         }
     }
-    let (nx, nu) = (st.nx, st.nu);
-    gemv_t_add(&st.c, st.ng(), nx, cg, ox);
-    gemv_t_add(&st.d, st.ng(), nu, cg, ou);
-    gemv_t_add(&st.cs, st.ns(), nx, cs, ox);
-    gemv_t_add(&st.ds, st.ns(), nu, cs, ou);
+    blk.c.mul_t_add(cg, ox);
+    blk.d.mul_t_add(cg, ou);
+    blk.cs.mul_t_add(cs, ox);
+    blk.ds.mul_t_add(cs, ou);
 }
 
 /// Why the Riccati factorisation failed.
@@ -504,10 +573,11 @@ impl Workspace {
     }
 
     /// Starts from the primal point in `w` (slacks and multipliers as for a cold start).
-    fn initialise(&mut self, ocp: &OcpQp, guess: Option<&[f64]>) {
+    fn initialise(&mut self, ocp: &OcpQp, guess: Option<&[f64]>, dual_floor: Option<f64>) {
         let mut at = 0;
         for (ws, st) in self.stages.iter_mut().zip(&ocp.stages) {
             ws.load_bounds(st);
+            ws.blk.load(st);
             match guess {
                 Some(g) => {
                     ws.x.copy_from_slice(&g[at..at + ws.nx]);
@@ -522,8 +592,17 @@ impl Workspace {
                 }
             }
             at += ws.nx + ws.nu + ws.ns;
+            general_values(&ws.blk, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
+            if let Some(floor) = dual_floor {
+                // The last solve's duals (still in the workspace), pushed off the boundary.
+                for i in 0..ws.rows.len() {
+                    let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
+                    ws.t[i] = (val - ws.h[i]).max(floor);
+                    ws.lam[i] = ws.lam[i].max(floor);
+                }
+                continue;
+            }
             ws.pi.iter_mut().for_each(|v| *v = 0.0);
-            general_values(st, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
             for i in 0..ws.rows.len() {
                 let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
                 ws.t[i] = (val - ws.h[i]).max(1.0);
@@ -546,7 +625,7 @@ impl Workspace {
         for ws in &mut self.stages {
             ws.rc.iter_mut().for_each(|v| *v = 2.0);
         }
-        self.direction(ocp);
+        self.direction();
         self.take_step(1.0);
         let (mut tmin, mut lmin) = (f64::INFINITY, f64::INFINITY);
         for ws in &self.stages {
@@ -571,14 +650,15 @@ impl Workspace {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
             let st = &ocp.stages[k];
-            let (nx, nu) = (ws.nx, ws.nu);
+            let nx = ws.nx;
+            let blk = &ws.blk;
             // r_x = Q x + S^T u + q − π_k + A^T π_{k+1} − (G^T λ)_x, and so on.
             ws.rx.copy_from_slice(&st.q_vec);
-            gemv_add(&st.q_mat, nx, nx, &ws.x, &mut ws.rx);
-            gemv_t_add(&st.s_mat, nu, nx, &ws.u, &mut ws.rx);
+            blk.q.mul_add(&ws.x, &mut ws.rx);
+            blk.s.mul_t_add(&ws.u, &mut ws.rx);
             ws.ru.copy_from_slice(&st.r_vec);
-            gemv_add(&st.r_mat, nu, nu, &ws.u, &mut ws.ru);
-            gemv_add(&st.s_mat, nu, nx, &ws.x, &mut ws.ru);
+            blk.r.mul_add(&ws.u, &mut ws.ru);
+            blk.s.mul_add(&ws.x, &mut ws.ru);
             for j in 0..ws.ns {
                 ws.rsg[j] = st.z_quad[j] * ws.sg[j] + st.z_lin[j];
             }
@@ -588,17 +668,17 @@ impl Workspace {
                 }
             }
             if let Some(nw) = next.first() {
-                gemv_t_add(&st.a, ws.nx1, nx, &nw.pi, &mut ws.rx);
-                gemv_t_add(&st.b, ws.nx1, nu, &nw.pi, &mut ws.ru);
+                blk.a.mul_t_add(&nw.pi, &mut ws.rx);
+                blk.b.mul_t_add(&nw.pi, &mut ws.ru);
                 // r_dyn = A x + B u + b − x_{k+1}.
                 for i in 0..ws.nx1 {
                     ws.rdyn[i] = st.b_vec[i] - nw.x[i];
                 }
-                gemv_add(&st.a, ws.nx1, nx, &ws.x, &mut ws.rdyn);
-                gemv_add(&st.b, ws.nx1, nu, &ws.u, &mut ws.rdyn);
+                blk.a.mul_add(&ws.x, &mut ws.rdyn);
+                blk.b.mul_add(&ws.u, &mut ws.rdyn);
                 rp = rp.max(norm_inf(&ws.rdyn));
             }
-            general_values(st, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
+            general_values(&ws.blk, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
             for i in 0..ws.rows.len() {
                 let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
                 ws.rg[i] = val - ws.h[i] - ws.t[i];
@@ -610,7 +690,7 @@ impl Workspace {
             }
             rp = rp.max(norm_inf(&ws.rg));
             scatter_rows(
-                st,
+                &ws.blk,
                 &ws.rows,
                 &ws.rc,
                 &mut ws.rx,
@@ -639,7 +719,7 @@ impl Workspace {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
             let st = &ocp.stages[k];
-            let (nx, nu, ng, ns) = (ws.nx, ws.nu, ws.ng, ws.ns);
+            let (nx, nu, ns) = (ws.nx, ws.nu, ws.ns);
             ws.qt.copy_from_slice(&st.q_mat);
             ws.st.copy_from_slice(&st.s_mat);
             ws.rt.copy_from_slice(&st.r_mat);
@@ -651,7 +731,9 @@ impl Workspace {
                 ws.hss[j] = st.z_quad[j];
             }
             for (i, r) in ws.rows.iter().enumerate() {
-                let d = ws.lam[i] / ws.t[i];
+                let ti = 1.0 / ws.t[i];
+                ws.tinv[i] = ti;
+                let d = ws.lam[i] * ti;
                 match r.kind {
                     Kind::X => ws.qt[r.idx * nx + r.idx] += d,
                     Kind::U => ws.rt[r.idx * nu + r.idx] += d,
@@ -672,35 +754,31 @@ impl Workspace {
                 ws.beta[j] = a - b;
                 ws.ws[j] = (4.0 * a * b + c * (a + b)) / h;
             }
-            // Rank-one terms w_j c_j c_j^T with c_j = [C_j, D_j].
-            for (w, c, d, count) in [(&ws.wg, &st.c, &st.d, ng), (&ws.ws, &st.cs, &st.ds, ns)] {
-                for j in 0..count {
-                    let wj = w[j];
+            // Rank-one terms w_j c_j c_j^T with c_j = [C_j, D_j], over the row's nonzeros.
+            let blk = &ws.blk;
+            for (w, c, d) in [(&ws.wg, &blk.c, &blk.d), (&ws.ws, &blk.cs, &blk.ds)] {
+                for (j, &wj) in w.iter().enumerate() {
                     if wj == 0.0 {
                         continue;
                     }
-                    let cx = &c[j * nx..(j + 1) * nx];
-                    let cu = &d[j * nu..(j + 1) * nu];
-                    for a in 0..nx {
-                        let wa = wj * cx[a];
-                        // Constraint rows are mostly zero (the MPC's: 1 to 3 entries of 12).
-                        if wa == 0.0 {
-                            continue;
-                        }
-                        for b in 0..nx {
-                            ws.qt[a * nx + b] += wa * cx[b];
+                    let (cxi, cxv) = c.row(j);
+                    let (cui, cuv) = d.row(j);
+                    for (&a, &va) in cxi.iter().zip(cxv) {
+                        let wa = wj * va;
+                        let row = &mut ws.qt[a * nx..(a + 1) * nx];
+                        for (&b, &vb) in cxi.iter().zip(cxv) {
+                            row[b] += wa * vb;
                         }
                     }
-                    for a in 0..nu {
-                        let wa = wj * cu[a];
-                        if wa == 0.0 {
-                            continue;
+                    for (&a, &va) in cui.iter().zip(cuv) {
+                        let wa = wj * va;
+                        let row = &mut ws.st[a * nx..(a + 1) * nx];
+                        for (&b, &vb) in cxi.iter().zip(cxv) {
+                            row[b] += wa * vb;
                         }
-                        for b in 0..nx {
-                            ws.st[a * nx + b] += wa * cx[b];
-                        }
-                        for b in 0..nu {
-                            ws.rt[a * nu + b] += wa * cu[b];
+                        let row = &mut ws.rt[a * nu..(a + 1) * nu];
+                        for (&b, &vb) in cui.iter().zip(cuv) {
+                            row[b] += wa * vb;
                         }
                     }
                 }
@@ -711,11 +789,46 @@ impl Workspace {
             ws.lr.copy_from_slice(&ws.rt);
             if let Some(nw) = next.first() {
                 let nx1 = ws.nx1;
-                gemm(&nw.p, &st.a, &mut ws.pa, nx1, nx1, nx);
-                gemm(&nw.p, &st.b, &mut ws.pb, nx1, nx1, nu);
-                gemm_tn_add(&st.a, &ws.pa, &mut ws.p, nx1, nx, nx);
-                gemm_tn_add(&st.b, &ws.pa, &mut ws.se, nx1, nu, nx);
-                gemm_tn_add(&st.b, &ws.pb, &mut ws.lr, nx1, nu, nu);
+                // PA = P A and PB = P B over the nonzeros of A and B: column j of PA gains
+                // A_qj times column q of P, which is row q of the symmetric P.
+                ws.pa.iter_mut().for_each(|v| *v = 0.0);
+                ws.pb.iter_mut().for_each(|v| *v = 0.0);
+                for q in 0..nx1 {
+                    let prow = &nw.p[q * nx1..(q + 1) * nx1];
+                    let (ai, av) = blk.a.row(q);
+                    for (&j, &v) in ai.iter().zip(av) {
+                        for (o, &pv) in ws.pa[j..].iter_mut().step_by(nx).zip(prow) {
+                            *o += pv * v;
+                        }
+                    }
+                    let (bi, bv) = blk.b.row(q);
+                    for (&j, &v) in bi.iter().zip(bv) {
+                        for (o, &pv) in ws.pb[j..].iter_mut().step_by(nu).zip(prow) {
+                            *o += pv * v;
+                        }
+                    }
+                }
+                // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
+                // result gains M_qj times row q of P M.
+                for q in 0..nx1 {
+                    let parow = &ws.pa[q * nx..(q + 1) * nx];
+                    let pbrow = &ws.pb[q * nu..(q + 1) * nu];
+                    let (ai, av) = blk.a.row(q);
+                    for (&j, &v) in ai.iter().zip(av) {
+                        for (o, &x) in ws.p[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
+                            *o += v * x;
+                        }
+                    }
+                    let (bi, bv) = blk.b.row(q);
+                    for (&j, &v) in bi.iter().zip(bv) {
+                        for (o, &x) in ws.se[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
+                            *o += v * x;
+                        }
+                        for (o, &x) in ws.lr[j * nu..(j + 1) * nu].iter_mut().zip(pbrow) {
+                            *o += v * x;
+                        }
+                    }
+                }
             }
             for i in 0..nu {
                 ws.lr[i * nu + i] += REG;
@@ -723,18 +836,32 @@ impl Workspace {
             if !cholesky(&mut ws.lr, nu) {
                 return Err(FactorFailed);
             }
-            // K = −(R^e)^{-1} S^e, column by column (K is nu × nx).
-            for j in 0..nx {
-                for i in 0..nu {
-                    ws.kff[i] = ws.se[i * nx + j];
+            // W = L^{-1} S^e by forward substitution, row by row (W is nu × nx); then
+            // P = Q^e − (S^e)^T (R^e)^{-1} S^e = Q^e − W^T W.
+            for i in 0..nu * usize::from(nx > 0) {
+                let (done, rest) = ws.w.split_at_mut(i * nx);
+                let wi = &mut rest[..nx];
+                wi.copy_from_slice(&ws.se[i * nx..(i + 1) * nx]);
+                for (m, wm) in done.chunks_exact(nx).enumerate() {
+                    let l = ws.lr[i * nu + m];
+                    for (o, &x) in wi.iter_mut().zip(wm) {
+                        *o -= l * x;
+                    }
                 }
-                cholesky_solve(&ws.lr, nu, &mut ws.kff);
-                for i in 0..nu {
-                    ws.k[i * nx + j] = -ws.kff[i];
+                let inv = 1.0 / ws.lr[i * nu + i];
+                wi.iter_mut().for_each(|v| *v *= inv);
+            }
+            for wi in ws.w.chunks_exact(nx.max(1)).take(nu * usize::from(nx > 0)) {
+                for (a, &wa) in wi.iter().enumerate() {
+                    if wa == 0.0 {
+                        continue;
+                    }
+                    for (o, &wb) in ws.p[a * nx..(a + 1) * nx].iter_mut().zip(wi) {
+                        *o -= wa * wb;
+                    }
                 }
             }
-            // P = Q^e + (S^e)^T K, symmetrised.
-            gemm_tn_add(&ws.se, &ws.k, &mut ws.p, nu, nx, nx);
+            // Symmetrised (the products above are symmetric only up to rounding).
             for a in 0..nx {
                 for b in 0..a {
                     let m = 0.5 * (ws.p[a * nx + b] + ws.p[b * nx + a]);
@@ -757,43 +884,43 @@ impl Workspace {
     }
 
     /// The vector part: the direction for the current `rc` (stored per row).
-    fn direction(&mut self, ocp: &OcpQp) {
+    fn direction(&mut self) {
         let n = self.stages.len();
         // Backward: reduced gradients and the Riccati vectors.
         for k in (0..n).rev() {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let st = &ocp.stages[k];
             let (nx, nu) = (ws.nx, ws.nu);
             // ψ = (r_c + λ r_g) / t per row, into dt (scratch until the forward pass).
             for i in 0..ws.rows.len() {
-                ws.dt[i] = (ws.rc[i] + ws.lam[i] * ws.rg[i]) / ws.t[i];
+                ws.dt[i] = (ws.rc[i] + ws.lam[i] * ws.rg[i]) * ws.tinv[i];
             }
             ws.gx.copy_from_slice(&ws.rx);
             ws.gu.copy_from_slice(&ws.ru);
             ws.gs.copy_from_slice(&ws.rsg);
             scatter_rows(
-                st, &ws.rows, &ws.dt, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
+                &ws.blk, &ws.rows, &ws.dt, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg,
+                &mut ws.cs,
             );
             // Eliminate the slacks: g_w −= c_j β_j g_σj / H_σσj.
             for j in 0..ws.ns {
                 ws.cs[j] = -ws.beta[j] * ws.gs[j] / ws.hss[j];
             }
-            gemv_t_add(&st.cs, ws.ns, nx, &ws.cs, &mut ws.gx);
-            gemv_t_add(&st.ds, ws.ns, nu, &ws.cs, &mut ws.gu);
+            ws.blk.cs.mul_t_add(&ws.cs, &mut ws.gx);
+            ws.blk.ds.mul_t_add(&ws.cs, &mut ws.gu);
             // v = P_{k+1} β_k + p_{k+1}; q^e = g_x + A^T v; r^e = g_u + B^T v.
             ws.pv.copy_from_slice(&ws.gx);
             ws.kff.copy_from_slice(&ws.gu);
             if let Some(nw) = next.first() {
                 ws.v.copy_from_slice(&nw.pv);
                 gemv_add(&nw.p, ws.nx1, ws.nx1, &ws.rdyn, &mut ws.v);
-                gemv_t_add(&st.a, ws.nx1, nx, &ws.v, &mut ws.pv);
-                gemv_t_add(&st.b, ws.nx1, nu, &ws.v, &mut ws.kff);
+                ws.blk.a.mul_t_add(&ws.v, &mut ws.pv);
+                ws.blk.b.mul_t_add(&ws.v, &mut ws.kff);
             }
-            // k = −(R^e)^{-1} r^e; p = q^e + (S^e)^T k.
-            cholesky_solve(&ws.lr, nu, &mut ws.kff);
-            ws.kff.iter_mut().for_each(|v| *v = -*v);
-            gemv_t_add(&ws.se, nu, nx, &ws.kff, &mut ws.pv);
+            // w = L^{-1} r^e (the feedforward is k = −L^{-T} w); p = q^e + (S^e)^T k
+            // = q^e − W^T w.
+            lower_solve(&ws.lr, nu, &mut ws.kff);
+            gemv_t_sub(&ws.w, nu, nx, &ws.kff, &mut ws.pv);
         }
         // Forward.
         {
@@ -809,26 +936,28 @@ impl Workspace {
         for k in 0..n {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let st = &ocp.stages[k];
             let (nx, nu) = (ws.nx, ws.nu);
+            // Δu = K Δx + k = −L^{-T} (W Δx + w).
             ws.du.copy_from_slice(&ws.kff);
-            gemv_add(&ws.k, nu, nx, &ws.dx, &mut ws.du);
+            gemv_add(&ws.w, nu, nx, &ws.dx, &mut ws.du);
+            upper_solve_t(&ws.lr, nu, &mut ws.du);
+            ws.du.iter_mut().for_each(|v| *v = -*v);
             if let Some(nw) = next.first_mut() {
                 nw.dx.copy_from_slice(&ws.rdyn);
-                gemv_add(&st.a, ws.nx1, nx, &ws.dx, &mut nw.dx);
-                gemv_add(&st.b, ws.nx1, nu, &ws.du, &mut nw.dx);
+                ws.blk.a.mul_add(&ws.dx, &mut nw.dx);
+                ws.blk.b.mul_add(&ws.du, &mut nw.dx);
                 nw.dpi.copy_from_slice(&nw.pv);
                 gemv_add(&nw.p, ws.nx1, ws.nx1, &nw.dx, &mut nw.dpi);
             }
             // Slacks: Δσ = (−g_σ − β c^T Δw) / H_σσ; then Δt, Δλ per row.
-            general_values(st, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
+            general_values(&ws.blk, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
             for j in 0..ws.ns {
                 ws.dsg[j] = (-ws.gs[j] - ws.beta[j] * ws.sval[j]) / ws.hss[j];
             }
             for i in 0..ws.rows.len() {
                 let g = row_value(&ws.rows[i], &ws.dx, &ws.du, &ws.gval, &ws.sval, &ws.dsg);
                 ws.dt[i] = g + ws.rg[i];
-                ws.dlam[i] = -(ws.rc[i] + ws.lam[i] * ws.dt[i]) / ws.t[i];
+                ws.dlam[i] = -(ws.rc[i] + ws.lam[i] * ws.dt[i]) * ws.tinv[i];
             }
         }
     }
@@ -843,14 +972,15 @@ impl Workspace {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
             let st = &ocp.stages[k];
-            let (nx, nu) = (ws.nx, ws.nu);
+            let nx = ws.nx;
+            let blk = &ws.blk;
             ws.ex.copy_from_slice(&ws.rx);
             ws.eu.copy_from_slice(&ws.ru);
             ws.esg.copy_from_slice(&ws.rsg);
-            gemv_add(&st.q_mat, nx, nx, &ws.dx, &mut ws.ex);
-            gemv_t_add(&st.s_mat, nu, nx, &ws.du, &mut ws.ex);
-            gemv_add(&st.r_mat, nu, nu, &ws.du, &mut ws.eu);
-            gemv_add(&st.s_mat, nu, nx, &ws.dx, &mut ws.eu);
+            blk.q.mul_add(&ws.dx, &mut ws.ex);
+            blk.s.mul_t_add(&ws.du, &mut ws.ex);
+            blk.r.mul_add(&ws.du, &mut ws.eu);
+            blk.s.mul_add(&ws.dx, &mut ws.eu);
             for j in 0..ws.ns {
                 ws.esg[j] += st.z_quad[j] * ws.dsg[j];
             }
@@ -860,20 +990,20 @@ impl Workspace {
                 }
             }
             if let Some(nw) = next.first() {
-                gemv_t_add(&st.a, ws.nx1, nx, &nw.dpi, &mut ws.ex);
-                gemv_t_add(&st.b, ws.nx1, nu, &nw.dpi, &mut ws.eu);
+                blk.a.mul_t_add(&nw.dpi, &mut ws.ex);
+                blk.b.mul_t_add(&nw.dpi, &mut ws.eu);
                 for i in 0..ws.nx1 {
                     ws.edyn[i] = ws.rdyn[i] - nw.dx[i];
                 }
-                gemv_add(&st.a, ws.nx1, nx, &ws.dx, &mut ws.edyn);
-                gemv_add(&st.b, ws.nx1, nu, &ws.du, &mut ws.edyn);
+                blk.a.mul_add(&ws.dx, &mut ws.edyn);
+                blk.b.mul_add(&ws.du, &mut ws.edyn);
                 e = e.max(norm_inf(&ws.edyn));
             }
             for i in 0..ws.rows.len() {
                 ws.src[i] = -ws.dlam[i];
             }
             scatter_rows(
-                st,
+                &ws.blk,
                 &ws.rows,
                 &ws.src,
                 &mut ws.ex,
@@ -894,7 +1024,7 @@ impl Workspace {
     /// for its own residual and adds the correction. Needed because near the solution the
     /// barrier weights $D$ span many orders of magnitude and the Riccati recursion loses
     /// digits to cancellation; the refined step keeps the dual residual falling with $\mu$.
-    fn refine(&mut self, ocp: &OcpQp) {
+    fn refine(&mut self) {
         for ws in &mut self.stages {
             ws.sdx.copy_from_slice(&ws.dx);
             ws.sdu.copy_from_slice(&ws.du);
@@ -911,7 +1041,7 @@ impl Workspace {
             ws.rg.iter_mut().for_each(|v| *v = 0.0);
             ws.rc.iter_mut().for_each(|v| *v = 0.0);
         }
-        self.direction(ocp);
+        self.direction();
         for ws in &mut self.stages {
             std::mem::swap(&mut ws.rx, &mut ws.ex);
             std::mem::swap(&mut ws.ru, &mut ws.eu);
@@ -932,7 +1062,7 @@ impl Workspace {
     /// The direction for the current `rc`, refined while its linear residual is above
     /// `tol` (at most [`REFINE_STEPS`] times).
     fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) {
-        self.direction(ocp);
+        self.direction();
         // Far from the solution the barrier weights are moderate and the step's own error is
         // far below the residuals it reduces: refine only once μ is small.
         if mu > REFINE_BELOW_MU {
@@ -942,7 +1072,7 @@ impl Workspace {
             if self.linear_residual(ocp) <= tol {
                 break;
             }
-            self.refine(ocp);
+            self.refine();
         }
     }
 
@@ -1038,7 +1168,8 @@ impl Workspace {
                 }
             }
             scatter_rows(
-                st, &ws.rows, &ws.rc, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
+                &ws.blk, &ws.rows, &ws.rc, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg,
+                &mut ws.cs,
             );
             res = res
                 .max(norm_inf(&ws.gx))
@@ -1100,7 +1231,7 @@ impl Workspace {
                     return false;
                 }
             }
-            general_values(st, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
+            general_values(&ws.blk, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
             for r in &ws.rows {
                 if row_value(r, &ws.dx, &ws.du, &ws.gval, &ws.sval, &ws.dsg) < -tol {
                     return false;
@@ -1162,6 +1293,8 @@ pub struct RiccatiBackend {
     /// Primal start for the next solve (sparse-form layout), when set.
     guess: Vec<f64>,
     has_guess: bool,
+    /// The workspace holds the duals of the solve `guess` came from.
+    dual_warm: bool,
 }
 
 impl RiccatiBackend {
@@ -1178,6 +1311,7 @@ impl RiccatiBackend {
             stats: QpStats::default(),
             guess: Vec::new(),
             has_guess: false,
+            dual_warm: false,
         })
     }
 
@@ -1188,6 +1322,7 @@ impl RiccatiBackend {
         self.guess.clear();
         self.guess.extend_from_slice(z);
         self.has_guess = true;
+        self.dual_warm = false;
     }
 
     /// Solves `ocp` into `out`, reusing `out`'s buffers: after the first solve of a shape,
@@ -1214,7 +1349,9 @@ impl RiccatiBackend {
         out.y.resize(m, 0.0);
         let ws = self.ws.as_mut().expect("workspace set up above");
         let guess = (self.has_guess && self.guess.len() == n).then_some(&self.guess[..]);
-        ws.initialise(ocp, guess);
+        let dual_floor = (guess.is_some() && self.dual_warm && !rebuild).then_some(WARM_FLOOR);
+        self.dual_warm = false;
+        ws.initialise(ocp, guess, dual_floor);
         let cold_failed = guess.is_none() && ws.cold_start(ocp).is_err();
         self.has_guess = false;
 
@@ -1306,9 +1443,9 @@ impl RiccatiBackend {
             let mut a = (STEP_FRACTION * ws.max_step()).min(1.0);
             // Safeguard: Mehrotra's second-order term can point the step where complementarity
             // grows (seen from poor starting points: μ cycling by a factor of 10). Then take the
-            // plain centred Newton step instead.
+            // plain centred Newton step instead (σ below 1, so that it lowers μ to first order).
             if ws.mu_after(a) > mu {
-                let sigma = sigma.max(0.5);
+                let sigma = sigma.clamp(0.5, 0.9);
                 for w in &mut ws.stages {
                     for i in 0..w.rows.len() {
                         w.rc[i] = w.t[i] * w.lam[i] - sigma * mu;
@@ -1316,6 +1453,16 @@ impl RiccatiBackend {
                 }
                 ws.refined_direction(ocp, tol_lin, mu);
                 a = (STEP_FRACTION * ws.max_step()).min(1.0);
+                // The centred step still raises μ when its second-order term Δt∘Δλ outweighs
+                // the first-order decrease (−(1 − σ)μ per unit step). Once the residuals are
+                // below μ, μ is all that is left to reduce: shorten the step until it falls.
+                // Without this a badly centred iterate can cycle, μ bouncing by a factor of 3
+                // with the residuals at 1e-11 (random_ocp seed 6187464696536515630, 2 stages:
+                // MaxIterations). With large residuals a rise of μ is fine (the residuals fall),
+                // and backtracking there costs the MPC's cold start 3 more iterations.
+                while rp.max(rd) <= mu && a > MIN_STEP && ws.mu_after(a) > mu {
+                    a *= 0.5;
+                }
             }
             // Certificates are read off the direction before it is scaled into the iterate.
             // Only on a short step: on an infeasible or unbounded problem the steps shrink
@@ -1361,6 +1508,7 @@ impl RiccatiBackend {
             self.guess.clear();
             self.guess.extend_from_slice(&out.x);
             self.has_guess = true;
+            self.dual_warm = true;
         }
         Ok(())
     }
@@ -1406,6 +1554,7 @@ impl QpBackend for RiccatiBackend {
 
     fn reset_warm_start(&mut self) {
         self.has_guess = false;
+        self.dual_warm = false;
         self.guess.clear();
     }
 }
