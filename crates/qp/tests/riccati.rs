@@ -1,8 +1,8 @@
 //! The Riccati interior-point backend: known answers, agreement with clarabel on random
 //! stage-structured QPs, infeasible and unbounded problems, and its trait surface.
 //!
-//! Agreement, stated: clarabel at $\varepsilon = 10^{-10}$, riccati at $10^{-9}$ (see
-//! `riccati_tight`); objectives agree to
+//! Agreement, stated: clarabel at $\varepsilon = 10^{-11}$, riccati at $10^{-10}$ (see
+//! `very_tight` and `riccati_tight` on why these); objectives agree to
 //! $10^{-6}(1 + |f|)$ and solutions to $10^{-6}(1 + \|x\|_\infty)$ in the max norm. The
 //! problems are strictly convex ($\delta = 0.5$) with random data, so the solution is unique.
 //! An interior-point method's solution is accurate to about (complementarity tolerance) /
@@ -19,8 +19,31 @@ use fastslow_qp::{
 };
 use proptest::prelude::*;
 
-/// $10^{-10}$ for clarabel (the reference).
+/// $10^{-11}$ for clarabel (the reference). Clarabel's gap tolerance is on the duality gap
+/// relative to the objective: at $10^{-10}$ on random_ocp seed 14840946110566154 (23 stages,
+/// $f = 72.9$) it stopped with a complementarity of $3 \cdot 10^{-9}$ and a solution
+/// $8.5 \cdot 10^{-6}$ from the converged one (at a strict-complementarity margin of
+/// $1.1 \cdot 10^{-3}$): most of the $5.6 \cdot 10^{-6}$ disagreement once reported against
+/// riccati. At $10^{-11}$ its complementarity is below $3 \cdot 10^{-10}$; at $10^{-12}$ it
+/// sometimes ends in `NumericalError` (random_ocp seed 17535882769649800244, 1 stage).
 fn very_tight() -> QpSettings {
+    QpSettings {
+        eps_abs: 1e-11,
+        eps_rel: 1e-11,
+        max_iter: 200,
+        ..QpSettings::default()
+    }
+}
+
+/// $10^{-10}$ for riccati. A solution's error is about (complementarity) / (strict-complementarity
+/// margin): at $10^{-9}$ (complementarity up to $10^{-9}$) and the margin of $10^{-3}$ below
+/// that is $10^{-6}$, no margin for a $10^{-6}$ test, and seed 14840946110566154 was
+/// $2.9 \cdot 10^{-6}$ off (the other part of the reported disagreement). At $10^{-10}$ it
+/// converges cleanly on all but about 1 in 5,000 random draws (swept over 10 proptest seeds ×
+/// 500 cases), where the last factorisation breaks down at barrier weights near $10^{15}$ and
+/// the solve ends `AlmostSolved` with the solution still within $3 \cdot 10^{-9}$ (random_ocp
+/// seed 2879394185490556732, 37 stages); at $10^{-11}$ that happens on a few per cent.
+fn riccati_tight() -> QpSettings {
     QpSettings {
         eps_abs: 1e-10,
         eps_rel: 1e-10,
@@ -29,26 +52,18 @@ fn very_tight() -> QpSettings {
     }
 }
 
-/// $10^{-9}$ for riccati: where an interior point in double precision still converges cleanly
-/// (at $10^{-10}$ the barrier weights reach $10^{15}$ and the last iterations can only end
-/// `AlmostSolved`). With the margin of $10^{-3}$ below, its solution error is at most about
-/// $10^{-9}/10^{-3} = 10^{-6}$... and in practice far less (the agreement is measured).
-fn riccati_tight() -> QpSettings {
-    QpSettings {
-        eps_abs: 1e-9,
-        eps_rel: 1e-9,
-        max_iter: 200,
-        ..QpSettings::default()
-    }
+fn agree(ocp: &OcpQp) -> Result<(), TestCaseError> {
+    agree_with_margin(ocp, 1e-3)
 }
 
-fn agree(ocp: &OcpQp) -> Result<(), TestCaseError> {
+/// As [`agree`], rejecting draws whose strict-complementarity margin is below `margin`.
+fn agree_with_margin(ocp: &OcpQp, margin: f64) -> Result<(), TestCaseError> {
     let qp = ocp.to_qp_problem().unwrap();
     let mut c = ClarabelBackend::new(very_tight()).unwrap();
     let mut r = RiccatiBackend::new(riccati_tight()).unwrap();
     let sc = c.solve(&qp).unwrap();
     prop_assert_eq!(sc.status, QpStatus::Solved);
-    prop_assume!(common::strict_complementarity_margin(&qp, &sc.x, &sc.y) > 1e-3);
+    prop_assume!(common::strict_complementarity_margin(&qp, &sc.x, &sc.y) > margin);
     let sr = r.solve_ocp(ocp).unwrap();
     prop_assert_eq!(
         sr.status,
@@ -76,11 +91,11 @@ fn agree(ocp: &OcpQp) -> Result<(), TestCaseError> {
 
 proptest! {
     // A fixed seed, as every random draw of the project (the proofs crate does the same): CI
-    // must not depend on which problems a run happens to draw. Known counterexample of another
-    // seed (to investigate, see the performance issue's note): seed = 14840946110566154,
-    // stages = 23, nx_max = 6, nu_max = 2 gives max |x_c - x_r| = 5.6e-6 (> 1e-6).
+    // must not depend on which problems a run happens to draw. The former counterexample of
+    // another seed (random_ocp seed 14840946110566154, 23 stages: 5.6e-6 apart) was the two
+    // solvers' tolerances, see `very_tight` and `riccati_tight`; it is a regression test below.
     #![proptest_config(ProptestConfig {
-        cases: 200,
+        cases: 1000,
         rng_seed: proptest::test_runner::RngSeed::Fixed(0x0c0f_fee5_eed5),
         ..ProptestConfig::default()
     })]
@@ -93,6 +108,41 @@ proptest! {
         nu_max in 1usize..=3,
     ) {
         agree(&random_ocp(seed, OcpDims { stages, nx_max, nu_max }))?;
+    }
+}
+
+/// Former counterexamples, by `random_ocp` seed and dimensions: the 23-stage problem that
+/// disagreed by 5.6e-6 with the former tolerances (its margin is $0.99 \cdot 10^{-3}$ at
+/// clarabel's new tolerance, so the proptest would now reject it; here it is checked at a
+/// margin of $0.9 \cdot 10^{-3}$), a 25-stage one whose duals were $5 \cdot 10^{-4}$ apart with
+/// the former tolerances, and a 2-stage problem on which riccati
+/// cycled to `MaxIterations` (μ bouncing by a factor of 3 with the residuals at 1e-11) until
+/// the centred fallback step was shortened to make μ fall.
+#[test]
+fn former_counterexamples_agree() {
+    for (seed, stages, nx_max, nu_max) in [
+        (14840946110566154, 23, 6, 2),
+        (6187464696536515630, 2, 1, 1),
+        (17066603327716155280, 25, 6, 1),
+    ] {
+        let ocp = random_ocp(
+            seed,
+            OcpDims {
+                stages,
+                nx_max,
+                nu_max,
+            },
+        );
+        agree_with_margin(&ocp, 0.9e-3).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let sr = RiccatiBackend::new(riccati_tight())
+            .unwrap()
+            .solve_ocp(&ocp)
+            .unwrap();
+        assert!(
+            sr.iterations < 30,
+            "seed {seed}: {} iterations",
+            sr.iterations
+        );
     }
 }
 
