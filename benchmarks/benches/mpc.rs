@@ -5,8 +5,11 @@
 //! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
 //! warm start and the shifted initial guess are exercised as in a real run; the course restarts
 //! when it is finished. `riccati` is the stage-wise interior point (issue #12; target
-//! ≤ 0.15 ms). Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms
-//! with osqp, ≤ 5 ms with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
+//! ≤ 0.15 ms): with its warm start 3 interior-point iterations per SQP iteration; measured at
+//! load 14 (2 cores) about as fast as osqp (2.72 ms vs 2.71 ms; 5.96 vs 2.64 ms before, at
+//! load 6.5); callgrind: 11.8 M instructions per step over the first 100 steps, from 31.2 M.
+//! Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms with osqp, ≤ 5 ms
+//! with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
 //! propagator (19 sigma points per step).
 //!
 //! Measured on the 2-core development machine while other builds ran (load 6–12): wall-clock

@@ -112,7 +112,7 @@ proptest! {
 }
 
 /// Former counterexamples, by `random_ocp` seed and dimensions: the 23-stage problem that
-/// disagreed by 5.6e-6 with the former tolerances (its margin is $0.99 \cdot 10^{-3}$ at
+/// disagreed by 5.6e-6 with the former tolerances (its margin is $0.96 \cdot 10^{-3}$ at
 /// clarabel's new tolerance, so the proptest would now reject it; here it is checked at a
 /// margin of $0.9 \cdot 10^{-3}$), a 25-stage one whose duals were $5 \cdot 10^{-4}$ apart with
 /// the former tolerances, and a 2-stage problem on which riccati
