@@ -25,6 +25,13 @@
 //! With the ancillary feedback (32), $A_s$ is the closed-loop Jacobian
 //! ([`crate::closed_loop_jacobian_state`]); the feedback error is zero at the mean, so the
 //! mean (20) is propagated open loop and $A_w$ is unchanged.
+//!
+//! **Per-stage models** ([`PropagationInput::stage_models`]): the stacked state is
+//! $[s; \boldsymbol\xi]$ with the standard-normal draw $\boldsymbol\xi$ of
+//! $\mathbf w_k = \bar{\mathbf w}\_k + L_k\boldsymbol\xi$ (constant over the horizon,
+//! $\Sigma^{\xi\xi} = I$), so the same step holds with $A_w$ replaced by $A_{w,k}L_k$ and
+//! $\Sigma^{sw}$ by $\Sigma^{s\xi}$; with all stages equal it is the single-model
+//! propagation up to round-off ($\Sigma^{s\xi} = \Sigma^{sw}L^{-T}$).
 
 use fastslow_dynamics::{STATE_DIM, WEIGHT_DIM, jacobian_weights, step};
 use nalgebra::SMatrix;
@@ -32,7 +39,8 @@ use nalgebra::SMatrix;
 use crate::error::PropagateError;
 use crate::linalg::symmetrize;
 use crate::propagator::{
-    Matrix5, PropagationInput, Propagator, Trajectory, check, closed_loop_jacobian_state, error_std,
+    Matrix5, PropagationInput, Propagator, Trajectory, check, closed_loop_jacobian_state,
+    error_std, weight_sqrt,
 };
 
 /// EKF prediction (20)-(22) with the cross-covariance between state and weights carried over
@@ -181,6 +189,9 @@ impl Propagator for Ekf {
         out: &mut Trajectory,
     ) -> Result<(), PropagateError> {
         check(input, out)?;
+        if let Some(models) = input.stage_models {
+            return self.propagate_stages(input, models, out);
+        }
         let dt = input.dt;
         let fb = &input.feedback;
         let w = input.model.weights();
@@ -199,6 +210,40 @@ impl Propagator for Ekf {
                 ssw.fill(0.0);
             }
             (sss, ssw) = covariance_step(&a, &aw, &sss, &ssw, &sww, &q);
+            mean = step(&mean, u, &w, dt);
+            out.set(k + 1, mean, sss, error_std(&sss))?;
+        }
+        Ok(())
+    }
+}
+
+impl Ekf {
+    /// [`Propagator::propagate`] with one model per step, on $[s; \boldsymbol\xi]$ (module
+    /// docs). `input` is checked.
+    fn propagate_stages(
+        &self,
+        input: &PropagationInput<'_>,
+        models: &[fastslow_dynamics::RobotModel],
+        out: &mut Trajectory,
+    ) -> Result<(), PropagateError> {
+        let dt = input.dt;
+        let fb = &input.feedback;
+        let identity = SMatrix::<f64, WEIGHT_DIM, WEIGHT_DIM>::identity();
+        let mut mean = input.mean;
+        let mut sss: Matrix5 = input.cov;
+        let mut ssx = SMatrix::<f64, STATE_DIM, WEIGHT_DIM>::zeros();
+        out.set(0, mean, sss, error_std(&sss))?;
+        for (k, (u, m)) in input.commands.iter().zip(models).enumerate() {
+            let w = m.weights();
+            let l = weight_sqrt(m, k)?;
+            let q = m.process_noise(dt);
+            let a = SparseA::from_dense(&closed_loop_jacobian_state(&mean, u, &w, fb, dt));
+            // A_w L keeps A_w's four entries: L is block-diagonal per actuator.
+            let awl = SparseAw::from_dense(&(jacobian_weights(&mean, u, &w, dt) * l));
+            if !self.carry_cross_covariance {
+                ssx.fill(0.0);
+            }
+            (sss, ssx) = covariance_step(&a, &awl, &sss, &ssx, &identity, &q);
             mean = step(&mean, u, &w, dt);
             out.set(k + 1, mean, sss, error_std(&sss))?;
         }

@@ -87,6 +87,24 @@ pub enum PropagateError {
         /// Length of the command sequence.
         commands: usize,
     },
+    /// The per-stage models are not one per command.
+    #[error("{models} stage models were given for {commands} commands")]
+    StageModelsMismatch {
+        /// Number of stage models.
+        models: usize,
+        /// Length of the command sequence.
+        commands: usize,
+    },
+    /// A per-stage model is invalid (as [`PropagateError::InvalidModel`]).
+    #[error(
+        "the {actuator} actuator model of stage {stage} is invalid: weights and covariance must be finite, the weight covariance symmetric positive semi-definite and the noise variance non-negative"
+    )]
+    InvalidStageModel {
+        /// The stage (step) index.
+        stage: usize,
+        /// `"v"`, `"omega"` or `"v or omega"`.
+        actuator: &'static str,
+    },
     /// The propagation produced a NaN or infinity (e.g. an unstable closed loop overflowed).
     #[error("propagation produced a non-finite value at step {step}")]
     NonFiniteResult {

@@ -16,6 +16,13 @@
 //! are compared with common random numbers (e.g. with and without feedback). The draw order is
 //! fixed: per sample, 5 initial-state and 4 weight normals; then per step, per sample, 2 noise
 //! normals (drawn even when a variance is zero, so the stream does not depend on the model).
+//!
+//! **Per-stage models** ([`PropagationInput::stage_models`]): each sample's 4 weight normals
+//! are its draw $\boldsymbol\xi^{(j)}$, and at step $k$ it uses
+//! $\bar{\mathbf w}\_k + L_k\boldsymbol\xi^{(j)}$ and the stage's noise variance; the nominal
+//! trajectory uses $\bar{\mathbf w}\_k$ (see
+//! [Per-stage models](crate::PropagationInput#per-stage-models)). Same draw order, so with all
+//! stages equal the result is the single model's, bit for bit.
 
 use fastslow_dynamics::{ActuatorWeights, STATE_DIM, State, WEIGHT_DIM, step};
 use nalgebra::{SVector, Vector2};
@@ -25,7 +32,7 @@ use rand_distr::StandardNormal;
 use crate::error::PropagateError;
 use crate::linalg::psd_cholesky;
 use crate::propagator::{
-    Matrix5, PropagationInput, Propagator, Trajectory, check, closed_loop_step,
+    Matrix5, PropagationInput, Propagator, Trajectory, check, closed_loop_step, weight_sqrt,
 };
 
 type Weights = SVector<f64, WEIGHT_DIM>;
@@ -37,6 +44,8 @@ pub struct MonteCarlo {
     seed: u64,
     states: Vec<State>,
     weights: Vec<Weights>,
+    /// The standard-normal weight draws $\boldsymbol\xi^{(j)}$ (per-stage models).
+    xi: Vec<Weights>,
 }
 
 impl MonteCarlo {
@@ -52,6 +61,7 @@ impl MonteCarlo {
             seed,
             states: vec![State::zeros(); samples],
             weights: vec![Weights::zeros(); samples],
+            xi: vec![Weights::zeros(); samples],
         })
     }
 
@@ -72,7 +82,8 @@ impl MonteCarlo {
     }
 
     /// The weight draws of the most recent propagation, stacked as $[\mathbf w^v; \mathbf
-    /// w^\omega]$, in the same order as [`MonteCarlo::final_samples`].
+    /// w^\omega]$, in the same order as [`MonteCarlo::final_samples`] (with per-stage models:
+    /// those of the last stage).
     pub fn weight_samples(&self) -> &[Weights] {
         &self.weights
     }
@@ -132,16 +143,36 @@ impl Propagator for MonteCarlo {
         );
 
         let mut rng = StdRng::seed_from_u64(self.seed);
-        for (s, w) in self.states.iter_mut().zip(self.weights.iter_mut()) {
+        for ((s, w), xi) in self
+            .states
+            .iter_mut()
+            .zip(self.weights.iter_mut())
+            .zip(self.xi.iter_mut())
+        {
             let zs = SVector::<f64, STATE_DIM>::from_fn(|_, _| rng.sample(StandardNormal));
             let zw = Weights::from_fn(|_, _| rng.sample(StandardNormal));
             *s = input.mean + l0 * zs;
             *w = w_mean_stacked + lw * zw;
+            *xi = zw;
         }
 
         let mut nominal = input.mean;
+        let mut w_mean = w_mean;
+        let mut noise_std = noise_std;
         self.record(0, &nominal, out)?;
         for (k, u) in input.commands.iter().enumerate() {
+            if let Some(models) = input.stage_models {
+                // This stage's weights for every sample: w̄_k + L_k ξ (same arithmetic as the
+                // draw above, so equal stages give the same numbers).
+                let m = &models[k];
+                w_mean = m.weights();
+                let w_k = w_mean.stacked();
+                let l_k = weight_sqrt(m, k)?;
+                for (w, xi) in self.weights.iter_mut().zip(&self.xi) {
+                    *w = w_k + l_k * xi;
+                }
+                noise_std = Vector2::new(dt * m.v.noise_var.sqrt(), dt * m.omega.noise_var.sqrt());
+            }
             for (s, w) in self.states.iter_mut().zip(self.weights.iter()) {
                 let wj = ActuatorWeights::from_stacked(w);
                 let mut next = closed_loop_step(s, u, &wj, &nominal, fb, dt);

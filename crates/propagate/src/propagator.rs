@@ -3,12 +3,15 @@
 //! output ([`Trajectory`]).
 
 use fastslow_dynamics::{
-    ActuatorWeights, DT, Input, RobotModel, STATE_DIM, State, jacobian_state, step,
+    ActuatorWeights, DT, Input, RobotModel, STATE_DIM, State, WEIGHT_DIM, jacobian_state, step,
 };
 use nalgebra::{SMatrix, Vector2};
 
 use crate::error::PropagateError;
 use crate::linalg::psd_cholesky;
+
+/// The weights' $4\times4$ block-diagonal covariance.
+pub type WeightCov = SMatrix<f64, WEIGHT_DIM, WEIGHT_DIM>;
 
 /// A $5\times5$ state covariance.
 pub type Matrix5 = SMatrix<f64, STATE_DIM, STATE_DIM>;
@@ -59,6 +62,20 @@ impl Default for Feedback {
 }
 
 /// Everything a propagation needs. Borrowing the command slice keeps a call allocation-free.
+///
+/// # Per-stage models
+/// With [`PropagationInput::stage_models`], step $k$ uses its own model: mean weights
+/// $\bar{\mathbf w}\_k$, weight covariance $\Sigma^{ww}\_k$ and noise variance. The weights
+/// of the steps are then **one draw, fully correlated along the horizon**:
+/// $\mathbf w_k = \bar{\mathbf w}\_k + L_k\boldsymbol\xi$ with $L_k L_k^T = \Sigma^{ww}\_k$
+/// (lower Cholesky factor, block-diagonal per actuator) and one standard-normal
+/// $\boldsymbol\xi \in \mathbb R^4$ per horizon. Why: the models of neighbouring stages share
+/// their prior (the fast model) and most of their data, so their errors are nearly the same
+/// error; this coupling is the one that reduces exactly to the single model when all stages
+/// are equal (the draw constant over the horizon), and it keeps the state–weight
+/// cross-covariance meaningful across stages (the EKF carries $\Sigma^{s\xi}$ instead of
+/// $\Sigma^{sw}$). Redrawing the weights at every stage (independent stages) would be the
+/// `ekf-no-cross` reading, which underestimates the variance (see [`crate::ekf`]).
 #[derive(Debug, Clone, Copy)]
 pub struct PropagationInput<'a> {
     /// Mean $\bar s_0$ of the initial state.
@@ -66,8 +83,13 @@ pub struct PropagationInput<'a> {
     /// Covariance $\Sigma^{ss}_0$ of the initial state (symmetric PSD; may be singular).
     pub cov: Matrix5,
     /// Actuator models for the horizon: mean weights, weight covariance $\Sigma^{ww}$ and noise
-    /// variance (the weights are one draw, constant over the horizon).
+    /// variance (the weights are one draw, constant over the horizon). With
+    /// [`PropagationInput::stage_models`] set, this is not used by the propagation (set it to
+    /// the first stage's model).
     pub model: RobotModel,
+    /// One model per step $k = 0..N-1$ instead of `model` (`None`: `model` for every step), e.g.
+    /// a long-term model per horizon stage. See [Per-stage models](#per-stage-models).
+    pub stage_models: Option<&'a [RobotModel]>,
     /// Feed-forward commands $u_0, \dots, u_{N-1}$.
     pub commands: &'a [Input],
     /// Ancillary feedback around the predicted mean, eq. (32).
@@ -83,9 +105,33 @@ impl<'a> PropagationInput<'a> {
             mean,
             cov,
             model,
+            stage_models: None,
             commands,
             feedback: Feedback::NONE,
             dt: DT,
+        }
+    }
+
+    /// The same input with one model per step (`models.len()` must equal the number of
+    /// commands; checked by [`PropagationInput::validate`]). `model` is set to the first one.
+    pub fn with_stage_models(mut self, models: &'a [RobotModel]) -> Self {
+        if let Some(m) = models.first() {
+            self.model = *m;
+        }
+        self.stage_models = Some(models);
+        self
+    }
+
+    /// The model of step `k`: the stage's own with [`PropagationInput::stage_models`],
+    /// otherwise `model`.
+    ///
+    /// # Panics
+    /// If `k` is out of range of the stage models (an index out of range, as for a slice).
+    #[inline]
+    pub fn model_at(&self, k: usize) -> &RobotModel {
+        match self.stage_models {
+            Some(m) => &m[k],
+            None => &self.model,
         }
     }
 
@@ -150,6 +196,28 @@ impl<'a> PropagationInput<'a> {
         }
         if !self.model.omega.is_valid() {
             return Err(PropagateError::InvalidModel { actuator: "omega" });
+        }
+        if let Some(models) = self.stage_models {
+            if models.len() != self.commands.len() {
+                return Err(PropagateError::StageModelsMismatch {
+                    models: models.len(),
+                    commands: self.commands.len(),
+                });
+            }
+            for (stage, m) in models.iter().enumerate() {
+                if !m.v.is_valid() {
+                    return Err(PropagateError::InvalidStageModel {
+                        stage,
+                        actuator: "v",
+                    });
+                }
+                if !m.omega.is_valid() {
+                    return Err(PropagateError::InvalidStageModel {
+                        stage,
+                        actuator: "omega",
+                    });
+                }
+            }
         }
         if let Some(step) = self
             .commands
@@ -338,6 +406,16 @@ pub fn closed_loop_jacobian_state(
     a[(3, 3)] += dt * w.v[0] * feedback.k_v;
     a[(4, 2)] += dt * w.omega[0] * feedback.k_theta;
     a
+}
+
+/// $L$ with $L L^T = \Sigma^{ww}$ of `model` (block-diagonal, lower triangular): the map
+/// from the standard-normal draw $\boldsymbol\xi$ to the weights of a stage (see
+/// [Per-stage models](PropagationInput#per-stage-models)).
+pub(crate) fn weight_sqrt(model: &RobotModel, stage: usize) -> Result<WeightCov, PropagateError> {
+    psd_cholesky(&model.weight_cov()).map_err(|_| PropagateError::InvalidStageModel {
+        stage,
+        actuator: "v or omega",
+    })
 }
 
 /// $[\sigma(v), \sigma(\theta)]$ from a covariance (negative round-off clamped to zero).

@@ -30,6 +30,11 @@
 //! 30 % off a Monte Carlo reference against 12 % for the default (test
 //! `unicycle_agreement`), because $\cos$ and $\sin$ sampled three standard deviations out
 //! misrepresent the heading spread. For small uncertainty both agree with the EKF.
+//!
+//! **Per-stage models** ([`PropagationInput::stage_models`]): the weights part of $z$ is the
+//! standard-normal draw $\boldsymbol\xi$ (mean 0, covariance $I$) and a point's weights at step
+//! $k$ are $\bar{\mathbf w}\_k + L_k\boldsymbol\xi_i$ (see
+//! [Per-stage models](crate::PropagationInput#per-stage-models)); $Q_k$ is the stage's.
 
 use fastslow_dynamics::{ActuatorWeights, STATE_DIM, State, WEIGHT_DIM};
 use nalgebra::{SMatrix, SVector};
@@ -38,6 +43,7 @@ use crate::error::PropagateError;
 use crate::linalg::{psd_cholesky, symmetrize};
 use crate::propagator::{
     Matrix5, PropagationInput, Propagator, Trajectory, check, closed_loop_step, error_std,
+    weight_sqrt,
 };
 
 /// Dimension of the stacked state $[s; \mathbf w]$.
@@ -165,21 +171,37 @@ impl Propagator for SigmaPoint {
         check(input, out)?;
         let dt = input.dt;
         let fb = &input.feedback;
-        let q = input.model.process_noise(dt);
-        let w_mean = input.model.weights().stacked();
+        let mut q = input.model.process_noise(dt);
+        let per_stage = input.stage_models.is_some();
 
         let mut z = Stacked::zeros();
         z.fixed_rows_mut::<STATE_DIM>(0).copy_from(&input.mean);
-        z.fixed_rows_mut::<WEIGHT_DIM>(STATE_DIM).copy_from(&w_mean);
         let mut p = StackedCov::zeros();
         p.fixed_view_mut::<STATE_DIM, STATE_DIM>(0, 0)
             .copy_from(&input.cov);
-        p.fixed_view_mut::<WEIGHT_DIM, WEIGHT_DIM>(STATE_DIM, STATE_DIM)
-            .copy_from(&input.model.weight_cov());
+        if per_stage {
+            // The weights part is the standard-normal draw ξ: mean 0 (already), covariance I.
+            p.fixed_view_mut::<WEIGHT_DIM, WEIGHT_DIM>(STATE_DIM, STATE_DIM)
+                .fill_with_identity();
+        } else {
+            z.fixed_rows_mut::<WEIGHT_DIM>(STATE_DIM)
+                .copy_from(&input.model.weights().stacked());
+            p.fixed_view_mut::<WEIGHT_DIM, WEIGHT_DIM>(STATE_DIM, STATE_DIM)
+                .copy_from(&input.model.weight_cov());
+        }
         out.set(0, input.mean, input.cov, error_std(&input.cov))?;
 
         let mut moved = [State::zeros(); SIGMA_POINTS];
         for (k, u) in input.commands.iter().enumerate() {
+            // Per stage: the point's ξ becomes the stage's weights w̄_k + L_k ξ.
+            let stage = match input.stage_models {
+                Some(models) => {
+                    let m = &models[k];
+                    q = m.process_noise(dt);
+                    Some((m.weights().stacked(), weight_sqrt(m, k)?))
+                }
+                None => None,
+            };
             let l = psd_cholesky(&p)
                 .map_err(|_| PropagateError::LostPositiveDefiniteness { step: k })?;
             let mean_s: State = z.fixed_rows::<STATE_DIM>(0).into_owned();
@@ -196,9 +218,11 @@ impl Propagator for SigmaPoint {
             for (i, m) in moved.iter_mut().enumerate() {
                 let chi = point(i);
                 let s: State = chi.fixed_rows::<STATE_DIM>(0).into_owned();
-                let wi = ActuatorWeights::from_stacked(
-                    &chi.fixed_rows::<WEIGHT_DIM>(STATE_DIM).into_owned(),
-                );
+                let chi_w = chi.fixed_rows::<WEIGHT_DIM>(STATE_DIM).into_owned();
+                let wi = match &stage {
+                    Some((w_mean, l)) => ActuatorWeights::from_stacked(&(w_mean + l * chi_w)),
+                    None => ActuatorWeights::from_stacked(&chi_w),
+                };
                 *m = closed_loop_step(&s, u, &wi, &mean_s, fb, dt);
                 new_mean += if i == 0 { self.wm0 } else { self.wi } * *m;
             }

@@ -58,6 +58,18 @@ fn propagate_does_not_allocate() {
         let n = allocations() - before;
         assert_eq!(n, 0, "{} allocated {n} times", p.name());
     }
+    // Per-stage models too (the stage slice is borrowed, the ξ buffers preallocated).
+    let stages = vec![grizzly_model(0.1, 0.1); commands.len()];
+    let staged = input.with_stage_models(&stages);
+    let props: [&mut dyn Propagator; 3] = [&mut ekf, &mut ut, &mut mc];
+    for p in props {
+        let before = allocations();
+        for _ in 0..3 {
+            p.propagate(&staged, &mut out).unwrap();
+        }
+        let n = allocations() - before;
+        assert_eq!(n, 0, "{} with stage models allocated {n} times", p.name());
+    }
     // The counter is live: the allocating convenience method is seen.
     let before = allocations();
     let t = Ekf::new().trajectory(&input).unwrap();
