@@ -56,6 +56,7 @@ use crate::assembly::{
 };
 use crate::config::{InputFaultPolicy, MpcConfig};
 use crate::error::MpcError;
+use crate::horizon_model::HorizonModel;
 use crate::path_ref::{check_path, path_errors, unwrap_near};
 use crate::uncertainty::sigma_along;
 
@@ -248,6 +249,14 @@ struct Workspace {
     relaxed: u32,
     /// Timing of the step under way (the preparation is recorded before the feedback).
     timing: StepTiming,
+    /// The model of each stage for the step under way (all equal for a single model).
+    models: Vec<RobotModel>,
+    /// True when `models` came from [`HorizonModel::PerStage`] (propagated per stage).
+    per_stage: bool,
+    /// The last valid model(s) seen: the `fallback` policy's substitute for an invalid one.
+    last_models: Vec<RobotModel>,
+    /// `per_stage` of `last_models`.
+    last_per_stage: bool,
 }
 
 impl Workspace {
@@ -276,6 +285,10 @@ impl Workspace {
             sigma: (0.0, 0.0),
             relaxed: 0,
             timing: StepTiming::default(),
+            models: vec![placeholder_model(); n],
+            per_stage: false,
+            last_models: vec![placeholder_model(); n],
+            last_per_stage: false,
         }
     }
 
@@ -306,7 +319,47 @@ impl Workspace {
         self.sigma = (0.0, 0.0);
         self.relaxed = 0;
         self.timing = StepTiming::default();
+        self.models
+            .iter_mut()
+            .for_each(|m| *m = placeholder_model());
+        self.per_stage = false;
+        self.last_models
+            .iter_mut()
+            .for_each(|m| *m = placeholder_model());
+        self.last_per_stage = false;
     }
+
+    /// Loads `model` into `models` (no allocation: the stage count was checked).
+    fn load(&mut self, model: HorizonModel<'_>) {
+        match model {
+            HorizonModel::Single(m) => {
+                self.models.iter_mut().for_each(|s| *s = *m);
+                self.per_stage = false;
+            }
+            HorizonModel::PerStage(ms) => {
+                self.models.copy_from_slice(ms);
+                self.per_stage = true;
+            }
+        }
+    }
+
+    /// `models` becomes the last valid model.
+    fn remember(&mut self) {
+        self.last_models.copy_from_slice(&self.models);
+        self.last_per_stage = self.per_stage;
+    }
+
+    /// The last valid model back into `models`.
+    fn recall(&mut self) {
+        self.models.copy_from_slice(&self.last_models);
+        self.per_stage = self.last_per_stage;
+    }
+}
+
+/// The zero model the model buffers hold before a model is given (never planned with).
+fn placeholder_model() -> RobotModel {
+    let a = fastslow_dynamics::ActuatorModel::certain(nalgebra::Vector2::zeros(), 0.0);
+    RobotModel { v: a, omega: a }
 }
 
 /// Where the controller is between [`MpcController::prepare`] and
@@ -339,8 +392,8 @@ pub struct MpcController<P: PathGeometry = Path> {
     plan_is_current: bool,
     phase: Phase,
     last_input: [f64; NU],
-    /// The last valid model seen (the `fallback` policy's substitute for an invalid one).
-    last_model: Option<RobotModel>,
+    /// A valid model was seen since the last reset (kept in the workspace's `last_models`).
+    has_last_model: bool,
     /// Consecutive non-finite measurements.
     bad_streak: usize,
     stats: MpcStats,
@@ -420,7 +473,7 @@ impl<P: PathGeometry> MpcController<P> {
             plan_is_current: false,
             phase: Phase::Idle,
             last_input: [0.0; NU],
-            last_model: None,
+            has_last_model: false,
             bad_streak: 0,
             stats: MpcStats::default(),
             config,
@@ -503,7 +556,7 @@ impl<P: PathGeometry> MpcController<P> {
         self.plan_is_current = false;
         self.phase = Phase::Idle;
         self.last_input = [0.0; NU];
-        self.last_model = None;
+        self.has_last_model = false;
         self.bad_streak = 0;
         self.stats = MpcStats::default();
         let x_warm = std::mem::take(&mut self.ws.x_warm);
@@ -539,17 +592,23 @@ impl<P: PathGeometry> MpcController<P> {
     ///
     /// # Errors
     /// As [`MpcController::step`].
-    pub fn warm_up(&mut self, start: &State, model: &RobotModel) -> Result<(), MpcError> {
+    pub fn warm_up<'m>(
+        &mut self,
+        start: &State,
+        model: impl Into<HorizonModel<'m>>,
+    ) -> Result<(), MpcError> {
+        let model = model.into();
         if let Some(i) = start.iter().position(|v| !v.is_finite()) {
             return Err(MpcError::Input(format!(
                 "start state component {i} is {}",
                 start[i]
             )));
         }
-        check_model(model)?;
+        check_horizon_model(model, self.config.horizon)?;
         let (last_input, stats) = (self.last_input, self.stats);
         self.phase = Phase::Idle;
-        let summary = self.control(start, model)?;
+        self.ws.load(model);
+        let summary = self.control(start)?;
         self.tracker.reset();
         self.last_input = last_input;
         self.stats = stats;
@@ -570,31 +629,38 @@ impl<P: PathGeometry> MpcController<P> {
     /// # Errors
     /// [`MpcError::Input`] when a model is not valid (with `input_faults = "fallback"` the last
     /// valid model is used instead, and without one nothing is prepared).
-    pub fn prepare(&mut self, model: &RobotModel) -> Result<(), MpcError> {
+    pub fn prepare<'m>(&mut self, model: impl Into<HorizonModel<'m>>) -> Result<(), MpcError> {
         if self.phase != Phase::Idle {
             return Ok(());
         }
-        match self.screen_model(model)? {
-            Some(m) => self.prepare_with(&m),
-            None => {
-                self.phase = Phase::Prepared { linearised: false };
-                Ok(())
+        if self.screen_model(model.into())? {
+            self.prepare_with()
+        } else {
+            self.phase = Phase::Prepared { linearised: false };
+            Ok(())
+        }
+    }
+
+    /// Loads the model to use into the workspace: `model` when valid (a single model, or one
+    /// valid model per stage); otherwise an error, or with the `fallback` policy the last valid
+    /// model (`false` without one). Counts nothing, remembers nothing.
+    fn screen_model(&mut self, model: HorizonModel<'_>) -> Result<bool, MpcError> {
+        match check_horizon_model(model, self.config.horizon) {
+            Ok(()) => {
+                self.ws.load(model);
+                Ok(true)
             }
-        }
-    }
-
-    /// The model to use: `model` when valid; otherwise an error, or with the `fallback` policy
-    /// the last valid model (`None` without one). Counts nothing.
-    fn screen_model(&self, model: &RobotModel) -> Result<Option<RobotModel>, MpcError> {
-        match check_model(model) {
-            Ok(()) => Ok(Some(*model)),
             Err(e) if self.config.input_faults == InputFaultPolicy::Error => Err(e),
-            Err(_) => Ok(self.last_model),
+            Err(_) if self.has_last_model => {
+                self.ws.recall();
+                Ok(true)
+            }
+            Err(_) => Ok(false),
         }
     }
 
-    /// [`MpcController::prepare`] with a checked model.
-    fn prepare_with(&mut self, model: &RobotModel) -> Result<(), MpcError> {
+    /// [`MpcController::prepare`] with the checked model(s) in the workspace.
+    fn prepare_with(&mut self) -> Result<(), MpcError> {
         if self.phase != Phase::Idle {
             return Ok(());
         }
@@ -617,12 +683,12 @@ impl<P: PathGeometry> MpcController<P> {
                 );
                 lin.d0 = predicted[5];
                 lin.u_prev = self.last_input;
-                self.rollout(model);
+                self.rollout();
                 let t = Instant::now();
-                self.linearise(model);
+                self.linearise();
                 self.ws.timing.linearise += t.elapsed();
                 let t = Instant::now();
-                self.ws.sigma = self.tighten(model);
+                self.ws.sigma = self.tighten();
                 self.ws.timing.propagate += t.elapsed();
                 linearised = true;
             }
@@ -647,22 +713,23 @@ impl<P: PathGeometry> MpcController<P> {
     /// non-finite entry or a model is not valid
     /// ([`fastslow_dynamics::ActuatorModel::is_valid`]). Solver failures are not errors: see
     /// [`ControlSummary::fallback`].
-    pub fn feedback(
+    pub fn feedback<'m>(
         &mut self,
         measured: &State,
-        model: &RobotModel,
+        model: impl Into<HorizonModel<'m>>,
     ) -> Result<ControlSummary, MpcError> {
+        let model = model.into();
         let t_start = Instant::now();
         let fallback_policy = self.config.input_faults == InputFaultPolicy::Fallback;
-        let model_replaced = check_model(model).is_err();
-        let model = match self.screen_model(model)? {
-            Some(m) => m,
-            None => return Ok(self.stop(t_start, model_replaced, false)),
-        };
+        let model_replaced = check_horizon_model(model, self.config.horizon).is_err();
+        if !self.screen_model(model)? {
+            return Ok(self.stop(t_start, model_replaced, false));
+        }
         if model_replaced {
             self.stats.bad_models += 1;
         } else {
-            self.last_model = Some(model);
+            self.ws.remember();
+            self.has_last_model = true;
         }
         let mut state = *measured;
         let predicted = state.iter().any(|v| !v.is_finite());
@@ -691,8 +758,8 @@ impl<P: PathGeometry> MpcController<P> {
             }
             self.stats.predicted_steps += 1;
         }
-        self.prepare_with(&model)?;
-        let mut summary = self.control(&state, &model)?;
+        self.prepare_with()?;
+        let mut summary = self.control(&state)?;
         summary.measurement_predicted = predicted;
         summary.model_replaced = model_replaced;
         Ok(summary)
@@ -760,10 +827,10 @@ impl<P: PathGeometry> MpcController<P> {
     /// [`MpcError::Input`] when the state has a non-finite entry or a model is not valid
     /// ([`fastslow_dynamics::ActuatorModel::is_valid`]). Solver failures are not errors: see
     /// [`ControlOutput::fallback`].
-    pub fn step(
+    pub fn step<'m>(
         &mut self,
         measured: &State,
-        model: &RobotModel,
+        model: impl Into<HorizonModel<'m>>,
     ) -> Result<ControlOutput, MpcError> {
         let s = self.feedback(measured, model)?;
         Ok(ControlOutput {
@@ -797,10 +864,10 @@ impl<P: PathGeometry> MpcController<P> {
     ///
     /// # Errors
     /// As [`MpcController::step`].
-    pub fn step_into(
+    pub fn step_into<'m>(
         &mut self,
         measured: &State,
-        model: &RobotModel,
+        model: impl Into<HorizonModel<'m>>,
         out: &mut ControlOutput,
     ) -> Result<(), MpcError> {
         let s = self.feedback(measured, model)?;
@@ -830,12 +897,8 @@ impl<P: PathGeometry> MpcController<P> {
 
     /// The step after the preparation (inputs already checked): progress, initial guess, SQP,
     /// command, plan buffers.
-    fn control(
-        &mut self,
-        measured: &State,
-        model: &RobotModel,
-    ) -> Result<ControlSummary, MpcError> {
-        self.prepare_with(model)?;
+    fn control(&mut self, measured: &State) -> Result<ControlSummary, MpcError> {
+        self.prepare_with()?;
         let t_start = Instant::now();
         let linearised = matches!(self.phase, Phase::Prepared { linearised: true });
         self.phase = Phase::Idle;
@@ -870,7 +933,7 @@ impl<P: PathGeometry> MpcController<P> {
                 ];
                 self.ws.lin.z_input.iter_mut().for_each(|u| *u = guess);
             }
-            self.rollout(model);
+            self.rollout();
         }
 
         // 3. SQP. The QP is solved in w = z − o with o chosen so that the backend's warm start
@@ -905,11 +968,11 @@ impl<P: PathGeometry> MpcController<P> {
         for it in 0..iterations {
             if !(rti_ready && it == 0) {
                 let t = Instant::now();
-                self.linearise(model);
+                self.linearise();
                 timing.linearise += t.elapsed();
 
                 let t = Instant::now();
-                (sigma_ec, sigma_ec_max) = self.tighten(model);
+                (sigma_ec, sigma_ec_max) = self.tighten();
                 timing.propagate += t.elapsed();
             }
 
@@ -1029,13 +1092,14 @@ impl<P: PathGeometry> MpcController<P> {
         })
     }
 
-    /// Rolls the iterate's inputs out from $s_0$, $d_0$ through (31) and (18).
-    fn rollout(&mut self, model: &RobotModel) {
-        let w = model.weights();
+    /// Rolls the iterate's inputs out from $s_0$, $d_0$ through (31) and (18), stage $k$ with
+    /// its model's mean weights.
+    fn rollout(&mut self) {
         let dt = self.config.dt;
         let mut s = self.ws.lin.s0;
         let mut d = self.ws.lin.d0;
         for k in 0..self.config.horizon {
+            let w = self.ws.models[k].weights();
             let u = self.ws.lin.z_input[k];
             s = model_step(&s, &Input::new(u[0], u[1]), &w, dt);
             d += dt * u[2];
@@ -1045,19 +1109,21 @@ impl<P: PathGeometry> MpcController<P> {
         }
     }
 
-    /// Jacobians, path errors and references of every stage at the current iterate.
-    fn linearise(&mut self, model: &RobotModel) {
-        let w = model.weights();
+    /// Jacobians, path errors and references of every stage at the current iterate, stage $k$
+    /// with its model's mean weights and steady-state gains.
+    fn linearise(&mut self) {
         let dt = self.config.dt;
         let cfg = &self.config;
-        let k_v = steady_state_gain(model.v.w[0], model.v.w[1]);
-        let k_w = steady_state_gain(model.omega.w[0], model.omega.w[1]);
         self.ws.s_nom[0] = self.ws.lin.s0;
         for k in 0..cfg.horizon {
             let z = self.ws.lin.z_state[k];
             self.ws.s_nom[k + 1] = State::new(z[0], z[1], z[2], z[3], z[4]);
         }
         for k in 0..cfg.horizon {
+            let model = &self.ws.models[k];
+            let w = model.weights();
+            let k_v = steady_state_gain(model.v.w[0], model.v.w[1]);
+            let k_w = steady_state_gain(model.omega.w[0], model.omega.w[1]);
             let sk = self.ws.s_nom[k];
             let ub = self.ws.lin.z_input[k];
             let uk = Input::new(ub[0], ub[1]);
@@ -1088,7 +1154,7 @@ impl<P: PathGeometry> MpcController<P> {
     /// Propagates the covariance along the iterate and writes the tightened bounds into the
     /// stages; counts the relaxed input bounds in the workspace. Returns
     /// $(\sigma^c_1, \max_k \sigma^c_k)$.
-    fn tighten(&mut self, model: &RobotModel) -> (f64, f64) {
+    fn tighten(&mut self) -> (f64, f64) {
         let cfg = &self.config;
         let feedback = Feedback {
             k_v: cfg.tube.k_v,
@@ -1097,7 +1163,10 @@ impl<P: PathGeometry> MpcController<P> {
         let input = PropagationInput {
             mean: self.ws.lin.s0,
             cov: self.cov0,
-            model: *model,
+            model: self.ws.models[0],
+            // Per stage: one weight draw fully correlated along the horizon (see
+            // `crate::horizon_model`); a single model keeps the single-model propagation.
+            stage_models: self.ws.per_stage.then_some(&self.ws.models[..]),
             commands: &self.ws.cmds,
             feedback,
             dt: cfg.dt,
@@ -1197,6 +1266,29 @@ pub fn steady_state_gain(w0: f64, w1: f64) -> f64 {
     1.0
 }
 
+/// [`MpcError::Input`] unless the model(s) are valid: a single model, or exactly one model per
+/// stage, each valid.
+fn check_horizon_model(model: HorizonModel<'_>, horizon: usize) -> Result<(), MpcError> {
+    match model {
+        HorizonModel::Single(m) => check_model(m),
+        HorizonModel::PerStage(ms) => {
+            if ms.len() != horizon {
+                return Err(MpcError::Input(format!(
+                    "{} stage models for a horizon of {horizon} stages",
+                    ms.len()
+                )));
+            }
+            for (k, m) in ms.iter().enumerate() {
+                check_model(m).map_err(|e| match e {
+                    MpcError::Input(msg) => MpcError::Input(format!("stage {k}: {msg}")),
+                    other => other,
+                })?;
+            }
+            Ok(())
+        }
+    }
+}
+
 /// [`MpcError::Input`] unless both actuator models are valid.
 fn check_model(model: &RobotModel) -> Result<(), MpcError> {
     if !model.v.is_valid() {
@@ -1279,9 +1371,10 @@ mod tests {
             let t = k as f64 * 0.1;
             mpc.ws.lin.z_input[k] = [1.5 + 0.3 * t.sin(), 0.25 - 0.05 * t, 1.8 + 0.1 * t];
         }
-        mpc.rollout(&m);
-        mpc.linearise(&m);
-        mpc.tighten(&m);
+        mpc.ws.load(HorizonModel::Single(&m));
+        mpc.rollout();
+        mpc.linearise();
+        mpc.tighten();
         mpc.qp.update(&mpc.settings, &mpc.ws.lin);
         (mpc, m)
     }
@@ -1450,9 +1543,10 @@ mod tests {
         let (mut mpc, m) = linearised();
         let before = mpc.qp.problem().clone();
         mpc.ws.lin.z_input[3][1] = -0.7;
-        mpc.rollout(&m);
-        mpc.linearise(&m);
-        mpc.tighten(&m);
+        mpc.ws.load(HorizonModel::Single(&m));
+        mpc.rollout();
+        mpc.linearise();
+        mpc.tighten();
         mpc.qp.update(&mpc.settings, &mpc.ws.lin);
         let after = mpc.qp.problem();
         assert!(before.p.same_pattern(&after.p) && before.a.same_pattern(&after.a));
@@ -1494,9 +1588,10 @@ mod tests {
             mpc.ws.lin.d0 = 3.0;
             mpc.ws.lin.u_prev = u;
             mpc.ws.lin.z_input.iter_mut().for_each(|z| *z = u);
-            mpc.rollout(&m);
-            mpc.linearise(&m);
-            mpc.tighten(&m);
+            mpc.ws.load(HorizonModel::Single(&m));
+            mpc.rollout();
+            mpc.linearise();
+            mpc.tighten();
             mpc.qp.update(&mpc.settings, &mpc.ws.lin);
             let z = z_bar(&mpc);
             let sol = mpc.backend.solve(mpc.qp.problem()).unwrap();
@@ -1515,6 +1610,58 @@ mod tests {
                 "{backend}: objective {} vs {at_bar} at the linearisation point",
                 sol.objective
             );
+        }
+    }
+
+    /// Per-stage models change the linearisation only where they should: with the models of
+    /// stages `j..` replaced, stages `< j` keep their dynamics and references bit for bit and
+    /// their tightening to round-off, the later stages have their own dynamics and command
+    /// references, and the contouring tightening widens from where the changed turn-rate model
+    /// reaches the position.
+    #[test]
+    fn per_stage_models_change_only_their_stages() {
+        let (mut mpc, m) = linearised();
+        let n = mpc.config.horizon;
+        let before = mpc.ws.lin.stages.clone();
+        let states = mpc.ws.lin.z_state.clone();
+        let j = 17;
+        let mut icy = m;
+        icy.omega.w = first_order_weights(0.45, 0.3);
+        icy.omega.w_cov *= 4.0;
+        let mut stages = vec![m; n];
+        stages[j..].iter_mut().for_each(|s| *s = icy);
+        mpc.ws.load(HorizonModel::PerStage(&stages));
+        mpc.rollout();
+        mpc.linearise();
+        mpc.tighten();
+        let after = &mpc.ws.lin.stages;
+        for k in 0..n {
+            let (a, b) = (&before[k], &after[k]);
+            let same_dynamics = a.a == b.a && a.b == b.b && a.f == b.f;
+            let same_refs = a.omega_cmd_ref == b.omega_cmd_ref && a.heading_ref == b.heading_ref;
+            if k < j {
+                assert!(same_dynamics && same_refs, "stage {k} changed");
+                assert_eq!(mpc.ws.lin.z_state[k], states[k], "rolled-out state {k}");
+                // Tightening from Σ_{k+1}: to round-off, as the ξ coordinates of the per-stage
+                // propagation differ from the single model's w coordinates.
+                let d = (a.contour_tightening - b.contour_tightening).abs();
+                assert!(
+                    d <= 1e-12 * a.contour_tightening.abs().max(1e-9),
+                    "stage {k}: {d}"
+                );
+            } else {
+                assert!(!same_dynamics, "stage {k} kept the single model's dynamics");
+                assert!(b.omega_cmd_ref > 1.5 * a.omega_cmd_ref, "stage {k}");
+                // The turn-rate model of stage j acts on ω of s_{j+1}, the heading of s_{j+2}
+                // and the position from s_{j+2} on: stage k's contouring tightening (from
+                // Σ_{k+1}) widens from k = j + 2 on.
+                let (ta, tb) = (a.contour_tightening, b.contour_tightening);
+                if k >= j + 2 {
+                    assert!(tb > ta, "stage {k}: {tb} vs {ta}");
+                } else {
+                    assert!((tb - ta).abs() <= 1e-12 * ta, "stage {k}: {tb} vs {ta}");
+                }
+            }
         }
     }
 

@@ -33,6 +33,7 @@
 //! | input tightening relaxed | counted per step ([`ControlSummary::tightening_relaxed`]) and over the run ([`MpcStats::relaxed_steps`]), like the slack | the relaxation changes what (26) guarantees, so it must be visible |
 //! | real-time iteration | `rti = true`: [`MpcController::prepare`] linearises and propagates about the shifted plan before the measurement, [`MpcController::feedback`] fixes the measured state in the stage-0 dynamics and solves one QP | acados' RTI; `step` = prepare + feedback |
 //! | start of a run | [`MpcController::warm_up`] (optional, called by the driver before the first measurement) sets the solver up and makes the first plan | the first steps of a run were the tail of the step time |
+//! | model per stage | [`HorizonModel`]: one [`RobotModel`] for the horizon (`&RobotModel`, the common case) or one per stage (`&[RobotModel]`): stage $k$ is rolled out, linearised and propagated with its own weights, covariance and noise, the weights one draw fully correlated along the horizon ($\mathbf w_k = \bar{\mathbf w}\_k + L_k\boldsymbol\xi$) | the paper's (1) indexes the weights by time step; a long-term model per stage built from the vertices the stage visits (all stages equal: the single model's plans, tested) |
 //! | bad input | `input_faults = "error"` (default): a non-finite measurement or an invalid model is an error; `"fallback"`: the plan's prediction replaces a non-finite measurement for up to `max_predicted_steps` steps, the last valid model an invalid one, otherwise a stop at the rate limits ([`InputFaultPolicy`]) | a controller in the loop must not fail on one bad sample; the default keeps the caller in charge |
 //! | failure | first input of the last usable SQP iterate; if none, the shifted previous plan; if no plan, both commands towards zero at their rate limits; always clamped to the limits | never a non-finite or out-of-limit command |
 //!
@@ -71,6 +72,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod controller;
 pub mod error;
+pub mod horizon_model;
 pub mod path_ref;
 pub mod uncertainty;
 
@@ -80,4 +82,5 @@ pub use controller::{ControlOutput, ControlSummary, MpcController, MpcStats, Ste
 pub use error::MpcError;
 pub use fastslow_dynamics::RobotModel;
 pub use fastslow_dynamics::path::{PathGeometry, PathPoint, ProgressTracker};
+pub use horizon_model::HorizonModel;
 pub use path_ref::PathErrors;

@@ -74,7 +74,9 @@ impl QpBackend for Uncounted {
 fn control_step_does_not_allocate() {
     let course = Course::circle();
     let model = static_model();
-    for rti in [false, true] {
+    // Per-stage models too: the stage slice is borrowed and copied into the workspace.
+    let stages = vec![model; MpcConfig::default().horizon];
+    for (rti, per_stage) in [(false, false), (true, false), (false, true), (true, true)] {
         for propagator in ["ekf", "sigma-point"] {
             let cfg = MpcConfig {
                 rti,
@@ -88,8 +90,13 @@ fn control_step_does_not_allocate() {
             for k in 0..40 {
                 let s = plant.measure();
                 let before = allocations();
-                mpc.prepare(&model).unwrap();
-                let out = mpc.feedback(&s, &model).unwrap();
+                let out = if per_stage {
+                    mpc.prepare(&stages).unwrap();
+                    mpc.feedback(&s, &stages).unwrap()
+                } else {
+                    mpc.prepare(&model).unwrap();
+                    mpc.feedback(&s, &model).unwrap()
+                };
                 let n = allocations() - before;
                 assert!(out.status.is_usable());
                 if k >= 2 {
@@ -99,7 +106,7 @@ fn control_step_does_not_allocate() {
             }
             assert_eq!(
                 counted, 0,
-                "rti {rti}, {propagator}: the control step allocated {counted} times"
+                "rti {rti}, per-stage {per_stage}, {propagator}: the control step allocated {counted} times"
             );
         }
     }
