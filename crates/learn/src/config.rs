@@ -28,6 +28,8 @@
 //! | `upcoming_scale` | 1 | fraction of the horizon's vertices in the long-term fit's upcoming section ([`crate::variants`]) | [0, 10] |
 //! | `selection_threshold` | `"fit-prior"` | model an accepted run must beat on $\mathcal D_n^-$: `fit-prior` (the fast model for `fastslow`) or `static` ([`crate::SelectionThreshold`]) | `fit-prior`, `static` |
 //! | `past_run_weight` | 1 | factor on every accepted run's weight $l_i$ (trust of past runs against the live prior; 0: no long-term learning) | [0, 1000] |
+//! | `horizon_models` | `"whole"` | long-term model(s) handed to the MPC: `whole` (one model from the whole upcoming section) or `per-stage` (one per horizon stage, from the vertices that stage visits; [`crate::HorizonModels`]) | `whole`, `per-stage` |
+//! | `stage_window` | 1 | with `per-stage`: stage $k$'s section is $[v_k, \max(v_{k+1}, v_k + w))$, at least `stage_window` vertices from the stage's own | 1..=1000 |
 //!
 //! The defaults of the static prior are a nominal identification of the Grizzly on concrete
 //! (first-order lags with gain $K$ and time constant $\tau$, discretised exactly at
@@ -214,6 +216,17 @@ pub struct LearnerConfig {
     /// Factor on the accepted runs' weights ([`crate::variants`]).
     #[serde(default = "one")]
     pub past_run_weight: f64,
+    /// One long-term model for the whole horizon, or one per stage ([`crate::HorizonModels`],
+    /// [`crate::ActuatorLearner::stage_models`]).
+    #[serde(default)]
+    pub horizon_models: crate::HorizonModels,
+    /// Smallest number of vertices in a stage's section with `horizon_models = "per-stage"`.
+    #[serde(default = "one_vertex")]
+    pub stage_window: u32,
+}
+
+fn one_vertex() -> u32 {
+    1
 }
 
 fn default_gate_run() -> usize {
@@ -265,6 +278,8 @@ impl Default for LearnerConfig {
             upcoming_scale: 1.0,
             selection_threshold: crate::SelectionThreshold::FitPrior,
             past_run_weight: 1.0,
+            horizon_models: crate::HorizonModels::Whole,
+            stage_window: one_vertex(),
         }
     }
 }

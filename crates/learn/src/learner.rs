@@ -149,6 +149,17 @@ impl ModelQuery {
     }
 }
 
+/// Where each stage of the horizon is expected to be, for per-stage models
+/// ([`ActuatorLearner::stage_models`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StageQuery<'a> {
+    /// The query of the whole horizon (what [`ActuatorLearner::model`] gets).
+    pub whole: ModelQuery,
+    /// The vertex each stage $k = 0..N-1$ is expected to start at (e.g. from the previous plan's
+    /// progress), non-decreasing; its length is the horizon $N$.
+    pub stage_vertices: &'a [u32],
+}
+
 /// A one-actuator predictor for the multi-step evaluation: a linear-Gaussian model (the BLR
 /// learners) or a GP evaluated as a GP.
 #[derive(Debug, Clone, Copy)]
@@ -211,6 +222,25 @@ pub trait ActuatorLearner: Send {
     /// # Errors
     /// Numerical failures of the BLR core or the GP (not expected for accepted data).
     fn model(&mut self, query: &ModelQuery) -> Result<RobotModel, LearnError>;
+
+    /// The model(s) for the horizon of `query`, into `out` (cleared first): either one model for
+    /// every stage (`out.len() == 1`), or one per stage (`out.len()` = the number of
+    /// `stage_vertices`). By default one model, exactly [`ActuatorLearner::model`] of
+    /// `query.whole`; the long-term BLR learners with `horizon_models = "per-stage"` give one per
+    /// stage (see [`BlrLearner`]). No allocation once `out` has the capacity.
+    ///
+    /// # Errors
+    /// As [`ActuatorLearner::model`].
+    fn stage_models(
+        &mut self,
+        query: &StageQuery<'_>,
+        out: &mut Vec<RobotModel>,
+    ) -> Result<(), LearnError> {
+        let m = self.model(&query.whole)?;
+        out.clear();
+        out.push(m);
+        Ok(())
+    }
 
     /// The run is over: its data become past experience.
     fn finish_run(&mut self);
@@ -328,6 +358,16 @@ impl BlrKind {
 /// The model handed out per actuator: mean $\mathbf w_N$, weight covariance
 /// $(b_N/a_N)V_N$ (the Student-t scale of (13)), noise variance $b_N/a_N$ (see
 /// [`fastslow_blr::Nig::noise_var`] for why not $b_N/(a_N-1)$).
+///
+/// **Per-stage models** (`horizon_models = "per-stage"`, [`ActuatorLearner::stage_models`]):
+/// run selection runs once per step and actuator (it depends on the recent data only, not on the
+/// upcoming section); then each distinct stage section $[v_k, \max(v_{k+1}, v_k + w))$
+/// ([`crate::LongTermVariants::stage_sections`]) gets its own fit: the prior updated by
+/// $\sum_i l_i S_i^{\text{section}}$ of the accepted runs, in run order as the whole fit sums
+/// them. Consecutive stages with the same section share one fit, so the cost is one selection
+/// plus (distinct sections) × (accepted runs) O(1) window look-ups and 2×2 posteriors. Nothing is
+/// cached across steps: the prior of the fit (the fast model) and the selection change with
+/// every live sample.
 #[derive(Debug, Clone)]
 pub struct BlrLearner {
     kind: BlrKind,
@@ -351,6 +391,9 @@ pub struct BlrLearner {
     /// [`Nig::adapt_with_floor`]).
     prior_share: [f64; 2],
     variants: crate::LongTermVariants,
+    /// Per-stage scratch: the stage sections and one axis' models (kept for their capacity).
+    sections: Vec<(u32, u32)>,
+    stage_axis: Vec<ActuatorModel>,
 }
 
 /// The gate's state and counts of one actuator.
@@ -417,6 +460,8 @@ impl BlrLearner {
             prior_floor: cfg.prior_floor,
             prior_share: [1.0; 2],
             variants: crate::LongTermVariants::of(cfg),
+            sections: Vec::new(),
+            stage_axis: Vec::new(),
         })
     }
 
@@ -554,6 +599,49 @@ impl BlrLearner {
     }
 }
 
+impl BlrLearner {
+    /// The per-stage models of one actuator into `self.stage_axis` (see the type's docs);
+    /// `self.sections` holds the stage sections.
+    fn stage_posteriors(&mut self, query: &ModelQuery, axis: Axis) -> Result<(), LearnError> {
+        let i = axis.index();
+        // Selection (and the whole-section fit, unused here) fills this axis' verdicts.
+        self.posterior(query, axis)?;
+        let base = self.fast[i];
+        let sel = match axis {
+            Axis::V => &self.selection.v,
+            Axis::Omega => &self.selection.omega,
+        };
+        self.stage_axis.clear();
+        let n = self.sections.len();
+        let mut k = 0;
+        while k < n {
+            let (v0, v1) = self.sections[k];
+            let mut end = k + 1;
+            while end < n && self.sections[end] == (v0, v1) {
+                end += 1;
+            }
+            let mut stats = fastslow_blr::SuffStats::zero();
+            for r in sel.accepted() {
+                stats += self.stores[i]
+                    .section(r.run, Section::Vertices(v0, v1))
+                    .scaled(r.weight);
+            }
+            let stats = self.variants.weigh(stats);
+            let post = if stats.sum_w > 0.0 {
+                base.posterior(&stats)?
+            } else {
+                base
+            };
+            let m = to_model(&post);
+            for _ in k..end {
+                self.stage_axis.push(m);
+            }
+            k = end;
+        }
+        Ok(())
+    }
+}
+
 /// The actuators (by index) whose part of `s` holds a NaN or infinity.
 fn non_finite(s: &ActuatorSample) -> [bool; 2] {
     let bad = |a: Option<(Vector2<f64>, f64)>| {
@@ -610,6 +698,33 @@ impl ActuatorLearner for BlrLearner {
             v: to_model(&v),
             omega: to_model(&omega),
         })
+    }
+
+    fn stage_models(
+        &mut self,
+        query: &StageQuery<'_>,
+        out: &mut Vec<RobotModel>,
+    ) -> Result<(), LearnError> {
+        let per_stage = self.variants.horizon_models == crate::HorizonModels::PerStage
+            && self.kind.longterm()
+            && query.whole.vertex.is_some()
+            && !query.stage_vertices.is_empty();
+        if !per_stage {
+            let m = self.model(&query.whole)?;
+            out.clear();
+            out.push(m);
+            return Ok(());
+        }
+        self.variants
+            .stage_sections(query.stage_vertices, &mut self.sections);
+        out.clear();
+        self.stage_posteriors(&query.whole, Axis::V)?;
+        out.extend(self.stage_axis.iter().map(|&v| RobotModel { v, omega: v }));
+        self.stage_posteriors(&query.whole, Axis::Omega)?;
+        for (m, &w) in out.iter_mut().zip(&self.stage_axis) {
+            m.omega = w;
+        }
+        Ok(())
     }
 
     fn finish_run(&mut self) {

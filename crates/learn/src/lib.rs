@@ -23,7 +23,8 @@
 //! - **Binomial test**: $p$ is the local model's own Student-t probability beyond ±2 standard
 //!   deviations; reject when $P(K \ge k) < \alpha = 0.05$.
 //! - **Upcoming section** = vertices `vertex ..= vertex + upcoming` of [`ModelQuery`]; without
-//!   vertices, whole runs.
+//!   vertices, whole runs. Option `horizon_models = "per-stage"`: one model per horizon stage
+//!   from the vertices that stage visits ([`StageQuery`], [`ActuatorLearner::stage_models`]).
 //! - **GP**: nominal linear mean plus an SE-ARD GP with fixed hyperparameters
 //!   ([`GpHyper`]), previous run only, at most 300 points; linearised for the controller.
 //!   Options (defaults are the paper's): ML-II hyperparameters ([`GpFit`]) and a zero or
@@ -62,7 +63,7 @@ pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
 pub use gp::{Gp, GpFitCounts, GpLearner};
 pub use learner::{
     ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, ExperienceExport, GateStats,
-    LEARNER_NAMES, ModelQuery, Predictor, learner_by_name,
+    LEARNER_NAMES, ModelQuery, Predictor, StageQuery, learner_by_name,
 };
 pub use selection::{AxisSelection, DofCache, RunIndex, RunVerdict, Selection, Verdict, WeakPrior};
 pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
@@ -70,4 +71,4 @@ pub use store::{
     EXPERIENCE_SCHEMA_VERSION, ExperienceStore, LivePoint, RunExport, STATS_FIELDS, Section,
     StoreExport,
 };
-pub use variants::{LongTermVariants, SelectionThreshold};
+pub use variants::{HorizonModels, LongTermVariants, SelectionThreshold};
