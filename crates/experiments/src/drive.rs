@@ -6,7 +6,9 @@
 //! 2. give the learner the previous transition (command applied at $k-1$, measured $v$, $\omega$
 //!    at $k-1$ and $k$) — a learner never sees the future;
 //! 3. ask the learner for the model of the upcoming section: from the current vertex, as many
-//!    vertices as the horizon covers at the desired speed;
+//!    vertices as the horizon covers at the desired speed (with `learner.horizon_models =
+//!    "per-stage"`, one model per stage from the vertex each stage is expected at: where the
+//!    previous plan put it);
 //! 4. solve the MPC with that model and apply its command to the plant.
 //!
 //! One learner persists over the unit's runs (`start_run` / `finish_run` around each), so the
@@ -17,8 +19,8 @@
 use std::time::Instant;
 
 use fastslow_dynamics::{DT, RobotModel};
-use fastslow_learn::{ActuatorSample, ModelQuery, learner_by_name};
-use fastslow_mpc::MpcController;
+use fastslow_learn::{ActuatorSample, HorizonModels, ModelQuery, StageQuery, learner_by_name};
+use fastslow_mpc::{HorizonModel, MpcController};
 use fastslow_sim::{Configuration, Course, Disturbance, Plant, PlantConfig};
 
 use crate::closed_loop::{ClosedLoopRun, ClosedLoopUnit};
@@ -49,6 +51,40 @@ fn predicted_ec(
     let guess = mpc.plan_progress().first().copied().unwrap_or(out.progress);
     let d = path.project(&p, guess);
     path.lag_contouring(&p, d).e_c
+}
+
+/// The vertex each horizon stage is expected to start at, into `out`: stage 0 at the robot's
+/// `vertex`, stage $k \ge 1$ where the previous plan put it (its $d_{k+1}$ is this step's
+/// $d_k$), never behind the stage before; without a moving plan, the `upcoming` vertices spread
+/// evenly over the stages (the desired speed).
+fn stage_vertices(
+    path: &fastslow_dynamics::Path,
+    mpc: &MpcController,
+    vertex: u32,
+    upcoming: u32,
+    out: &mut Vec<u32>,
+) {
+    let n = mpc.config().horizon;
+    let plan = mpc.plan_progress();
+    let moving = plan.len() == n && n > 1 && plan[n - 1] > plan[0];
+    out.clear();
+    out.push(vertex);
+    for k in 1..n {
+        let guess = if moving {
+            path.vertex_at(plan[k]) as u32
+        } else {
+            vertex + (k as u64 * u64::from(upcoming) / n as u64) as u32
+        };
+        out.push(guess.max(out[k - 1]));
+    }
+}
+
+/// One model for every stage, or one per stage.
+fn horizon(models: &[RobotModel]) -> HorizonModel<'_> {
+    match models {
+        [m] => HorizonModel::Single(m),
+        ms => HorizonModel::PerStage(ms),
+    }
 }
 
 /// Runs one unit (a learner's run sequence with one propagator and backend) in closed loop.
@@ -118,6 +154,8 @@ pub fn run_closed_loop_unit_traced(
     // Vertices the horizon covers at the desired speed (the upcoming section of Sec. IV-B).
     let spacing = course.path().mean_spacing();
     let upcoming = ((setting.desired_speed * mpc_cfg.horizon as f64 * DT) / spacing).ceil() as u32;
+    let per_stage = cfg.horizon_models == HorizonModels::PerStage;
+    let mut stages: Vec<u32> = Vec::with_capacity(mpc_cfg.horizon);
     let max_steps = match scenario.kind {
         Kind::Timing => scenario.timing_steps as usize,
         _ => (MAX_RUN_TIME / DT) as usize,
@@ -147,7 +185,8 @@ pub fn run_closed_loop_unit_traced(
                 .map_err(|e| failed("controller warm-up", e))?;
         }
         learner.start_run();
-        let mut last_model = static_model;
+        // The model(s) of the last step: one, or one per stage.
+        let mut models = vec![static_model];
         let mut rec = ClosedLoopRun {
             run,
             config: config.clone(),
@@ -162,7 +201,7 @@ pub fn run_closed_loop_unit_traced(
             // Real-time iteration: the preparation phase runs before the measurement arrives and
             // is not part of the timed feedback step.
             if mpc_cfg.rti {
-                mpc.prepare(&last_model)
+                mpc.prepare(horizon(&models))
                     .map_err(|e| failed("controller preparation", e))?;
             }
             let t0 = Instant::now();
@@ -183,19 +222,32 @@ pub fn run_closed_loop_unit_traced(
                     learner_fallbacks += 1;
                 }
             }
-            let model: RobotModel = match learner.model(&ModelQuery {
+            let whole = ModelQuery {
                 vertex: Some(vertex),
                 upcoming,
-            }) {
-                Ok(model) if model.v.is_valid() && model.omega.is_valid() => model,
-                _ => {
-                    learner_fallbacks += 1;
-                    static_model
-                }
             };
-            last_model = model;
+            let asked = if per_stage {
+                stage_vertices(course.path(), &mpc, vertex, upcoming, &mut stages);
+                let q = StageQuery {
+                    whole,
+                    stage_vertices: &stages,
+                };
+                learner.stage_models(&q, &mut models)
+            } else {
+                learner.model(&whole).map(|model| {
+                    models.clear();
+                    models.push(model);
+                })
+            };
+            if asked.is_err() || !models.iter().all(|m| m.v.is_valid() && m.omega.is_valid()) {
+                learner_fallbacks += 1;
+                models.clear();
+                models.push(static_model);
+            }
+            // Stage 0's model (the only one unless per stage) for the trace.
+            let model = models[0];
             let out = mpc
-                .feedback(&m, &model)
+                .feedback(&m, horizon(&models))
                 .map_err(|e| failed("controller step", e))?;
             let step_time = t0.elapsed().as_secs_f64();
             plant

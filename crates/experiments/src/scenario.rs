@@ -108,19 +108,21 @@ pub const ABLATION_NAMES: [&str; 7] = [
 /// Names of the shipped science scenarios of issue #10 (`crates/experiments/scenarios/science/`):
 /// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`, see
 /// [`crate::safety`]) and
-/// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`). Run by name or
+/// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`), per-stage
+/// long-term models on Fig. 5 (`per-stage`). Run by name or
 /// all together by `fastslow reproduce science`; not part of `all`.
-pub const SCIENCE_NAMES: [&str; 6] = [
+pub const SCIENCE_NAMES: [&str; 7] = [
     "safety",
     "safety-localisation",
     "safety-input",
     "patches",
     "moving-patch",
     "payload-drop",
+    "per-stage",
 ];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 18] = [
+const BUILTIN_FILES: [(&str, &str); 19] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -152,6 +154,10 @@ const BUILTIN_FILES: [(&str, &str); 18] = [
         include_str!("../scenarios/ablation/prior-floor.toml"),
     ),
     ("safety", include_str!("../scenarios/science/safety.toml")),
+    (
+        "per-stage",
+        include_str!("../scenarios/science/per-stage.toml"),
+    ),
     (
         "safety-localisation",
         include_str!("../scenarios/science/safety-localisation.toml"),
