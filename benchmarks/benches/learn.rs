@@ -37,7 +37,8 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fastslow_blr::{Nig, SuffStats};
 use fastslow_learn::{
-    ActuatorLearner, ActuatorSample, BlrKind, BlrLearner, Gp, GpHyper, LearnerConfig, ModelQuery,
+    ActuatorLearner, ActuatorSample, BlrKind, BlrLearner, Gp, GpHyper, HorizonModels,
+    LearnerConfig, ModelQuery, StageQuery,
 };
 use nalgebra::{Matrix2, Vector2};
 use std::hint::black_box;
@@ -88,7 +89,11 @@ fn run_samples(run: u64, rng: &mut Lcg) -> Vec<ActuatorSample> {
 }
 
 fn learner_with_runs(kind: BlrKind, n_runs: u64) -> BlrLearner {
-    let mut l = BlrLearner::new(kind, &LearnerConfig::default()).unwrap();
+    learner_with_runs_cfg(kind, n_runs, &LearnerConfig::default())
+}
+
+fn learner_with_runs_cfg(kind: BlrKind, n_runs: u64, cfg: &LearnerConfig) -> BlrLearner {
+    let mut l = BlrLearner::new(kind, cfg).unwrap();
     let mut rng = Lcg(7);
     for run in 0..n_runs {
         l.start_run();
@@ -155,6 +160,72 @@ fn bench_longterm(c: &mut Criterion) {
     g.finish();
 }
 
+/// Per-stage long-term models (`horizon_models = "per-stage"`) against the one whole-horizon
+/// model, as the closed loop calls them: observe the newest sample, then the model(s) for a
+/// 30-stage horizon over the 8 vertices ahead (`stage_models`; stage k at vertex
+/// v + ⌊8k/30⌋). `whole` is the same call with the default option (one model).
+///
+/// Measured 2026-12-18 (criterion point estimates [95 % CI], load average 12-13 on the 2 cores,
+/// release build run directly with `--measurement-time 2`/`3`):
+///
+/// | past runs | `whole` | `per_stage_w1` | `per_stage_w6` |
+/// |---|---|---|---|
+/// | 100 | 40.8 µs [39.5, 42.2] | 79.5 µs [77.7, 81.2] | 79.0 µs [73.1, 84.5] |
+/// | 1,000 | 649 µs [533, 812] | 646 µs [636, 657] | 883 µs [877, 888] |
+///
+/// One selection per step either way; per stage adds (distinct sections) × (accepted runs)
+/// window look-ups and 2×2 posteriors: about 2× at 100 runs, up to 1.4× at 1,000.
+fn bench_stage_models(c: &mut Criterion) {
+    let mut g = c.benchmark_group("learn_stage_models");
+    for n in [100u64, 1_000] {
+        if n >= 1_000 {
+            g.sample_size(10).measurement_time(Duration::from_secs(3));
+        }
+        for (name, horizon_models, stage_window) in [
+            ("whole", HorizonModels::Whole, 1),
+            ("per_stage_w1", HorizonModels::PerStage, 1),
+            ("per_stage_w6", HorizonModels::PerStage, 6),
+        ] {
+            let cfg = LearnerConfig {
+                horizon_models,
+                stage_window,
+                ..LearnerConfig::default()
+            };
+            let mut l = learner_with_runs_cfg(BlrKind::FastSlow, n, &cfg);
+            let live = run_samples(0, &mut Lcg(99));
+            let mut k = 0usize;
+            let mut stages = vec![0u32; 30];
+            let mut out = Vec::with_capacity(30);
+            l.start_run();
+            g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+                b.iter(|| {
+                    if k == live.len() {
+                        l.start_run();
+                        k = 0;
+                    }
+                    let s = &live[k];
+                    l.observe(s).unwrap();
+                    k += 1;
+                    let v = s.vertex.unwrap_or(0);
+                    for (j, st) in stages.iter_mut().enumerate() {
+                        *st = v + (8 * j / 30) as u32;
+                    }
+                    let q = StageQuery {
+                        whole: ModelQuery {
+                            vertex: s.vertex,
+                            upcoming: 8,
+                        },
+                        stage_vertices: &stages,
+                    };
+                    l.stage_models(black_box(&q), &mut out).unwrap();
+                    black_box(out.len())
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
 fn gp_data(n: usize) -> Vec<(Vector2<f64>, f64)> {
     let mut rng = Lcg(11);
     (0..n)
@@ -196,5 +267,5 @@ fn bench_gp_vs_blr(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_longterm, bench_gp_vs_blr);
+criterion_group!(benches, bench_longterm, bench_stage_models, bench_gp_vs_blr);
 criterion_main!(benches);

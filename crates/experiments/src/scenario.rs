@@ -109,9 +109,9 @@ pub const ABLATION_NAMES: [&str; 7] = [
 /// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`, see
 /// [`crate::safety`]) and
 /// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`), per-stage
-/// long-term models on Fig. 5 (`per-stage`). Run by name or
+/// long-term models on Fig. 5 and the patches (`per-stage`, `per-stage-patches`). Run by name or
 /// all together by `fastslow reproduce science`; not part of `all`.
-pub const SCIENCE_NAMES: [&str; 7] = [
+pub const SCIENCE_NAMES: [&str; 8] = [
     "safety",
     "safety-localisation",
     "safety-input",
@@ -119,10 +119,11 @@ pub const SCIENCE_NAMES: [&str; 7] = [
     "moving-patch",
     "payload-drop",
     "per-stage",
+    "per-stage-patches",
 ];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 19] = [
+const BUILTIN_FILES: [(&str, &str); 20] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -157,6 +158,10 @@ const BUILTIN_FILES: [(&str, &str); 19] = [
     (
         "per-stage",
         include_str!("../scenarios/science/per-stage.toml"),
+    ),
+    (
+        "per-stage-patches",
+        include_str!("../scenarios/science/per-stage-patches.toml"),
     ),
     (
         "safety-localisation",
