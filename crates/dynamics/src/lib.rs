@@ -22,6 +22,6 @@ pub use model::{
     first_order_weights, jacobian_input, jacobian_state, jacobian_weights, step,
 };
 pub use path::{
-    DEFAULT_VERTEX_SPACING, LagContouring, Path, PathGeometry, PathPoint, ProgressTracker,
-    VertexTracker, lag_contouring, lag_contouring_at, wrap_angle,
+    DEFAULT_VERTEX_SPACING, LagContouring, MAX_VERTICES, Path, PathGeometry, PathPoint,
+    ProgressTracker, VertexTracker, lag_contouring, lag_contouring_at, wrap_angle,
 };

@@ -226,6 +226,10 @@ fn validate_points(pts: &[Vector2<f64>], min: usize) -> Result<(), DynamicsError
     Ok(())
 }
 
+/// Most vertices a path resampled by [`Path::from_curve`] may have (10 million: 1000 km at
+/// 0.1 m); a spacing that would give more is an error, not an allocation failure.
+pub const MAX_VERTICES: usize = 10_000_000;
+
 fn check_spacing(spacing: f64) -> Result<(), DynamicsError> {
     if spacing.is_finite() && spacing > 0.0 {
         Ok(())
@@ -388,7 +392,16 @@ impl Path {
         if length < DUPLICATE_DISTANCE {
             return Err(DynamicsError::TooFewVertices { got: 1, min: 2 });
         }
-        let segments = ((length / spacing).round() as usize).max(1);
+        let segments = (length / spacing).round();
+        if segments > MAX_VERTICES as f64 {
+            // The vertex list is sized by it: refuse before allocating.
+            return Err(DynamicsError::InvalidParameter {
+                name: "spacing",
+                value: spacing,
+                reason: "the path would have more than MAX_VERTICES (10 million) vertices",
+            });
+        }
+        let segments = (segments as usize).max(1);
         let mut vertices = Vec::with_capacity(segments + 1);
         let mut k = 0;
         for j in 0..=segments {

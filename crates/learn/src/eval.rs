@@ -294,7 +294,12 @@ pub fn evaluate_with(
     let h = horizon_steps;
     let name = learner.name().to_string();
     let mut results = Vec::new();
-    let (mut mean, mut var) = (Vec::with_capacity(h), Vec::with_capacity(h));
+    // No window is longer than the longest block: never reserve more (h comes from the caller).
+    let longest = blocks.iter().map(Block::len).max().unwrap_or(0);
+    let (mut mean, mut var) = (
+        Vec::with_capacity(h.min(longest)),
+        Vec::with_capacity(h.min(longest)),
+    );
     let mut i = 0;
     while i < blocks.len() {
         let run = blocks[i].run;
@@ -323,7 +328,8 @@ pub fn evaluate_with(
                     );
                     learner.observe(&s)?;
                 }
-                if k + h >= n
+                // `saturating_add`: `h` comes from the caller and may be near usize::MAX.
+                if k.saturating_add(h) >= n
                     || out[k..=k + h].iter().any(|x| x.is_nan())
                     || cmd[k..k + h].iter().any(|x| x.is_nan())
                 {

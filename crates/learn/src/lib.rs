@@ -67,7 +67,7 @@ pub use learner::{
 pub use selection::{AxisSelection, DofCache, RunIndex, RunVerdict, Selection, Verdict, WeakPrior};
 pub use special::{binomial_upper_tail, student_t_two_sided_tail, tail_beyond_k_sigma};
 pub use store::{
-    EXPERIENCE_SCHEMA_VERSION, ExperienceStore, LivePoint, RunExport, STATS_FIELDS, Section,
-    StoreExport,
+    EXPERIENCE_SCHEMA_VERSION, ExperienceStore, LivePoint, MAX_RUN_SPAN, RunExport, STATS_FIELDS,
+    Section, StoreExport,
 };
 pub use variants::{LongTermVariants, SelectionThreshold};

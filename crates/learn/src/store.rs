@@ -19,6 +19,10 @@
 use fastslow_blr::SuffStats;
 use nalgebra::Vector2;
 
+/// Most vertices one run may span in a store (about a million: 260 km at 0.25 m, 64 MiB of
+/// statistics per actuator); a sample further away is refused ([`ExperienceStore::push`]).
+pub const MAX_RUN_SPAN: u32 = 1 << 20;
+
 /// One live data point of one actuator: regressor, rate target, path vertex.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LivePoint {
@@ -164,11 +168,31 @@ impl ExperienceStore {
     /// Records one live point.
     ///
     /// # Errors
-    /// A non-finite regressor or target ([`crate::LearnError::NonFinite`]); nothing is recorded.
+    /// A non-finite regressor or target ([`crate::LearnError::NonFinite`]), a vertex that would
+    /// make the run span more than [`MAX_RUN_SPAN`] vertices
+    /// ([`crate::LearnError::InvalidArgument`]); nothing is recorded.
     pub fn push(&mut self, p: LivePoint) -> Result<(), crate::LearnError> {
         SuffStats::<2>::check_point(&p.x, p.y, 1.0).map_err(|_| crate::LearnError::NonFinite {
             what: "live sample",
         })?;
+        // The per-vertex statistics are sized by the run's vertex span (vertices come from a
+        // log): bound it before growing them.
+        if let Some(v) = p.vertex
+            && !self.live.per_vertex.is_empty()
+        {
+            let lo = u64::from(v.min(self.live.offset));
+            let hi = (u64::from(self.live.offset) + self.live.per_vertex.len() as u64 - 1)
+                .max(u64::from(v));
+            if hi - lo + 1 > u64::from(MAX_RUN_SPAN) {
+                return Err(crate::LearnError::InvalidArgument {
+                    name: "vertex",
+                    reason: format!(
+                        "vertex {v} would make the run span {} vertices (at most {MAX_RUN_SPAN})",
+                        hi - lo + 1
+                    ),
+                });
+            }
+        }
         let live = &mut self.live;
         live.total.add_point_unchecked(&p.x, p.y, 1.0);
         if let Some(v) = p.vertex {

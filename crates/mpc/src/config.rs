@@ -213,6 +213,13 @@ pub enum InputFaultPolicy {
     Fallback,
 }
 
+/// Longest horizon [`MpcConfig::check`] accepts (steps; 1000 s at 10 Hz): the controller's
+/// buffers are sized by it.
+pub const MAX_HORIZON: usize = 10_000;
+
+/// Most SQP iterations per step [`MpcConfig::check`] accepts.
+pub const MAX_SQP_ITERATIONS: usize = 1_000;
+
 /// Everything the controller needs besides the path.
 ///
 /// | field | default | meaning |
@@ -365,6 +372,19 @@ impl MpcConfig {
         let bad = |what: String| Err(MpcError::Config(what));
         if self.horizon == 0 {
             return bad("horizon must be at least 1".into());
+        }
+        // Buffers are sized by the horizon and the SQP iterations: bound them before allocating.
+        if self.horizon > MAX_HORIZON {
+            return bad(format!(
+                "horizon must be at most {MAX_HORIZON} steps, got {}",
+                self.horizon
+            ));
+        }
+        if self.sqp_iterations > MAX_SQP_ITERATIONS {
+            return bad(format!(
+                "sqp_iterations must be at most {MAX_SQP_ITERATIONS}, got {}",
+                self.sqp_iterations
+            ));
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad(format!("dt must be positive, got {}", self.dt));

@@ -75,7 +75,9 @@ pub mod path_ref;
 pub mod uncertainty;
 
 pub use closed_loop::{ClosedLoopPlant, ClosedLoopRun, LoopContext, StepRecord, run_closed_loop};
-pub use config::{InputFaultPolicy, Limits, MpcConfig, MpcWeights, TubeGains};
+pub use config::{
+    InputFaultPolicy, Limits, MAX_HORIZON, MAX_SQP_ITERATIONS, MpcConfig, MpcWeights, TubeGains,
+};
 pub use controller::{ControlOutput, ControlSummary, MpcController, MpcStats, StepTiming};
 pub use error::MpcError;
 pub use fastslow_dynamics::RobotModel;
