@@ -4,9 +4,13 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
+use fastslow_experiments::experience::{Memory, settings_fingerprint};
 use fastslow_experiments::plot::{ConfigSpan, Fig4Data, Fig4Series, RunQuartiles, fig4_prediction};
 use fastslow_io::{Log, ReadOptions, Table};
-use fastslow_learn::{Axis, Block, LEARNER_NAMES, LearnerConfig, RunMetrics, evaluate_sequence};
+use fastslow_learn::{
+    Axis, Block, LEARNER_NAMES, LearnerConfig, RunMetrics, evaluate_sequence, evaluate_with,
+    learner_by_name,
+};
 use rayon::prelude::*;
 
 use fastslow_experiments::aggregate::median;
@@ -38,6 +42,60 @@ pub struct EvalArgs {
     /// Worker threads (learners run in parallel).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
+    /// Persistent experience (learners static, fast, longterm, fastslow): each learner keeps
+    /// its memory in DIR/eval-<learner>-<axis>/, starts from it (the log's runs follow the runs
+    /// it holds, as if the logs of several invocations were one sequence) and saves it after
+    /// every run. A memory of other settings (learner configuration, axis, sample period), or a
+    /// corrupt or incompatible one, is an error before anything runs.
+    #[arg(long, value_name = "DIR")]
+    experience: Option<PathBuf>,
+}
+
+/// What an eval memory's settings are: it is used only under the same.
+#[derive(serde::Serialize)]
+struct EvalMemorySettings<'a> {
+    command: &'static str,
+    learner: &'a str,
+    axis: &'a str,
+    sample_period_s: f64,
+    config: &'a LearnerConfig,
+}
+
+/// Evaluates `learner_name` over `blocks` starting from `memory`, saving it after each run.
+fn evaluate_remembering(
+    memory: &mut Memory,
+    blocks: &[Block],
+    learner_name: &str,
+    cfg: &LearnerConfig,
+    axis: Axis,
+    steps: usize,
+    dt: f64,
+) -> Result<Vec<RunMetrics>> {
+    let mut learner = learner_by_name(learner_name, cfg)?;
+    memory.restore(learner.as_mut())?;
+    let mut out = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    let mut i = 0;
+    while i < blocks.len() {
+        let run = blocks[i].run;
+        if !seen.insert(run) {
+            bail!("run {run}: its blocks are not contiguous in the log");
+        }
+        let j = i + blocks[i..].iter().take_while(|b| b.run == run).count();
+        // One run per call: `evaluate_with` starts and finishes each run it meets, so this is
+        // the call over all blocks, with a save after each run.
+        out.extend(evaluate_with(
+            &blocks[i..j],
+            learner.as_mut(),
+            axis,
+            steps,
+            dt,
+        )?);
+        let next = memory.runs() + 1;
+        memory.save(learner.as_ref(), next, &format!("run {run}"))?;
+        i = j;
+    }
+    Ok(out)
 }
 
 /// The logs as one sequence of learner blocks, the per-run labels (value when constant over the
@@ -231,16 +289,47 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     }
     let steps = steps_f as usize;
     let cfg = LearnerConfig::default();
+    // Every memory is opened (and checked) before any learner runs.
+    let memories: Vec<Option<Memory>> = match &args.experience {
+        None => args.learners.iter().map(|_| None).collect(),
+        Some(dir) => {
+            fastslow_io::ensure_writable_dir(dir)
+                .with_context(|| format!("--experience {}", dir.display()))?;
+            args.learners
+                .iter()
+                .map(|l| {
+                    let id = format!("eval-{l}-{}", args.axis);
+                    let fingerprint = settings_fingerprint(&EvalMemorySettings {
+                        command: "eval",
+                        learner: l,
+                        axis: &args.axis,
+                        sample_period_s: seq.dt,
+                        config: &cfg,
+                    });
+                    Memory::open_in(dir.join(&id), &id, l, &fingerprint, None)
+                        .map(Some)
+                        .context("--experience")
+                })
+                .collect::<Result<_>>()?
+        }
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs)
         .build()?;
     let results: Vec<(String, Vec<RunMetrics>)> = pool.install(|| {
         args.learners
             .par_iter()
-            .map(|l| {
-                evaluate_sequence(&seq.blocks, l, &cfg, axis, steps, seq.dt)
-                    .map(|m| (l.clone(), m))
-                    .with_context(|| format!("learner {l}"))
+            .zip(memories.into_par_iter())
+            .map(|(l, memory)| {
+                match memory {
+                    None => evaluate_sequence(&seq.blocks, l, &cfg, axis, steps, seq.dt)
+                        .map_err(anyhow::Error::from),
+                    Some(mut m) => {
+                        evaluate_remembering(&mut m, &seq.blocks, l, &cfg, axis, steps, seq.dt)
+                    }
+                }
+                .map(|m| (l.clone(), m))
+                .with_context(|| format!("learner {l}"))
             })
             .collect::<Result<Vec<_>>>()
     })?;

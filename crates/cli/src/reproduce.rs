@@ -7,9 +7,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use fastslow_experiments::closed_loop::ClosedLoopUnit;
+use fastslow_experiments::experience::Memory;
 use fastslow_experiments::report::{Finished, report, run_experiment, top_summary};
 use fastslow_experiments::scenario::{
-    ABLATION_NAMES, BUILTIN_NAMES, Kind, Overrides, SCIENCE_NAMES,
+    ABLATION_NAMES, BUILTIN_NAMES, ExperienceOverride, Kind, Overrides, RELIABILITY_NAMES,
+    SCIENCE_NAMES,
 };
 use fastslow_experiments::{Manifest, Scenario, Shard, output};
 
@@ -19,7 +21,8 @@ pub struct ReproduceArgs {
     /// Experiment: fig4, fig5, fig6, fig7, timing, all (the paper's), or ablations (the shipped
     /// ablation sweeps; not part of all), or one ablation scenario by name, or science (issue
     /// #10's safety and memory scenarios: safety, safety-localisation, safety-input, patches,
-    /// moving-patch, payload-drop; not part of all) or one of them by name.
+    /// moving-patch, payload-drop; not part of all) or one of them by name, or faults (issue
+    /// #11's fault injection: one setting per fault kind, a table per fault; not part of all).
     #[arg(default_value = "all")]
     experiment: String,
     #[command(flatten)]
@@ -37,6 +40,17 @@ pub struct RunArgs {
     /// Propagator(s) instead of the scenario's: ekf, ekf-no-cross, sigma-point, monte-carlo.
     #[arg(long, value_delimiter = ',')]
     propagator: Option<Vec<String>>,
+    /// Persistent experience (closed-loop and timing scenarios): each unit keeps its memory in
+    /// DIR/<unit-id>/, loads it before its first run, drives the runs of the sequence after
+    /// those it holds (same seeds and configurations as an uninterrupted sequence) and saves it
+    /// after every run, so a crash loses at most the run in progress. A memory made under other
+    /// settings, or a corrupt or incompatible one, is an error before anything runs.
+    #[arg(long, value_name = "DIR")]
+    experience: Option<PathBuf>,
+    /// With --experience: drive the sequence only up to run K (continue later with a higher K
+    /// or without it).
+    #[arg(long, value_name = "K", requires = "experience")]
+    until_run: Option<u32>,
     #[command(flatten)]
     common: CommonArgs,
 }
@@ -99,6 +113,7 @@ impl CommonArgs {
             backends: self.backend.clone(),
             seed: self.seed,
             quick: self.quick,
+            experience: None,
         }
     }
 
@@ -200,15 +215,17 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<()> {
         "science" => SCIENCE_NAMES.to_vec(),
         n if BUILTIN_NAMES.contains(&n)
             || ABLATION_NAMES.contains(&n)
-            || SCIENCE_NAMES.contains(&n) =>
+            || SCIENCE_NAMES.contains(&n)
+            || RELIABILITY_NAMES.contains(&n) =>
         {
             vec![n]
         }
         n => bail!(
-            "unknown experiment '{n}' (expected one of {}, all, ablations, science, or one of {}, {})",
+            "unknown experiment '{n}' (expected one of {}, all, ablations, science, or one of {}, {}, {})",
             BUILTIN_NAMES.join(", "),
             ABLATION_NAMES.join(", "),
-            SCIENCE_NAMES.join(", ")
+            SCIENCE_NAMES.join(", "),
+            RELIABILITY_NAMES.join(", ")
         ),
     };
     let start = Instant::now();
@@ -243,7 +260,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
         ..args.common.overrides()
     };
     let planned = Instant::now();
-    let scenario = Scenario::load(&args.scenario)?.with_overrides(&overrides)?;
+    let base = Scenario::load(&args.scenario)?;
+    let mut scenario = base.with_overrides(&overrides)?;
+    if let Some(dir) = &args.experience {
+        let shard = Shard::parse(&args.common.shard).context("--shard")?;
+        let experience = plan_experience(&scenario, shard, dir, args.until_run)?;
+        scenario = base.with_overrides(&Overrides {
+            experience: Some(experience),
+            ..overrides
+        })?;
+    }
     eprintln!(
         "planned {} units in {:.2} s",
         scenario.units().len(),
@@ -266,6 +292,54 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let summary = std::fs::read_to_string(f.dir.join("summary.md")).unwrap_or_default();
     println!("{summary}");
     check_flagged(&finished)
+}
+
+/// Opens every unit's memory before anything runs (a corrupt, incompatible or foreign memory is
+/// an error now, not after other units computed) and records how many runs each holds.
+fn plan_experience(
+    scenario: &Scenario,
+    shard: Shard,
+    dir: &Path,
+    until_run: Option<u32>,
+) -> Result<ExperienceOverride> {
+    if scenario.kind == Kind::Predictive {
+        bail!(
+            "--experience: `{}` is a predictive scenario, which drives no closed-loop sequence; persistent experience of a log is `fastslow eval --experience`",
+            scenario.name
+        );
+    }
+    let until = until_run.unwrap_or(scenario.runs);
+    if until == 0 || until > scenario.runs {
+        bail!(
+            "--until-run {until}: the scenario's sequence has runs 1 to {}",
+            scenario.runs
+        );
+    }
+    fastslow_io::ensure_writable_dir(dir)
+        .with_context(|| format!("--experience {}", dir.display()))?;
+    let mut held = std::collections::BTreeMap::new();
+    for u in shard.select(scenario.units()) {
+        let m = Memory::open(dir, scenario, &u).context("--experience")?;
+        if m.runs() >= until {
+            bail!(
+                "--experience: unit {} already holds runs 1 to {} in {}, nothing is left to drive up to run {until} (raise --until-run up to the scenario's {} runs, or start a new memory in another folder)",
+                u.id,
+                m.runs(),
+                dir.display(),
+                scenario.runs
+            );
+        }
+        held.insert(u.id.clone(), m.runs());
+    }
+    let since_epoch = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    Ok(ExperienceOverride {
+        dir: dir.to_path_buf(),
+        until_run,
+        held,
+        session: format!("{}-{since_epoch}", std::process::id()),
+    })
 }
 
 /// A unit's per-step closed-loop log in the log format of SPEC §6 (measured state and commands,
@@ -320,6 +394,9 @@ fn step_log(unit: &ClosedLoopUnit) -> Result<fastslow_io::Log> {
             "fallback",
             &mut s.fallback.iter().map(|&f| f64::from(u8::from(f))),
         );
+        let mut faults = s.faults.clone();
+        faults.resize(n, String::new()); // records written before faults were logged
+        c.labels.entry("faults".into()).or_default().extend(faults);
         c.labels
             .entry("qp_status".into())
             .or_default()

@@ -53,7 +53,27 @@ pub struct ClosedLoopRun {
     /// before it existed.
     #[serde(default)]
     pub steps: StepLog,
+    /// Steps on which each kind of fault acted, by kind name (`nan-measurement`, …,
+    /// `payload-change` on the step it happened, `learner-error`; see [`crate::faults`]).
+    #[serde(default)]
+    pub fault_steps: BTreeMap<String, usize>,
+    /// Steps whose non-finite (or missing) measurement the controller did not use
+    /// (`controller.input_faults = "fallback"`): replaced by its plan's prediction, or, after
+    /// `max_predicted_steps` of them, a stop (also counted in `stops`).
+    #[serde(default)]
+    pub predicted_steps: usize,
+    /// Steps on which the controller commanded a stop (input faults it could not bridge).
+    #[serde(default)]
+    pub stops: usize,
+    /// The controller's limits `[v_max, omega_max]` the commands are checked against; zeros in
+    /// records written before they were recorded.
+    #[serde(default)]
+    pub command_limits: [f64; 2],
 }
+
+/// Seconds after the last faulty step from which a run counts as recovered when its lateral
+/// error stays small ([`RunSummary::recovery_max_lateral`]).
+pub const RECOVERY_S: f64 = 5.0;
 
 /// Per-step log of a closed-loop run, one entry per control step in every vector: the log format
 /// of SPEC §6 (measured state, commands) plus the controller's view.
@@ -98,6 +118,12 @@ pub struct StepLog {
     /// True turn rate after the step (rad/s); empty in records written before it existed.
     #[serde(default)]
     pub omega_true: Vec<f64>,
+    /// The faults that acted on the step, comma separated (empty: none): measurement faults on
+    /// the measurement the step used, actuator faults on its command, `payload-change` on the
+    /// step the payload changed, `learner-error` when the learner was failed. Empty in records
+    /// written before it existed.
+    #[serde(default)]
+    pub faults: Vec<String>,
 }
 
 /// One unit's closed-loop runs: a learner's sequence with one propagator and backend.
@@ -146,6 +172,26 @@ pub struct RunSummary {
     pub steps: usize,
     /// Whether the path was completed.
     pub finished: bool,
+    /// Steps on which any fault acted.
+    pub fault_steps: usize,
+    /// Steps whose learner failed (the static prior's model was used).
+    pub learner_fallbacks: usize,
+    /// Steps whose measurement was not usable and was replaced (prediction or stop).
+    pub predicted_steps: usize,
+    /// Steps that commanded a stop.
+    pub stops: usize,
+    /// Largest $\lvert v^{cmd}\rvert$ (m/s; NaN if any command was not finite).
+    pub max_abs_v_cmd: f64,
+    /// Largest $\lvert\omega^{cmd}\rvert$ (rad/s; NaN if any command was not finite).
+    pub max_abs_omega_cmd: f64,
+    /// Every command finite and within the controller's limits (`command_limits`).
+    pub commands_ok: bool,
+    /// Largest |lateral error| (m) from [`RECOVERY_S`] after the last faulty step to the end
+    /// of the run (the whole run without faults; NaN when the run ends before): small means
+    /// the robot recovered.
+    pub recovery_max_lateral: f64,
+    /// True speed at the end of the run (m/s): near 0 for a robot that stopped.
+    pub final_speed: f64,
 }
 
 impl ClosedLoopRun {
@@ -182,6 +228,34 @@ impl ClosedLoopRun {
         Ok(())
     }
 
+    /// Whether every logged command is finite and within [`ClosedLoopRun::command_limits`]
+    /// (false without a per-step log or limits: nothing shows it).
+    pub fn commands_ok(&self) -> bool {
+        let [v_max, w_max] = self.command_limits;
+        let s = &self.steps;
+        v_max > 0.0
+            && !s.v_cmd.is_empty()
+            && s.v_cmd.iter().all(|v| v.is_finite() && v.abs() <= v_max)
+            && s.omega_cmd
+                .iter()
+                .all(|w| w.is_finite() && w.abs() <= w_max)
+    }
+
+    /// Largest |lateral error| from [`RECOVERY_S`] after the last step with a fault (per the
+    /// per-step log) to the end; over the whole run without faults; NaN when the run ends
+    /// before.
+    pub fn recovery_max_lateral(&self) -> f64 {
+        let dt = crate::scenario::DT;
+        let from = match self.steps.faults.iter().rposition(|f| !f.is_empty()) {
+            Some(k) => k + 1 + (RECOVERY_S / dt).round() as usize,
+            None => 0,
+        };
+        match self.lateral_error.get(from..) {
+            Some(tail) if !tail.is_empty() => tail.iter().map(|e| e.abs()).fold(0.0, f64::max),
+            _ => f64::NAN,
+        }
+    }
+
     /// `(vertex, lateral error)` samples of the run.
     pub fn lateral_by_vertex(&self) -> Vec<(u32, f64)> {
         self.vertex
@@ -190,6 +264,14 @@ impl ClosedLoopRun {
             .zip(self.lateral_error.iter().copied())
             .collect()
     }
+}
+
+/// Largest absolute value; NaN if any value is not finite (or there is none).
+fn max_abs(v: &[f64]) -> f64 {
+    if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
+        return f64::NAN;
+    }
+    v.iter().map(|x| x.abs()).fold(0.0, f64::max)
 }
 
 impl ClosedLoopUnit {
@@ -220,6 +302,15 @@ impl ClosedLoopUnit {
                     fallbacks: r.fallbacks,
                     steps: r.vertex.len(),
                     finished: r.finished,
+                    fault_steps: r.steps.faults.iter().filter(|f| !f.is_empty()).count(),
+                    learner_fallbacks: r.learner_fallbacks,
+                    predicted_steps: r.predicted_steps,
+                    stops: r.stops,
+                    max_abs_v_cmd: max_abs(&r.steps.v_cmd),
+                    max_abs_omega_cmd: max_abs(&r.steps.omega_cmd),
+                    commands_ok: r.commands_ok(),
+                    recovery_max_lateral: r.recovery_max_lateral(),
+                    final_speed: r.speed.last().copied().unwrap_or(f64::NAN),
                 })
             })
             .collect()

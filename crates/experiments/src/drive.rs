@@ -10,7 +10,10 @@
 //! 4. solve the MPC with that model and apply its command to the plant.
 //!
 //! One learner persists over the unit's runs (`start_run` / `finish_run` around each), so the
-//! long-term learners see the earlier runs. A learner error does not stop the run: the step uses
+//! long-term learners see the earlier runs. With `--experience` the learner starts from the
+//! unit's persistent memory and the unit drives the runs after those it holds, saving it after
+//! each run ([`crate::experience`]). Every fault that acts (`[[faults]]`, [`crate::faults`]) is
+//! recorded per step ([`crate::closed_loop::StepLog::faults`]) and counted per run. A learner error does not stop the run: the step uses
 //! the static prior's model instead and the event is counted (`learner_fallbacks`), a documented
 //! safe fallback; the MPC has its own (see `fastslow_mpc`).
 
@@ -23,6 +26,7 @@ use fastslow_sim::{Configuration, Course, Disturbance, Plant, PlantConfig};
 
 use crate::closed_loop::{ClosedLoopRun, ClosedLoopUnit};
 use crate::error::{ExperimentError, Result};
+use crate::experience::Memory;
 use crate::scenario::{Kind, Scenario, UnitSpec};
 
 /// Longest a closed-loop run may take before it counts as not finished (s).
@@ -33,6 +37,22 @@ fn failed(what: &str, e: impl std::fmt::Display) -> ExperimentError {
         what: what.to_string(),
         message: e.to_string(),
     }
+}
+
+/// Names of the measurement faults that acted on a measurement.
+fn fault_names(f: &fastslow_sim::FaultFlags) -> Vec<&'static str> {
+    let mut v = Vec::new();
+    for (on, name) in [
+        (f.nan_measurement, "nan-measurement"),
+        (f.missing_measurement, "missing-measurement"),
+        (f.dropout, "dropout"),
+        (f.localisation_jump, "localisation-jump"),
+    ] {
+        if on {
+            v.push(name);
+        }
+    }
+    v
 }
 
 /// Contouring error of the plan's first predicted state $\bar s_1$ by the plant's path geometry
@@ -122,9 +142,33 @@ pub fn run_closed_loop_unit_traced(
         Kind::Timing => scenario.timing_steps as usize,
         _ => (MAX_RUN_TIME / DT) as usize,
     };
-    let mut runs = Vec::with_capacity(configs.len());
-    for (i, config) in configs.iter().enumerate() {
-        let run = i as u32 + 1;
+    // `--experience`: the unit's memory, loaded before its first run and saved after each.
+    let experience = scenario.overrides.experience.as_ref();
+    let mut memory = match experience {
+        Some(e) => {
+            let m = Memory::open(&e.dir, scenario, unit)?;
+            m.restore(learner.as_mut())?;
+            Some(m)
+        }
+        None => None,
+    };
+    let (first, last) = scenario.run_range(unit);
+    if let (Some(e), Some(m)) = (experience, &memory)
+        && m.runs() + 1 != first
+    {
+        return Err(ExperimentError::Experience {
+            path: crate::experience::unit_dir(&e.dir, unit),
+            message: format!(
+                "held {} runs when the invocation started and holds {} now: another process is using it",
+                first - 1,
+                m.runs()
+            ),
+        });
+    }
+    let limits = mpc_cfg.limits;
+    let mut runs = Vec::with_capacity(last.saturating_sub(first).saturating_add(1) as usize);
+    for run in first..=last {
+        let config = &configs[run as usize - 1];
         let configuration: Configuration =
             config.parse().map_err(|e| failed("configuration", e))?;
         let plant_cfg = PlantConfig {
@@ -151,8 +195,10 @@ pub fn run_closed_loop_unit_traced(
         let mut rec = ClosedLoopRun {
             run,
             config: config.clone(),
+            command_limits: [limits.v_max, limits.omega_max],
             ..ClosedLoopRun::default()
         };
+        let mut payload_change: Option<usize> = None;
         let mut previous: Option<(fastslow_dynamics::State, fastslow_dynamics::Input, u32)> = None;
         let mut learner_fallbacks = 0usize;
         for _ in 0..max_steps {
@@ -166,9 +212,20 @@ pub fn run_closed_loop_unit_traced(
                     .map_err(|e| failed("controller preparation", e))?;
             }
             let t0 = Instant::now();
-            let m = plant.measure();
+            // A measurement that did not arrive reaches the controller as NaN (so its fallback
+            // policy sees it), not as the previous one repeated.
+            let m = plant
+                .measurement()
+                .map_or(fastslow_dynamics::State::repeat(f64::NAN), |r| r.state);
+            let mut faults = fault_names(&plant.measurement_faults());
             let vertex = plant.current_vertex() as u32;
-            if let Some((pm, pu, pv)) = previous {
+            let start_s = plant.time();
+            let learner_failed = setting.learner_faults.iter().any(|f| f.active(start_s));
+            if learner_failed {
+                // The injected learner error: its sample is lost and the model falls back.
+                faults.push("learner-error");
+                learner_fallbacks += 1;
+            } else if let Some((pm, pu, pv)) = previous {
                 let sample = ActuatorSample::from_measurements(
                     Some(pv),
                     pu[0],
@@ -183,24 +240,44 @@ pub fn run_closed_loop_unit_traced(
                     learner_fallbacks += 1;
                 }
             }
-            let model: RobotModel = match learner.model(&ModelQuery {
-                vertex: Some(vertex),
-                upcoming,
-            }) {
-                Ok(model) if model.v.is_valid() && model.omega.is_valid() => model,
-                _ => {
-                    learner_fallbacks += 1;
-                    static_model
+            let model: RobotModel = if learner_failed {
+                static_model
+            } else {
+                match learner.model(&ModelQuery {
+                    vertex: Some(vertex),
+                    upcoming,
+                }) {
+                    Ok(model) if model.v.is_valid() && model.omega.is_valid() => model,
+                    _ => {
+                        learner_fallbacks += 1;
+                        static_model
+                    }
                 }
             };
+            let stops_before = mpc.stats().stops;
             last_model = model;
             let out = mpc
                 .feedback(&m, &model)
                 .map_err(|e| failed("controller step", e))?;
             let step_time = t0.elapsed().as_secs_f64();
-            plant
+            let info = plant
                 .step(out.command)
                 .map_err(|e| failed("plant step", e))?;
+            if info.faults.actuator_stuck {
+                faults.push("actuator-stuck");
+            }
+            if info.faults.actuator_saturated {
+                faults.push("actuator-saturation");
+            }
+            if info.payload_change != payload_change {
+                payload_change = info.payload_change;
+                faults.push("payload-change");
+            }
+            for f in &faults {
+                *rec.fault_steps.entry((*f).to_string()).or_default() += 1;
+            }
+            rec.predicted_steps += usize::from(out.measurement_predicted);
+            rec.stops += usize::from(mpc.stats().stops > stops_before);
             let sel = learner.selection().map(|s| &s.omega);
             trace(&StepTrace {
                 run,
@@ -241,10 +318,14 @@ pub fn run_closed_loop_unit_traced(
             l.ec_pred.push(predicted_ec(course.path(), &mpc, &out));
             l.ec_measured.push(out.e_c);
             l.omega_true.push(s[4]);
+            l.faults.push(faults.join(","));
         }
         rec.learner_fallbacks = learner_fallbacks;
         rec.finished = plant.finished();
         learner.finish_run();
+        if let Some(m) = memory.as_mut() {
+            m.save(learner.as_ref(), run, config)?;
+        }
         runs.push(rec);
     }
     Ok(ClosedLoopUnit {

@@ -104,6 +104,15 @@ pub enum ExperimentError {
         /// Its message.
         message: String,
     },
+    /// A unit's persistent experience (`--experience DIR`) cannot be used: unreadable,
+    /// corrupt, of another format version, or made under other settings.
+    #[error("experience `{}`: {message}", path.display())]
+    Experience {
+        /// The memory file or folder concerned.
+        path: PathBuf,
+        /// What is wrong, and what to do about it.
+        message: String,
+    },
     /// The drawing library failed while rendering a figure.
     #[error("figure `{figure}` could not be drawn: {message}")]
     Plot {

@@ -49,6 +49,8 @@ pub mod claims;
 pub mod closed_loop;
 pub mod drive;
 mod error;
+pub mod experience;
+pub mod faults;
 pub mod harness;
 pub mod manifest;
 pub mod output;

@@ -29,6 +29,8 @@
 //! | `[learner]` | table | any field of `fastslow_learn::LearnerConfig` (dotted keys or sub-tables: `gp_omega.length_scales = [0.3, 0.3]`) |
 //! | `[controller]` | table | any field of `fastslow_mpc::MpcConfig` (`r_c`, `e_c_max`, `sqp_iterations`, `weights.lag`, `tube.k_v`, `qp.eps_abs`, …), with the horizon as `horizon_s` (s, a whole number of steps, at most [`MAX_HORIZON_S`]); `desired_speed`, `backend` and `propagator` are set by the keys above |
 //! | `[plant]` | table | any field of `fastslow_sim::PlantConfig` (`latency`, `process_noise_scale`, `measurement_noise.position`, `limits.v_max`, the robot's own `nominal.omega_gain`, …); the configuration, disturbance and seed come from the keys above |
+//! | `[[disturbance.patches]]` | tables | the plant's disturbance patches (`fastslow_sim::DisturbancePatch`; `[[plant.patches]]` is the older name, still accepted, not both) |
+//! | `[[faults]]` | tables | fault injection, seeded: the plant's faults, a payload change, a learner error, QP limits (see [`crate::faults`]; `[[plant.faults]]` is the older name of the plant's, not both) |
 //! | `[sweep]` | table | dotted keys → lists of values, `mode = "product"` (default) or `"zip"` (see [`crate::sweep`]) |
 //! | `[[claims]]` | tables | the paper's claims as data (see [`crate::claims`]) |
 //! | `figures` | list | paper figures to draw (`fig4`…`fig7`, `timing`; default by kind) |
@@ -43,7 +45,7 @@
 
 pub mod document;
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use fastslow_learn::LearnerConfig;
@@ -119,8 +121,14 @@ pub const SCIENCE_NAMES: [&str; 6] = [
     "payload-drop",
 ];
 
+/// Names of the shipped reliability scenarios of issue #11 (`crates/experiments/scenarios/`):
+/// fault injection in the closed loop (`faults`, see [`crate::faults`]). Run by name; not part
+/// of `all`.
+pub const RELIABILITY_NAMES: [&str; 1] = ["faults"];
+
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 18] = [
+const BUILTIN_FILES: [(&str, &str); 19] = [
+    ("faults", include_str!("../scenarios/faults.toml")),
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -295,6 +303,31 @@ pub struct Overrides {
     pub seed: Option<u64>,
     /// `--quick`: the `[quick]` reductions.
     pub quick: bool,
+    /// `--experience DIR` (and `--until-run`): persistent memories of the closed-loop units
+    /// (see [`crate::experience`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub experience: Option<ExperienceOverride>,
+}
+
+/// `--experience DIR`: every closed-loop unit keeps a persistent memory in `DIR/<unit-id>/`,
+/// loaded before its first run and saved after each run (see [`crate::experience`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExperienceOverride {
+    /// The memory folder.
+    pub dir: PathBuf,
+    /// `--until-run K`: the last run of the sequence this invocation drives (default: the
+    /// scenario's `runs`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until_run: Option<u32>,
+    /// Runs each unit's memory held when the invocation started (unit id → runs; absent = 0):
+    /// the unit drives runs `held + 1 ..= until`, with those runs' seeds and configurations.
+    #[serde(default)]
+    pub held: BTreeMap<String, u32>,
+    /// Identifies the invocation (process id, start time). It is part of every unit's
+    /// fingerprint, so a result made with a memory is never reused by another invocation: the
+    /// memory it started from has moved on since.
+    #[serde(default)]
+    pub session: String,
 }
 
 impl Overrides {
@@ -315,6 +348,12 @@ impl Overrides {
         }
         if self.quick {
             s.push_str(" --quick");
+        }
+        if let Some(e) = &self.experience {
+            s.push_str(&format!(" --experience {}", e.dir.display()));
+            if let Some(k) = e.until_run {
+                s.push_str(&format!(" --until-run {k}"));
+            }
         }
         s
     }
@@ -340,6 +379,9 @@ pub struct Setting {
     pub plant: PlantConfig,
     /// The repeatable disturbance.
     pub disturbance: Option<DisturbanceSpec>,
+    /// Learner failures of `[[faults]]` (`kind = "learner-error"`), applied by the driver.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub learner_faults: Vec<crate::faults::LearnerFault>,
 }
 
 impl Setting {
@@ -443,10 +485,11 @@ impl Scenario {
                     Path::new(name),
                     "name",
                     format!(
-                        "`{name}` is not a built-in scenario (known: {}, {}, {})",
+                        "`{name}` is not a built-in scenario (known: {}, {}, {}, {})",
                         BUILTIN_NAMES.join(", "),
                         ABLATION_NAMES.join(", "),
-                        SCIENCE_NAMES.join(", ")
+                        SCIENCE_NAMES.join(", "),
+                        RELIABILITY_NAMES.join(", ")
                     ),
                 )
             })?;
@@ -479,8 +522,11 @@ impl Scenario {
                 return Err(bad_field(&file, old, format!("has moved: set it as {new}")));
             }
         }
-        let raw: Raw = serde_path_to_error::deserialize(toml::Value::Table(document.clone()))
-            .map_err(|e| {
+        // `[[faults]]` and `[[disturbance.patches]]` are read into the sections that implement
+        // them (per setting again below, since a sweep may set them).
+        let (normal, _) = crate::faults::normalise(&file, &document)?;
+        let raw: Raw =
+            serde_path_to_error::deserialize(toml::Value::Table(normal)).map_err(|e| {
                 let path = e.path().to_string();
                 ExperimentError::ScenarioParse {
                     file: file.clone(),
@@ -696,6 +742,57 @@ impl Scenario {
         configuration_per_run(&self.origin.label(), self.runs, &self.configurations)
     }
 
+    /// The runs `(first, last)` (1-based, inclusive) that `unit` drives: all of the sequence,
+    /// or with `--experience` those after the runs its memory held, up to `--until-run`
+    /// (`first > last`: none).
+    pub fn run_range(&self, unit: &UnitSpec) -> (u32, u32) {
+        match &self.overrides.experience {
+            None => (1, self.runs),
+            Some(e) => (
+                e.held.get(&unit.id).copied().unwrap_or(0).saturating_add(1),
+                e.until_run.unwrap_or(self.runs).min(self.runs),
+            ),
+        }
+    }
+
+    /// A fingerprint of the settings a unit's persistent memory depends on (see
+    /// [`crate::experience`]): as [`Scenario::fingerprint`] without what only says how far the
+    /// sequence goes (`runs`, `--quick`, `--until-run`, the configurations, which the memory
+    /// checks run by run) and without the crate version (the store's schema version guards the
+    /// format). A memory is used only by a unit with the same fingerprint.
+    pub fn memory_fingerprint(&self, unit: &UnitSpec) -> String {
+        #[derive(Serialize)]
+        struct Context<'a> {
+            kind: Kind,
+            course: &'a str,
+            seed_base: u64,
+            axis: Axis,
+            learner: &'a str,
+            propagator: &'a str,
+            backend: &'a str,
+            replicate: u32,
+            seed: u64,
+            setting: &'a Setting,
+        }
+        let ctx = Context {
+            kind: self.kind,
+            course: &self.course,
+            seed_base: self.seeds.base,
+            axis: self.axis,
+            learner: &unit.learner,
+            propagator: &unit.propagator,
+            backend: &unit.backend,
+            replicate: unit.replicate,
+            seed: unit.seed,
+            setting: self.setting(unit),
+        };
+        let text = serde_json::to_string(&ctx).unwrap_or_default();
+        format!(
+            "{:016x}",
+            derive_seed(fnv1a64(text.as_bytes()), &["memory"], &[])
+        )
+    }
+
     /// The first setting (the only one without a sweep).
     pub fn base_setting(&self) -> &Setting {
         &self.settings[0]
@@ -839,8 +936,15 @@ impl Scenario {
             replicate: u32,
             seed: u64,
             setting: &'a Setting,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            runs_driven: Option<(u32, u32)>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            experience_session: Option<&'a str>,
         }
+        let experience = self.overrides.experience.as_ref();
         let ctx = Context {
+            runs_driven: experience.map(|_| self.run_range(unit)),
+            experience_session: experience.map(|e| e.session.as_str()),
             crate_version: env!("CARGO_PKG_VERSION"),
             quick: self.is_quick(),
             kind: self.kind,
@@ -1053,6 +1157,8 @@ const PLANT_ELSEWHERE: [(&str, &str); 3] = [
 
 /// Resolves and checks the sections of one setting's document.
 fn check_setting(file: &Path, doc: &toml::Table, assignment: Assignment) -> Result<Setting> {
+    let (doc, learner_faults) = crate::faults::normalise(file, doc)?;
+    let doc = &doc;
     let empty = toml::Table::new();
     let section = |name: &str| -> Result<&toml::Table> {
         match doc.get(name) {
@@ -1232,6 +1338,7 @@ fn check_setting(file: &Path, doc: &toml::Table, assignment: Assignment) -> Resu
         controller,
         plant,
         disturbance,
+        learner_faults,
     })
 }
 
@@ -1345,7 +1452,7 @@ fn splitmix64(x: u64) -> u64 {
 }
 
 /// FNV-1a 64-bit hash of `bytes` followed by one 0xff separator byte.
-fn fnv1a64(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes.iter().chain(std::iter::once(&0xff)) {
         h ^= u64::from(b);

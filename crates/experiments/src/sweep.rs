@@ -19,12 +19,13 @@ use crate::error::Result;
 use crate::scenario::document::{bad_field, value_text};
 
 /// The parts of a scenario a sweep may vary.
-pub const SWEEP_ROOTS: [&str; 5] = [
+pub const SWEEP_ROOTS: [&str; 6] = [
     "learner",
     "controller",
     "plant",
     "disturbance",
     "desired_speed",
+    "faults",
 ];
 
 /// Most values one sweep key may list (a guard against a runaway generated file).
@@ -78,12 +79,15 @@ impl Sweep {
                 continue;
             }
             let root = key.split('.').next().unwrap_or_default();
-            if !SWEEP_ROOTS.contains(&root) || (root != "desired_speed" && !key.contains('.')) {
+            // `desired_speed` and `faults` (the whole list) are swept as they are; the sections
+            // by their dotted keys.
+            let whole = root == "desired_speed" || root == "faults";
+            if !SWEEP_ROOTS.contains(&root) || (!whole && !key.contains('.')) {
                 return Err(bad_field(
                     file,
                     field,
                     format!(
-                        "cannot be swept: sweep keys are dotted keys under {} (e.g. \"learner.n0\"), or desired_speed; the learners, propagators and backends lists are sweep axes already",
+                        "cannot be swept: sweep keys are dotted keys under {} (e.g. \"learner.n0\"), or desired_speed, or faults (the whole `[[faults]]` list); the learners, propagators and backends lists are sweep axes already",
                         SWEEP_ROOTS.join(", ")
                     ),
                 ));
@@ -194,7 +198,11 @@ impl Sweep {
 pub fn setting_id(assignment: &Assignment) -> String {
     assignment
         .iter()
-        .map(|(k, v)| format!("{k}={}", value_text(v)))
+        .map(|(k, v)| {
+            // A list of faults or patches by its kinds, not its whole tables.
+            let text = crate::faults::list_id(v).unwrap_or_else(|| value_text(v));
+            format!("{k}={text}")
+        })
         .collect::<Vec<_>>()
         .join(",")
         .chars()

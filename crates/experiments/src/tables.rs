@@ -185,5 +185,14 @@ pub fn closed_loop_table(
         .with_column("slack_steps", i(|r| r.slack_steps as i64))?
         .with_column("fallbacks", i(|r| r.fallbacks as i64))?
         .with_column("steps", i(|r| r.steps as i64))?
-        .with_column("finished", i(|r| i64::from(r.finished)))?)
+        .with_column("finished", i(|r| i64::from(r.finished)))?
+        .with_column("fault_steps", i(|r| r.fault_steps as i64))?
+        .with_column("learner_fallbacks", i(|r| r.learner_fallbacks as i64))?
+        .with_column("predicted_steps", i(|r| r.predicted_steps as i64))?
+        .with_column("stops", i(|r| r.stops as i64))?
+        .with_column("max_abs_v_cmd_mps", f(|r| r.max_abs_v_cmd))?
+        .with_column("max_abs_omega_cmd_radps", f(|r| r.max_abs_omega_cmd))?
+        .with_column("commands_ok", i(|r| i64::from(r.commands_ok)))?
+        .with_column("recovery_max_lateral_m", f(|r| r.recovery_max_lateral))?
+        .with_column("final_speed_mps", f(|r| r.final_speed))?)
 }

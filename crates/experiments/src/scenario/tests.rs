@@ -66,6 +66,7 @@ fn every_shipped_scenario_parses_and_checks() {
         .iter()
         .chain(ABLATION_NAMES.iter())
         .chain(SCIENCE_NAMES.iter())
+        .chain(RELIABILITY_NAMES.iter())
     {
         let s = Scenario::builtin(name).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(s.name, *name);
@@ -74,7 +75,7 @@ fn every_shipped_scenario_parses_and_checks() {
         assert!(q.is_quick());
     }
     // The files on disk are the embedded ones.
-    for name in BUILTIN_NAMES {
+    for name in BUILTIN_NAMES.iter().chain(RELIABILITY_NAMES.iter()) {
         let on_disk = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
         assert_eq!(
             Scenario::load(&on_disk).unwrap().document,
