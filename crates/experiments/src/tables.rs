@@ -67,7 +67,14 @@ pub(crate) fn value_column(values: &[&toml::Value]) -> Column {
                 .collect(),
         )
     } else {
-        Column::Str(values.iter().map(|v| value_text(v)).collect())
+        // A swept list of faults or patches by its kinds (the tables in full are in the
+        // manifest's scenario).
+        Column::Str(
+            values
+                .iter()
+                .map(|v| crate::faults::list_id(v).unwrap_or_else(|| value_text(v)))
+                .collect(),
+        )
     }
 }
 

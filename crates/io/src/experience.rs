@@ -19,7 +19,7 @@
 //! | `run` | int64 | – | run id (unique) | run id (of a `run` row) | run id |
 //! | `valid` | bool | – | run may be used | – | – |
 //! | `vertex` | int64 | – | – | vertex (0 to 2³²−1) | vertex or null |
-//! | `sum_w`, `xtlx_00`, `xtlx_01`, `xtlx_10`, `xtlx_11`, `xtly_0`, `xtly_1`, `ytly` | float64 | – | the run's total statistics | that vertex's statistics | – |
+//! | `sum_w`, `xtlx_00`, `xtlx_01`, `xtlx_10`, `xtlx_11`, `xtly_0`, `xtly_1`, `ytly` | float64 | – | the run's total statistics | statistics at that vertex, as the producer defines them (the experiments' persistent memory stores the run's cumulative statistics from its first vertex up to and including this one, which round-trips its prefix sums bit for bit: `fastslow_experiments::experience`) | – |
 //! | `x0`, `x1`, `y` | float64 | – | – | – | regressor and target |
 //!
 //! Every value a row uses must be present and finite. A reader of another format version

@@ -40,10 +40,10 @@ fn a_huge_horizon_or_iteration_count_is_refused_before_allocating() {
             "sqp_iterations",
         ),
     ] {
-        let e = MpcController::new(cfg, path.clone())
-            .err()
-            .expect(what)
-            .to_string();
+        let e = match MpcController::new(cfg, path.clone()) {
+            Ok(_) => panic!("{what}: accepted"),
+            Err(e) => e.to_string(),
+        };
         assert!(e.contains(what), "{e}");
     }
 }
