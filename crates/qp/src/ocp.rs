@@ -367,6 +367,10 @@ impl OcpQp {
                 ("z_quad", &st.z_quad),
             ];
             for (name, v) in finite {
+                // The position is looked for only when something is not finite.
+                if all_finite(v) {
+                    continue;
+                }
                 if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                     return Err(QpError::Data(format!(
                         "stage {k}: {name}[{i}] = {} is not finite",
@@ -542,5 +546,40 @@ impl OcpQp {
             l,
             u,
         })
+    }
+}
+
+/// Are all entries finite? $x - x$ is 0 for a finite $x$ and NaN otherwise, and a NaN
+/// survives the sums: one branch-free pass over four independent sums, which the compiler
+/// vectorises (`validate` runs at every solve, and this is most of its work).
+fn all_finite(v: &[f64]) -> bool {
+    let mut acc = [0.0_f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for i in 0..4 {
+            acc[i] += c[i] - c[i];
+        }
+    }
+    let rest: f64 = chunks.remainder().iter().map(|&x| x - x).sum();
+    acc.iter().sum::<f64>() + rest == 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_finds_any_nan_or_infinity() {
+        assert!(all_finite(&[]));
+        assert!(all_finite(&[f64::MAX, -f64::MAX, 0.0, 1e-300, 3.0]));
+        for n in 1..10 {
+            for at in 0..n {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut v = vec![1.5; n];
+                    v[at] = bad;
+                    assert!(!all_finite(&v), "n {n}, at {at}, {bad}");
+                }
+            }
+        }
     }
 }
