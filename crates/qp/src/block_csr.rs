@@ -15,41 +15,58 @@ pub(crate) struct BlockCsr {
     ptr: Vec<usize>,
     idx: Vec<usize>,
     val: Vec<f64>,
+    /// The row of each entry (the same entries in coordinate form): the whole-block
+    /// products run one loop over the nonzeros, without a per-row loop whose setup costs
+    /// more than the row's one or two entries.
+    rix: Vec<usize>,
+    /// Number of nonzeros (the first `nnz` slots of `idx`, `val`, `rix`).
+    nnz: usize,
 }
 
 impl BlockCsr {
     /// Empty storage for a `rows × cols` block (room for every entry).
     pub(crate) fn new(rows: usize, cols: usize) -> Self {
-        let mut ptr = Vec::with_capacity(rows + 1);
-        ptr.push(0);
         Self {
             rows,
             cols,
-            ptr,
-            idx: Vec::with_capacity(rows * cols),
-            val: Vec::with_capacity(rows * cols),
+            ptr: vec![0; rows + 1],
+            idx: vec![0; rows * cols],
+            val: vec![0.0; rows * cols],
+            rix: vec![0; rows * cols],
+            nnz: 0,
         }
     }
 
     /// Reloads from the dense row-major `m` (`rows × cols`), keeping its nonzeros.
+    ///
+    /// Every entry is written to the next free slot and the slot is kept only when the entry
+    /// is nonzero: no branch on the values (whose zero pattern the branch predictor cannot
+    /// learn across a row) and no `Vec` growth checks.
     pub(crate) fn load(&mut self, m: &[f64]) {
-        self.ptr.clear();
-        self.idx.clear();
-        self.val.clear();
-        self.ptr.push(0);
-        if self.cols > 0 {
-            for row in m[..self.rows * self.cols].chunks_exact(self.cols) {
+        let (rows, cols) = (self.rows, self.cols);
+        let idx = &mut self.idx[..rows * cols];
+        let val = &mut self.val[..rows * cols];
+        let rix = &mut self.rix[..rows * cols];
+        let mut n = 0;
+        if cols > 0 {
+            for (i, (row, end)) in m[..rows * cols]
+                .chunks_exact(cols)
+                .zip(&mut self.ptr[1..])
+                .enumerate()
+            {
                 for (j, &v) in row.iter().enumerate() {
-                    if v != 0.0 {
-                        self.idx.push(j);
-                        self.val.push(v);
-                    }
+                    // n ≤ (entries seen so far) < rows·cols, so the slot exists.
+                    idx[n] = j;
+                    val[n] = v;
+                    rix[n] = i;
+                    n += usize::from(v != 0.0);
                 }
-                self.ptr.push(self.idx.len());
+                *end = n;
             }
         } else {
-            self.ptr.extend(std::iter::repeat_n(0, self.rows));
+            self.ptr.iter_mut().for_each(|p| *p = 0);
         }
+        self.nnz = n;
     }
 
     /// Row `i`'s column indices and values.
@@ -69,22 +86,20 @@ impl BlockCsr {
     /// $y \mathrel{+}= M x$.
     #[inline]
     pub(crate) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y[..self.rows].iter_mut().enumerate() {
-            *yi += self.row_dot(i, x);
+        let (x, y) = (&x[..self.cols], &mut y[..self.rows]);
+        let n = self.nnz;
+        for ((&i, &j), &v) in self.rix[..n].iter().zip(&self.idx[..n]).zip(&self.val[..n]) {
+            y[i] += v * x[j];
         }
     }
 
     /// $y \mathrel{+}= M^T x$.
     #[inline]
     pub(crate) fn mul_t_add(&self, x: &[f64], y: &mut [f64]) {
-        for (i, &xi) in x[..self.rows].iter().enumerate() {
-            if xi == 0.0 {
-                continue;
-            }
-            let (idx, val) = self.row(i);
-            for (&j, &v) in idx.iter().zip(val) {
-                y[j] += v * xi;
-            }
+        let (x, y) = (&x[..self.rows], &mut y[..self.cols]);
+        let n = self.nnz;
+        for ((&i, &j), &v) in self.rix[..n].iter().zip(&self.idx[..n]).zip(&self.val[..n]) {
+            y[j] += v * x[i];
         }
     }
 }
@@ -106,11 +121,16 @@ mod tests {
         c.mul_t_add(&x, &mut yt);
         assert_eq!(yt, [1.0 - 9.0, 12.0, 2.0]);
         assert_eq!(c.row(1).0.len(), 0);
-        // Reloading with other zeros reuses the storage.
-        let cap = c.val.capacity();
+        // Reloading with other zeros (a full row, an empty last row) reuses the storage.
+        let ptr = c.val.as_ptr();
         c.load(&[0.0, 5.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-        assert_eq!(c.val.capacity(), cap);
+        assert_eq!(c.val.as_ptr(), ptr);
+        assert_eq!(c.row_dot(0, &x), 10.0);
         assert_eq!(c.row_dot(1, &x), 6.0);
+        assert_eq!(c.row(2).0.len(), 0);
+        // A dense block keeps every entry.
+        c.load(&[1.0; 9]);
+        assert_eq!(c.row(2), (&[0, 1, 2][..], &[1.0; 3][..]));
         let mut e = BlockCsr::new(2, 0);
         e.load(&[]);
         assert_eq!(e.row(1).0.len(), 0);
