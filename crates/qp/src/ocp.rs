@@ -549,7 +549,7 @@ impl OcpQp {
     }
 }
 
-/// Are all entries finite? $x - x$ is 0 for a finite $x$ and NaN otherwise, and a NaN
+/// Are all entries finite? $0 \cdot x$ is $\pm 0$ for a finite $x$ and NaN otherwise, and a NaN
 /// survives the sums: one branch-free pass over four independent sums, which the compiler
 /// vectorises (`validate` runs at every solve, and this is most of its work).
 fn all_finite(v: &[f64]) -> bool {
@@ -557,10 +557,10 @@ fn all_finite(v: &[f64]) -> bool {
     let mut chunks = v.chunks_exact(4);
     for c in &mut chunks {
         for i in 0..4 {
-            acc[i] += c[i] - c[i];
+            acc[i] += c[i] * 0.0;
         }
     }
-    let rest: f64 = chunks.remainder().iter().map(|&x| x - x).sum();
+    let rest: f64 = chunks.remainder().iter().map(|&x| x * 0.0).sum();
     acc.iter().sum::<f64>() + rest == 0.0
 }
 
