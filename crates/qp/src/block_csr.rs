@@ -76,6 +76,13 @@ impl BlockCsr {
         (&self.idx[a..b], &self.val[a..b])
     }
 
+    /// The nonzeros as `((row, column), value)`, row by row.
+    #[inline]
+    pub(crate) fn entries(&self) -> impl Iterator<Item = ((&usize, &usize), &f64)> {
+        let n = self.nnz;
+        self.rix[..n].iter().zip(&self.idx[..n]).zip(&self.val[..n])
+    }
+
     /// $M_i x$, row `i` times `x`.
     #[inline]
     pub(crate) fn row_dot(&self, i: usize, x: &[f64]) -> f64 {

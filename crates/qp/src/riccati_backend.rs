@@ -261,10 +261,7 @@ struct StageWs {
     // Row values of the general and soft rows at the iterate / direction.
     gval: Vec<f64>,
     sval: Vec<f64>,
-    // Condensed system.
-    qt: Vec<f64>,
-    st: Vec<f64>,
-    rt: Vec<f64>,
+    // Condensed system (its matrices are built in `p`, `se`, `lr`).
     gx: Vec<f64>,
     gu: Vec<f64>,
     /// Per-row weights of the rank-one terms (general rows, then soft rows).
@@ -393,9 +390,6 @@ impl StageWs {
             rdyn: z(nx1),
             gval: z(ng),
             sval: z(ns),
-            qt: z(nx * nx),
-            st: z(nu * nx),
-            rt: z(nu * nu),
             gx: z(nx),
             gu: z(nu),
             wg: z(ng),
@@ -720,9 +714,10 @@ impl Workspace {
             let ws = &mut cur[k];
             let st = &ocp.stages[k];
             let (nx, nu, ns) = (ws.nx, ws.nu, ws.ns);
-            ws.qt.copy_from_slice(&st.q_mat);
-            ws.st.copy_from_slice(&st.s_mat);
-            ws.rt.copy_from_slice(&st.r_mat);
+            // The condensed blocks are built in place of Q^e (p), S^e (se) and R^e (lr).
+            ws.p.copy_from_slice(&st.q_mat);
+            ws.se.copy_from_slice(&st.s_mat);
+            ws.lr.copy_from_slice(&st.r_mat);
             ws.wg.iter_mut().for_each(|v| *v = 0.0);
             // Soft rows: D^l into beta, D^u into ws, z^q + D^σ into hss (for now).
             for j in 0..ns {
@@ -735,8 +730,8 @@ impl Workspace {
                 ws.tinv[i] = ti;
                 let d = ws.lam[i] * ti;
                 match r.kind {
-                    Kind::X => ws.qt[r.idx * nx + r.idx] += d,
-                    Kind::U => ws.rt[r.idx * nu + r.idx] += d,
+                    Kind::X => ws.p[r.idx * nx + r.idx] += d,
+                    Kind::U => ws.lr[r.idx * nu + r.idx] += d,
                     Kind::G => ws.wg[r.idx] += d,
                     Kind::Soft if r.sign > 0.0 => ws.beta[r.idx] += d,
                     Kind::Soft => ws.ws[r.idx] += d,
@@ -765,18 +760,18 @@ impl Workspace {
                     let (cui, cuv) = d.row(j);
                     for (&a, &va) in cxi.iter().zip(cxv) {
                         let wa = wj * va;
-                        let row = &mut ws.qt[a * nx..(a + 1) * nx];
+                        let row = &mut ws.p[a * nx..(a + 1) * nx];
                         for (&b, &vb) in cxi.iter().zip(cxv) {
                             row[b] += wa * vb;
                         }
                     }
                     for (&a, &va) in cui.iter().zip(cuv) {
                         let wa = wj * va;
-                        let row = &mut ws.st[a * nx..(a + 1) * nx];
+                        let row = &mut ws.se[a * nx..(a + 1) * nx];
                         for (&b, &vb) in cxi.iter().zip(cxv) {
                             row[b] += wa * vb;
                         }
-                        let row = &mut ws.rt[a * nu..(a + 1) * nu];
+                        let row = &mut ws.lr[a * nu..(a + 1) * nu];
                         for (&b, &vb) in cui.iter().zip(cuv) {
                             row[b] += wa * vb;
                         }
@@ -784,49 +779,40 @@ impl Workspace {
                 }
             }
             // Backward Riccati step (matrices): Q^e into p, S^e into se, R^e into lr.
-            ws.p.copy_from_slice(&ws.qt);
-            ws.se.copy_from_slice(&ws.st);
-            ws.lr.copy_from_slice(&ws.rt);
             if let Some(nw) = next.first() {
                 let nx1 = ws.nx1;
                 // PA = P A and PB = P B over the nonzeros of A and B: column j of PA gains
                 // A_qj times column q of P, which is row q of the symmetric P.
                 ws.pa.iter_mut().for_each(|v| *v = 0.0);
                 ws.pb.iter_mut().for_each(|v| *v = 0.0);
-                for q in 0..nx1 {
+                for ((&q, &j), &v) in blk.a.entries() {
                     let prow = &nw.p[q * nx1..(q + 1) * nx1];
-                    let (ai, av) = blk.a.row(q);
-                    for (&j, &v) in ai.iter().zip(av) {
-                        for (o, &pv) in ws.pa[j..].iter_mut().step_by(nx).zip(prow) {
-                            *o += pv * v;
-                        }
+                    for (o, &pv) in ws.pa[j..].iter_mut().step_by(nx).zip(prow) {
+                        *o += pv * v;
                     }
-                    let (bi, bv) = blk.b.row(q);
-                    for (&j, &v) in bi.iter().zip(bv) {
-                        for (o, &pv) in ws.pb[j..].iter_mut().step_by(nu).zip(prow) {
-                            *o += pv * v;
-                        }
+                }
+                for ((&q, &j), &v) in blk.b.entries() {
+                    let prow = &nw.p[q * nx1..(q + 1) * nx1];
+                    for (o, &pv) in ws.pb[j..].iter_mut().step_by(nu).zip(prow) {
+                        *o += pv * v;
                     }
                 }
                 // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
                 // result gains M_qj times row q of P M.
-                for q in 0..nx1 {
+                for ((&q, &j), &v) in blk.a.entries() {
                     let parow = &ws.pa[q * nx..(q + 1) * nx];
-                    let pbrow = &ws.pb[q * nu..(q + 1) * nu];
-                    let (ai, av) = blk.a.row(q);
-                    for (&j, &v) in ai.iter().zip(av) {
-                        for (o, &x) in ws.p[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
-                            *o += v * x;
-                        }
+                    for (o, &x) in ws.p[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
+                        *o += v * x;
                     }
-                    let (bi, bv) = blk.b.row(q);
-                    for (&j, &v) in bi.iter().zip(bv) {
-                        for (o, &x) in ws.se[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
-                            *o += v * x;
-                        }
-                        for (o, &x) in ws.lr[j * nu..(j + 1) * nu].iter_mut().zip(pbrow) {
-                            *o += v * x;
-                        }
+                }
+                for ((&q, &j), &v) in blk.b.entries() {
+                    let parow = &ws.pa[q * nx..(q + 1) * nx];
+                    for (o, &x) in ws.se[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
+                        *o += v * x;
+                    }
+                    let pbrow = &ws.pb[q * nu..(q + 1) * nu];
+                    for (o, &x) in ws.lr[j * nu..(j + 1) * nu].iter_mut().zip(pbrow) {
+                        *o += v * x;
                     }
                 }
             }
