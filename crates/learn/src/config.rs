@@ -22,6 +22,7 @@
 //! | `gp_mean` | `"prior"` | GP mean function: `prior` (the static prior's $\mathbf w_0^T\mathbf x$, the paper's), `zero` or `linear-fit` ([`GpMean`]) | `prior`, `zero`, `linear-fit` |
 //! | `gp_restarts` | 4 | ML-II starts: the hand-set values, then fixed Halton points of the bounds | 1..=64 |
 //! | `gp_fit_max_points` | 200 | cap on the ML-II fitting set (evenly thinned beyond; O(n³) per iteration) | 10..=5000 |
+//! | `gp_uncertainty` | `"noise"` | how the GP's uncertainty reaches the controller's tube: `noise` (its predictive variance as white process noise) or `weights` (the posterior covariance of its gradient as weight covariance, like BLR's; [`GpUncertainty`]) | `noise`, `weights` |
 //! | `gate_z` | 0 (off) | reject a live sample whose predictive z-score exceeds this ([`crate::learner`], *Data gate*) | 0 or ≥ 1 |
 //! | `gate_run` | 3 | that many consecutive outliers are a change of the dynamics and are learnt | 1..=1000 |
 //! | `prior_floor` | 0 (off) | fraction $\phi$ of the static prior's information fast adaptation always keeps ([`fastslow_blr::Nig::adapt_with_floor`]) | $[0, 1)$ |
@@ -154,6 +155,24 @@ pub enum GpMean {
     LinearFit,
 }
 
+/// How the GP's uncertainty reaches the controller ([`LearnerConfig::gp_uncertainty`]); see
+/// [`crate::gp::Gp::local_model`] for the formulas. The multi-step evaluation (Fig. 4) is not
+/// affected: it always runs the GP itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GpUncertainty {
+    /// The predictive variance $\sigma^2(\mathbf x_\*)$ at the operating point as the model's
+    /// noise variance and no weight covariance: the tube treats the GP's model error as white
+    /// noise, independent from stage to stage (the behaviour before this option existed).
+    #[default]
+    Noise,
+    /// The posterior covariance of the GP's gradient $\nabla f(\mathbf x_\*)$ (the weights
+    /// handed out) as the weight covariance and only the rest of the predictive variance as
+    /// noise: the model error persists along the horizon and grows with the state, as BLR's
+    /// weight uncertainty does in (20)-(22).
+    Weights,
+}
+
 /// Everything the learners of this crate need; see the module docs for the table of defaults.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -191,6 +210,9 @@ pub struct LearnerConfig {
     pub gp_restarts: usize,
     /// Cap on the number of points the ML-II fit uses.
     pub gp_fit_max_points: usize,
+    /// How the GP's uncertainty reaches the controller.
+    #[serde(default)]
+    pub gp_uncertainty: GpUncertainty,
     /// Outlier gate: a live sample with $|z| > $ `gate_z` under the current model is held back
     /// (0 = no gate, the paper's method). See the *Data gate* section of [`crate::learner`].
     /// (This and the fields below may be left out of a serialized config: configs written
@@ -259,6 +281,7 @@ impl Default for LearnerConfig {
             gp_mean: GpMean::Prior,
             gp_restarts: 4,
             gp_fit_max_points: 200,
+            gp_uncertainty: GpUncertainty::Noise,
             gate_z: 0.0,
             gate_run: default_gate_run(),
             prior_floor: 0.0,

@@ -22,12 +22,16 @@
 //! - *GP* ([`Predictor::Gp`]): the mean through the GP, $\bar y_{j+1} = \bar y_j +
 //!   dt\\,\mu([u_j, \bar y_j])$; the variance $P \leftarrow (1 + dt\\,\partial\mu/\partial y)^2 P +
 //!   dt^2\sigma^2_{GP}([u_j, \bar y_j])$: first-order propagation through the GP mean plus
-//!   the GP's predictive variance (which includes $\sigma_n^2$) accumulated at each step.
+//!   the GP's predictive variance (which includes $\sigma_n^2$) accumulated at each step, as
+//!   if its model error were white noise. With `gp_uncertainty = "weights"`
+//!   ([`crate::GpUncertainty`]) the model error is instead correlated along the horizon, as BLR's
+//!   weight uncertainty is: the GP's joint posterior over the horizon's regressors, propagated
+//!   through the same linearisation ([`crate::gp::Gp::horizon_variances`]).
 
 use crate::learner::{
     ActuatorLearner, ActuatorSample, Axis, ModelQuery, Predictor, learner_by_name,
 };
-use crate::{LearnError, LearnerConfig};
+use crate::{GpUncertainty, LearnError, LearnerConfig};
 use nalgebra::Vector2;
 
 /// A contiguous block of samples of one run and segment (NaN = missing value).
@@ -214,6 +218,20 @@ pub fn predict_horizon(
                 mean.push(y);
                 var.push(pyy);
             }
+        }
+        Predictor::Gp(gp) if gp.uncertainty() == GpUncertainty::Weights => {
+            // Correlated model error (see the module docs): the mean path first, then the
+            // variances from the joint posterior along it.
+            let mut xs = Vec::with_capacity(commands.len());
+            let mut a = Vec::with_capacity(commands.len());
+            for &u in commands {
+                let x = Vector2::new(u, y);
+                a.push(1.0 + dt * gp.mean_grad(&x)[1]);
+                y += dt * gp.predict_mean(&x);
+                mean.push(y);
+                xs.push(x);
+            }
+            gp.horizon_variances(&xs, &a, dt, var);
         }
         Predictor::Gp(gp) => {
             let mut p = 0.0;

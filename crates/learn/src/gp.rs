@@ -16,12 +16,12 @@
 //! Fit O(n³), predictive variance O(n²) per point: hence the training-set cap.
 
 use fastslow_dynamics::{ActuatorModel, RobotModel};
-use nalgebra::{DMatrix, DVector, Vector2};
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 pub mod ml2;
 pub mod optim;
 
-use crate::config::{GpFit, GpHyper, GpMean, PriorConfig};
+use crate::config::{GpFit, GpHyper, GpMean, GpUncertainty, PriorConfig};
 use crate::learner::{ActuatorLearner, ActuatorSample, Axis, ModelQuery, Predictor};
 use crate::store::Section;
 use crate::{LearnError, LearnerConfig};
@@ -36,6 +36,8 @@ pub struct Gp {
     alpha: DVector<f64>,
     /// Lower Cholesky factor of $K + \sigma_n^2 I$.
     l: DMatrix<f64>,
+    /// How its uncertainty is handed on ([`Gp::local_model`], [`Gp::horizon_variances`]).
+    uncertainty: GpUncertainty,
 }
 
 impl Gp {
@@ -82,7 +84,20 @@ impl Gp {
             x: points.iter().map(|p| p.0).collect(),
             alpha,
             l: chol.unpack(),
+            uncertainty: GpUncertainty::Noise,
         })
+    }
+
+    /// The same GP whose uncertainty is handed on per `mode` by the multi-step evaluation
+    /// ([`crate::eval`]; default [`GpUncertainty::Noise`]).
+    pub fn with_uncertainty(mut self, mode: GpUncertainty) -> Self {
+        self.uncertainty = mode;
+        self
+    }
+
+    /// How the multi-step evaluation propagates this GP's uncertainty.
+    pub fn uncertainty(&self) -> GpUncertainty {
+        self.uncertainty
     }
 
     /// The hyperparameters it was fitted with.
@@ -143,6 +158,166 @@ impl Gp {
         }
         g
     }
+
+    /// Posterior covariance of the latent value and gradient at `x`: the latent variance
+    /// $\mathrm{Var}[f(\mathbf x)]$ (without $\sigma_n^2$) and the 2×2 covariance of
+    /// $\nabla f(\mathbf x)$.
+    ///
+    /// For the SE kernel the prior has $\mathrm{Var} f = \sigma_f^2$, $\mathrm{Cov}(f,
+    /// \partial_d f) = 0$ and $\mathrm{Cov}(\partial_d f, \partial_e f) = \sigma_f^2
+    /// \delta_{de}/\ell_d^2$; the cross-covariances with the training outputs are
+    /// $\mathbf k_\*$ and $D_{id} = \partial k(\mathbf x, \mathbf x_i)/\partial x_d =
+    /// k(\mathbf x, \mathbf x_i)(x_{i,d} - x_d)/\ell_d^2$. With $V = L^{-1}[\mathbf k_\*, D]$
+    /// (n × 3) the posterior is the prior minus $V^TV$. Round-off is clipped so that both are
+    /// positive semi-definite. O(n²).
+    pub fn latent_value_and_grad_cov(&self, x: &Vector2<f64>) -> (f64, Matrix2<f64>) {
+        let n = self.x.len();
+        // Columns: k*, D·0, D·1, solved in place by forward substitution.
+        let mut v: Vec<[f64; 3]> = Vec::with_capacity(n);
+        for xi in &self.x {
+            let k = kernel(self.hyper.signal_var, &self.inv_ls2, x, xi);
+            v.push([
+                k,
+                k * (xi[0] - x[0]) * self.inv_ls2[0],
+                k * (xi[1] - x[1]) * self.inv_ls2[1],
+            ]);
+        }
+        let mut red = [[0.0; 3]; 3];
+        for i in 0..n {
+            let mut s = v[i];
+            for (j, vj) in v[..i].iter().enumerate() {
+                let lij = self.l[(i, j)];
+                for (sc, vjc) in s.iter_mut().zip(vj) {
+                    *sc -= lij * vjc;
+                }
+            }
+            let lii = self.l[(i, i)];
+            for c in &mut s {
+                *c /= lii;
+            }
+            v[i] = s;
+            for (a, ra) in red.iter_mut().enumerate() {
+                for (b, rab) in ra.iter_mut().enumerate() {
+                    *rab += s[a] * s[b];
+                }
+            }
+        }
+        let sf2 = self.hyper.signal_var;
+        let latent = (sf2 - red[0][0]).max(0.0);
+        let mut g = Matrix2::new(
+            sf2 * self.inv_ls2[0] - red[1][1],
+            -red[1][2],
+            -red[2][1],
+            sf2 * self.inv_ls2[1] - red[2][2],
+        );
+        g = 0.5 * (g + g.transpose());
+        (latent, clip_psd(g))
+    }
+
+    /// The predictive mean alone, O(n).
+    pub fn predict_mean(&self, x: &Vector2<f64>) -> f64 {
+        let mut mean = self.mean_w.dot(x);
+        for (i, xi) in self.x.iter().enumerate() {
+            mean += kernel(self.hyper.signal_var, &self.inv_ls2, x, xi) * self.alpha[i];
+        }
+        mean
+    }
+
+    /// Variances of a multi-step prediction with **correlated** model error: the latent errors
+    /// $\delta f_j$ at the horizon's regressors `xs` are jointly Gaussian with the GP's posterior
+    /// covariance $C_{ij} = k(\mathbf x_i, \mathbf x_j) - \mathbf k_i^T K_y^{-1}\mathbf k_j$, the
+    /// noise $\varepsilon_j \sim \mathcal N(0, \sigma_n^2)$ is white, and the output error
+    /// follows the linearised recursion $e_{j+1} = a_j e_j + dt\,(\delta f_j + \varepsilon_j)$,
+    /// $e_0 = 0$, with `a[j]` $= 1 + dt\,\partial\mu/\partial y$ at $\mathbf x_j$. Writes
+    /// $\mathrm{Var}\,e_1, \dots, \mathrm{Var}\,e_H$ into `var`.
+    ///
+    /// This is how BLR's weight uncertainty is propagated (a model error that persists along
+    /// the horizon, (20)-(22)), for a GP: where the horizon stays in one region its error
+    /// there adds up coherently, O(H²) in the variance, instead of O(H) as white noise.
+    /// Cost O(n²H + H²).
+    ///
+    /// # Panics
+    /// If `a` is shorter than `xs` (a caller bug).
+    pub fn horizon_variances(&self, xs: &[Vector2<f64>], a: &[f64], dt: f64, var: &mut Vec<f64>) {
+        let (n, h) = (self.x.len(), xs.len());
+        // V = L⁻¹ K(X, xs), n × h, column by column.
+        let mut v = DMatrix::<f64>::zeros(n, h);
+        for (c, x) in xs.iter().enumerate() {
+            for (i, xi) in self.x.iter().enumerate() {
+                v[(i, c)] = kernel(self.hyper.signal_var, &self.inv_ls2, x, xi);
+            }
+        }
+        for c in 0..h {
+            for i in 0..n {
+                let mut s = v[(i, c)];
+                for j in 0..i {
+                    s -= self.l[(i, j)] * v[(j, c)];
+                }
+                v[(i, c)] = s / self.l[(i, i)];
+            }
+        }
+        let cov = |i: usize, j: usize| -> f64 {
+            kernel(self.hyper.signal_var, &self.inv_ls2, &xs[i], &xs[j])
+                - v.column(i).dot(&v.column(j))
+        };
+        // s[i] = Cov(e_m, δf_i), p = Var(e_m).
+        let mut s = vec![0.0; h];
+        let mut p = 0.0;
+        var.clear();
+        for m in 0..h {
+            let am = a[m];
+            let cmm = cov(m, m).max(0.0);
+            p = am * am * p + 2.0 * am * dt * s[m] + dt * dt * (cmm + self.hyper.noise_var);
+            // Round-off cannot make a variance negative.
+            p = p.max(0.0);
+            for (i, si) in s.iter_mut().enumerate() {
+                *si = am * *si + dt * if i == m { cmm } else { cov(m, i) };
+            }
+            var.push(p);
+        }
+    }
+
+    /// The GP linearised at the operating point `x` for the controller: weights
+    /// $\nabla\mu(\mathbf x)$ (the offset $\mu - \nabla\mu^T\mathbf x$ is dropped:
+    /// [`ActuatorModel`] has none), and its uncertainty per `mode`:
+    /// - [`GpUncertainty::Noise`]: no weight covariance, noise variance the predictive
+    ///   $\sigma^2(\mathbf x) = \mathrm{Var} f(\mathbf x) + \sigma_n^2$.
+    /// - [`GpUncertainty::Weights`]: weight covariance $\Sigma_{ww} =
+    ///   \mathrm{Cov}[\nabla f(\mathbf x)]$ ([`Gp::latent_value_and_grad_cov`]) — the weights
+    ///   *are* the gradient estimate, so this is their posterior covariance — and noise variance
+    ///   $\sigma_n^2 + \max(0, \mathrm{Var} f(\mathbf x) - \mathbf x^T\Sigma_{ww}\mathbf x)$, so
+    ///   the model's one-step predictive variance at $\mathbf x$,
+    ///   $\mathbf x^T\Sigma_{ww}\mathbf x$ + noise, is never below the GP's and equals it
+    ///   whenever the gradient's share does not exceed the latent variance. The propagation
+    ///   then carries the GP's model error along the horizon as a persistent, state-dependent
+    ///   error, exactly as it carries BLR's weight covariance, instead of as white noise.
+    pub fn local_model(&self, x: &Vector2<f64>, mode: GpUncertainty) -> ActuatorModel {
+        let w = self.mean_grad(x);
+        match mode {
+            GpUncertainty::Noise => ActuatorModel::certain(w, self.predict(x).1),
+            GpUncertainty::Weights => {
+                let (latent, w_cov) = self.latent_value_and_grad_cov(x);
+                let explained = x.dot(&(w_cov * x));
+                ActuatorModel {
+                    w,
+                    w_cov,
+                    noise_var: self.hyper.noise_var + (latent - explained).max(0.0),
+                }
+            }
+        }
+    }
+}
+
+/// The nearest positive semi-definite matrix of a symmetric 2×2 one (negative eigenvalues,
+/// which only round-off produces here, set to zero).
+fn clip_psd(m: Matrix2<f64>) -> Matrix2<f64> {
+    let e = m.symmetric_eigen();
+    if e.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return m;
+    }
+    let d = Matrix2::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0)));
+    let out = e.eigenvectors * d * e.eigenvectors.transpose();
+    0.5 * (out + out.transpose())
 }
 
 #[inline]
@@ -223,11 +398,13 @@ pub struct GpFitCounts {
 /// ([`GpLearner::fit_counts`]).
 ///
 /// For the controller ([`ActuatorLearner::model`]) it returns a local linearisation at the
-/// newest live regressor $\mathbf x_\*$: weights $\nabla\mu(\mathbf x_\*)$ (exact for the
-/// linear-mean part, first order for the GP part; the offset $\mu(\mathbf x_\*) -
-/// \nabla\mu^T\mathbf x_\*$ is dropped because [`ActuatorModel`] has no offset), no weight
-/// covariance, and noise variance $\sigma^2(\mathbf x_\*)$. The multi-step evaluation instead
-/// uses the GP itself ([`ActuatorLearner::predictor`]).
+/// newest live regressor $\mathbf x_\*$ ([`Gp::local_model`]): weights $\nabla\mu(\mathbf
+/// x_\*)$ (exact for the linear-mean part, first order for the GP part; the offset
+/// $\mu(\mathbf x_\*) - \nabla\mu^T\mathbf x_\*$ is dropped because [`ActuatorModel`] has no
+/// offset) with its uncertainty as white noise $\sigma^2(\mathbf x_\*)$ (`gp_uncertainty =
+/// "noise"`, default) or as the gradient's posterior covariance (`"weights"`, like BLR's; see
+/// [`GpUncertainty`]). The multi-step evaluation instead uses the GP itself
+/// ([`ActuatorLearner::predictor`]).
 #[derive(Debug, Clone)]
 pub struct GpLearner {
     name: &'static str,
@@ -238,6 +415,7 @@ pub struct GpLearner {
     restarts: usize,
     fit_max_points: usize,
     max_points: usize,
+    uncertainty: GpUncertainty,
     prev: [Vec<GpPoint>; 2],
     live: [Vec<GpPoint>; 2],
     /// The hyperparameters fitted on `prev` (ML-II), once per run.
@@ -262,6 +440,7 @@ impl GpLearner {
             restarts: cfg.gp_restarts,
             fit_max_points: cfg.gp_fit_max_points,
             max_points: cfg.gp_max_points,
+            uncertainty: cfg.gp_uncertainty,
             prev: [Vec::new(), Vec::new()],
             live: [Vec::new(), Vec::new()],
             fitted: [None, None],
@@ -346,7 +525,7 @@ impl GpLearner {
             };
             let train = thin(selected, self.max_points);
             let w = mean_weights(self.mean, &self.prior[i], &train)?;
-            let gp = Gp::fit(&hyper, w, &train)?;
+            let gp = Gp::fit(&hyper, w, &train)?.with_uncertainty(self.uncertainty);
             self.cache[i] = Some((section, gp));
         }
         match &self.cache[i] {
@@ -401,9 +580,8 @@ impl ActuatorLearner for GpLearner {
         for axis in Axis::BOTH {
             let i = axis.index();
             let xstar = self.live[i].last().map_or_else(Vector2::zeros, |p| p.x);
-            let gp = self.gp(query, axis)?;
-            let (_, var) = gp.predict(&xstar);
-            out[i] = ActuatorModel::certain(gp.mean_grad(&xstar), var);
+            let mode = self.uncertainty;
+            out[i] = self.gp(query, axis)?.local_model(&xstar, mode);
         }
         Ok(RobotModel {
             v: out[0],
@@ -520,6 +698,182 @@ mod tests {
         }
     }
 
+    /// Training points on a curve in the plane, for the covariance tests.
+    fn curve_points(n: usize) -> Vec<(Vector2<f64>, f64)> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64;
+                let x = Vector2::new(0.6 * (4.0 * t).sin(), 0.3 * (7.0 * t).cos() + 0.1 * t);
+                (x, 1.5 * x[0] - 2.0 * x[1] + 0.2 * (3.0 * x[0]).sin())
+            })
+            .collect()
+    }
+
+    /// The latent value and gradient covariance against an independent dense computation:
+    /// the joint posterior covariance of $f$ at $\mathbf x \pm h\mathbf e_d$ with $K_y^{-1}$ by
+    /// matrix inversion, turned into the covariance of central differences (error O(h²)).
+    #[test]
+    fn gradient_covariance_matches_dense_finite_differences() {
+        let hyp = GpHyper {
+            length_scales: [0.4, 0.25],
+            signal_var: 0.3,
+            noise_var: 0.02,
+        };
+        let pts = curve_points(25);
+        let gp = Gp::fit(&hyp, Vector2::new(1.0, -1.0), &pts).unwrap();
+        let n = pts.len();
+        let inv_ls2 = [1.0 / 0.16, 1.0 / 0.0625];
+        let k = |a: &Vector2<f64>, b: &Vector2<f64>| kernel(0.3, &inv_ls2, a, b);
+        let mut ky = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                ky[(i, j)] = k(&pts[i].0, &pts[j].0) + if i == j { 0.02 } else { 0.0 };
+            }
+        }
+        let kinv = ky.try_inverse().unwrap();
+        let post = |a: &Vector2<f64>, b: &Vector2<f64>| {
+            let ka = DVector::from_iterator(n, pts.iter().map(|p| k(a, &p.0)));
+            let kb = DVector::from_iterator(n, pts.iter().map(|p| k(b, &p.0)));
+            k(a, b) - ka.dot(&(&kinv * kb))
+        };
+        let h = 1e-4;
+        for x in [
+            Vector2::new(0.1, 0.2),
+            Vector2::new(0.5, -0.2),
+            Vector2::new(2.0, 1.0),
+        ] {
+            let (latent, g) = gp.latent_value_and_grad_cov(&x);
+            assert!((latent - post(&x, &x)).abs() < 1e-10, "{latent}");
+            let e = [Vector2::new(h, 0.0), Vector2::new(0.0, h)];
+            for d in 0..2 {
+                for f in 0..2 {
+                    let fd = (post(&(x + e[d]), &(x + e[f]))
+                        - post(&(x + e[d]), &(x - e[f]))
+                        - post(&(x - e[d]), &(x + e[f]))
+                        + post(&(x - e[d]), &(x - e[f])))
+                        / (4.0 * h * h);
+                    let scale = g.amax().max(1e-3);
+                    assert!(
+                        (g[(d, f)] - fd).abs() < 1e-4 * scale,
+                        "x={x:?} ({d},{f}): {} vs {fd}",
+                        g[(d, f)]
+                    );
+                }
+            }
+        }
+        // Far from data: the prior, σf² Λ⁻¹.
+        let (latent, g) = gp.latent_value_and_grad_cov(&Vector2::new(40.0, 40.0));
+        assert!((latent - 0.3).abs() < 1e-12);
+        assert!((g - Matrix2::new(0.3 * inv_ls2[0], 0.0, 0.0, 0.3 * inv_ls2[1])).amax() < 1e-12);
+    }
+
+    /// The correlated horizon variances against the closed form $\mathrm{Var}\,e_m = dt^2
+    /// (\mathbf g^T C\mathbf g + \sigma_n^2\|\mathbf g\|^2)$, $g_i = \prod_{i<l<m} a_l$, with
+    /// $C$ from a dense inverse; and, for regressors far apart (no correlation), the white-noise
+    /// recursion of `noise`.
+    #[test]
+    fn horizon_variances_match_the_closed_form() {
+        let hyp = GpHyper {
+            length_scales: [0.4, 0.25],
+            signal_var: 0.3,
+            noise_var: 0.02,
+        };
+        let pts = curve_points(20);
+        let gp = Gp::fit(&hyp, Vector2::new(1.0, -1.0), &pts).unwrap();
+        let n = pts.len();
+        let inv_ls2 = [1.0 / 0.16, 1.0 / 0.0625];
+        let k = |a: &Vector2<f64>, b: &Vector2<f64>| kernel(0.3, &inv_ls2, a, b);
+        let mut ky = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                ky[(i, j)] = k(&pts[i].0, &pts[j].0) + if i == j { 0.02 } else { 0.0 };
+            }
+        }
+        let kinv = ky.try_inverse().unwrap();
+        let post = |a: &Vector2<f64>, b: &Vector2<f64>| {
+            let ka = DVector::from_iterator(n, pts.iter().map(|p| k(a, &p.0)));
+            let kb = DVector::from_iterator(n, pts.iter().map(|p| k(b, &p.0)));
+            k(a, b) - ka.dot(&(&kinv * kb))
+        };
+        let dt = 0.1;
+        let xs: Vec<_> = (0..12)
+            .map(|j| Vector2::new(0.2 + 0.03 * j as f64, 0.1 - 0.02 * j as f64))
+            .collect();
+        let a: Vec<_> = (0..12).map(|j| 0.8 + 0.01 * j as f64).collect();
+        let mut var = Vec::new();
+        gp.horizon_variances(&xs, &a, dt, &mut var);
+        assert_eq!(var.len(), 12);
+        for m in 1..=12 {
+            let g: Vec<f64> = (0..m).map(|i| a[i + 1..m].iter().product()).collect();
+            let mut want = 0.0;
+            for i in 0..m {
+                for j in 0..m {
+                    want += g[i] * g[j] * post(&xs[i], &xs[j]);
+                }
+                want += g[i] * g[i] * 0.02;
+            }
+            want *= dt * dt;
+            assert!(
+                (var[m - 1] - want).abs() < 1e-10 * want.max(1e-6),
+                "m={m}: {} vs {want}",
+                var[m - 1]
+            );
+        }
+        // Correlation makes a horizon in one region more uncertain than white noise would.
+        let mut white = 0.0;
+        for (x, am) in xs.iter().zip(&a) {
+            white = am * am * white + dt * dt * gp.predict(x).1;
+        }
+        assert!(var[11] > white, "{} vs {white}", var[11]);
+        // Regressors 50 length scales apart: no correlation, the white-noise recursion.
+        let far: Vec<_> = (0..5)
+            .map(|j| Vector2::new(20.0 * j as f64, -20.0 * j as f64))
+            .collect();
+        gp.horizon_variances(&far, &a, dt, &mut var);
+        let mut p = 0.0;
+        for (m, x) in far.iter().enumerate() {
+            p = a[m] * a[m] * p + dt * dt * gp.predict(x).1;
+            assert!((var[m] - p).abs() < 1e-14, "{m}: {} vs {p}", var[m]);
+        }
+    }
+
+    /// `noise` is the white-noise model of before; `weights` hands out the gradient's covariance
+    /// and keeps the one-step predictive variance at the operating point at least the GP's,
+    /// equal to it where the latent variance covers the gradient's share.
+    #[test]
+    fn local_model_in_both_modes() {
+        let hyp = GpHyper {
+            length_scales: [0.4, 0.25],
+            signal_var: 0.3,
+            noise_var: 0.02,
+        };
+        let gp = Gp::fit(&hyp, Vector2::new(1.0, -1.0), &curve_points(40)).unwrap();
+        let mut equal = 0;
+        for x in [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(0.05, 0.02),
+            Vector2::new(0.3, 0.25),
+            Vector2::new(0.6, -0.3),
+            Vector2::new(1.5, 0.5),
+        ] {
+            let (mu_var, grad) = (gp.predict(&x).1, gp.mean_grad(&x));
+            let a = gp.local_model(&x, GpUncertainty::Noise);
+            assert_eq!(a, ActuatorModel::certain(grad, mu_var));
+            let b = gp.local_model(&x, GpUncertainty::Weights);
+            assert!(b.is_valid(), "{b:?}");
+            assert_eq!(b.w, grad);
+            assert_eq!(b.w_cov, gp.latent_value_and_grad_cov(&x).1);
+            assert!(b.noise_var >= hyp.noise_var);
+            let one_step = x.dot(&(b.w_cov * x)) + b.noise_var;
+            assert!(one_step >= mu_var - 1e-12, "{x:?}: {one_step} < {mu_var}");
+            if (one_step - mu_var).abs() < 1e-12 {
+                equal += 1;
+            }
+        }
+        // At the origin the gradient explains nothing, so there at least the two agree.
+        assert!(equal >= 1);
+    }
+
     #[test]
     fn learner_trains_on_previous_run_section_only() {
         let cfg = LearnerConfig::default();
@@ -552,6 +906,47 @@ mod tests {
                 .collect::<Vec<_>>(),
             vec![0.0, 2.0, 5.0, 7.0]
         );
+    }
+
+    /// `gp_uncertainty = "weights"` reaches the model handed to the controller: a weight
+    /// covariance where `noise` has none, the same weights.
+    #[test]
+    fn learner_hands_out_weight_covariance_with_weights_mode() {
+        let mut models = Vec::new();
+        for mode in [GpUncertainty::Noise, GpUncertainty::Weights] {
+            let cfg = LearnerConfig {
+                gp_uncertainty: mode,
+                ..LearnerConfig::default()
+            };
+            let mut l = GpLearner::new(&cfg).unwrap();
+            l.start_run();
+            for k in 0..40u32 {
+                let x = Vector2::new(0.3 + 0.05 * (0.3 * k as f64).sin(), 0.25);
+                let s = ActuatorSample {
+                    vertex: Some(k),
+                    v: None,
+                    omega: Some((x, cfg.prior_omega.w0.dot(&x) * 0.7)),
+                };
+                l.observe(&s).unwrap();
+            }
+            l.finish_run();
+            l.start_run();
+            l.observe(&ActuatorSample {
+                vertex: Some(5),
+                v: None,
+                omega: Some((Vector2::new(0.3, 0.25), 0.0)),
+            })
+            .unwrap();
+            let q = ModelQuery {
+                vertex: Some(5),
+                upcoming: 20,
+            };
+            models.push(l.model(&q).unwrap().omega);
+        }
+        assert_eq!(models[0].w, models[1].w);
+        assert_eq!(models[0].w_cov, Matrix2::zeros());
+        assert!(models[1].w_cov.trace() > 0.0 && models[1].is_valid());
+        assert!(models[1].noise_var <= models[0].noise_var);
     }
 
     /// Each mean option on data from an exact linear model far from the prior: `linear-fit`

@@ -27,7 +27,8 @@
 //! - **GP**: nominal linear mean plus an SE-ARD GP with fixed hyperparameters
 //!   ([`GpHyper`]), previous run only, at most 300 points; linearised for the controller.
 //!   Options (defaults are the paper's): ML-II hyperparameters ([`GpFit`]) and a zero or
-//!   fitted linear mean ([`GpMean`]).
+//!   fitted linear mean ([`GpMean`]); its uncertainty reaches the controller as white noise
+//!   or, like BLR's, as weight covariance ([`GpUncertainty`]).
 //! - **Evaluation**: EKF on $[y; \mathbf w]$ for the BLR learners (weight uncertainty included),
 //!   mean through the GP with first-order variance for the GP ([`eval`]).
 //!
@@ -56,7 +57,7 @@ mod special;
 pub mod store;
 pub mod variants;
 
-pub use config::{GpFit, GpHyper, GpMean, LearnerConfig, PriorConfig};
+pub use config::{GpFit, GpHyper, GpMean, GpUncertainty, LearnerConfig, PriorConfig};
 pub use error::LearnError;
 pub use eval::{Block, Quantiles, RunMetrics, evaluate_sequence, evaluate_with};
 pub use gp::{Gp, GpFitCounts, GpLearner};
