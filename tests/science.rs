@@ -1,7 +1,8 @@
-//! End-to-end tests of issue #10's science scenarios: `fastslow reproduce safety --quick` writes
-//! the pooled safety table (`table.*`, one row per learner, propagator and r_c, with the
-//! documented columns), the per-run table (`runs.*`) and the calibration figures, and on this
-//! seeded run the violation rate does not increase with r_c beyond its CI.
+//! End-to-end tests of issue #10's science scenarios: `fastslow reproduce safety --quick` (and
+//! `safety-offroad --quick`, the same on the Fig. 7 course) writes the pooled safety table
+//! (`table.*`, one row per learner, propagator and r_c, with the documented columns), the per-run
+//! table (`runs.*`) and the calibration figures, and on these seeded runs the violation rate does
+//! not increase with r_c beyond its CI.
 
 mod common;
 
@@ -41,9 +42,57 @@ fn safety_quick() -> PathBuf {
     DIR.get_or_init(|| quick("safety")).clone()
 }
 
+fn safety_offroad_quick() -> PathBuf {
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| quick("safety-offroad")).clone()
+}
+
 #[test]
 fn safety_quick_table_and_figures() {
-    let dir = safety_quick();
+    // Quick mode: `static` only, 4 propagators x 6 values of r_c.
+    check_safety_table(&safety_quick(), 24);
+}
+
+/// The off-road course at the Fig. 7 settings with the localisation noise in the initial
+/// covariance: the same table, and the tube has a σ on every step (the localisation noise), so
+/// calibration is defined on every row.
+#[test]
+fn safety_offroad_quick_table_and_figures() {
+    let dir = safety_offroad_quick();
+    // Quick mode: `static` only, 4 propagators x 4 values of r_c.
+    check_safety_table(&dir, 16);
+    let t = Table::read_parquet(dir.join("table.parquet")).unwrap();
+    let (calib, zero, steps) = (
+        i64s(&t, "calib_steps"),
+        i64s(&t, "sigma_zero_steps"),
+        i64s(&t, "steps"),
+    );
+    let learner = strs(&t, "learner");
+    for i in 0..t.n_rows() {
+        assert_eq!(zero[i], 0, "row {i}: a step without σ");
+        assert!(
+            calib[i] * 10 >= steps[i] * 9,
+            "row {i}: {} of {}",
+            calib[i],
+            steps[i]
+        );
+        assert_eq!(learner[i], "static");
+    }
+    // The limit binds: at r_c = 0 some steps violate it (otherwise the sweep measures nothing).
+    let (r_c, violations) = (f64s(&t, "r_c"), i64s(&t, "violations"));
+    assert!(
+        (0..t.n_rows()).any(|i| r_c[i] == 0.0 && violations[i] > 0),
+        "{}",
+        t.to_markdown()
+    );
+}
+
+#[test]
+fn safety_offroad_quick_violation_rate_does_not_increase_with_r_c() {
+    assert_monotone_in_r_c(&safety_offroad_quick());
+}
+
+fn check_safety_table(dir: &std::path::Path, rows: usize) {
     for f in [
         "table.parquet",
         "table.csv",
@@ -58,8 +107,7 @@ fn safety_quick_table_and_figures() {
         assert!(dir.join(f).is_file(), "{f} missing in {}", dir.display());
     }
     let t = Table::read_parquet(dir.join("table.parquet")).unwrap();
-    // Quick mode: `static` only, 4 propagators x 6 values of r_c.
-    assert_eq!(t.n_rows(), 24, "{}", t.to_markdown());
+    assert_eq!(t.n_rows(), rows, "{}", t.to_markdown());
     assert!(strs(&t, "propagator").iter().all(|p| !p.is_empty()));
     let learner = strs(&t, "learner");
     let r_c = f64s(&t, "r_c");
@@ -120,7 +168,7 @@ fn safety_quick_table_and_figures() {
     }
     // The per-run table is the usual closed-loop table.
     let runs = Table::read_parquet(dir.join("runs.parquet")).unwrap();
-    assert_eq!(runs.n_rows(), 24);
+    assert_eq!(runs.n_rows(), rows);
     assert!(matches!(runs.column("rms_lateral_m"), Some(Column::F64(_))));
 }
 
@@ -132,7 +180,10 @@ fn safety_quick_table_and_figures() {
 /// r_c = 2.5 against an upper limit of 9.6 % at r_c = 0, with overlapping intervals.
 #[test]
 fn safety_quick_violation_rate_does_not_increase_with_r_c() {
-    let dir = safety_quick();
+    assert_monotone_in_r_c(&safety_quick());
+}
+
+fn assert_monotone_in_r_c(dir: &std::path::Path) {
     let t = Table::read_parquet(dir.join("table.parquet")).unwrap();
     let propagator = strs(&t, "propagator");
     let r_c = f64s(&t, "r_c");

@@ -18,8 +18,9 @@ use fastslow_experiments::{Manifest, Scenario, Shard, output};
 pub struct ReproduceArgs {
     /// Experiment: fig4, fig5, fig6, fig7, timing, all (the paper's), or ablations (the shipped
     /// ablation sweeps; not part of all), or one ablation scenario by name, or science (issue
-    /// #10's safety and memory scenarios: safety, safety-localisation, safety-input, patches,
-    /// moving-patch, payload-drop; not part of all) or one of them by name.
+    /// #10's safety and memory scenarios: safety, safety-localisation, safety-input,
+    /// safety-offroad, patches, patches-offroad, moving-patch, payload-drop; not part of all) or
+    /// one of them by name.
     #[arg(default_value = "all")]
     experiment: String,
     #[command(flatten)]

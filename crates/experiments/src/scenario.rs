@@ -106,21 +106,23 @@ pub const ABLATION_NAMES: [&str; 7] = [
 ];
 
 /// Names of the shipped science scenarios of issue #10 (`crates/experiments/scenarios/science/`):
-/// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`, see
-/// [`crate::safety`]) and
-/// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`). Run by name or
-/// all together by `fastslow reproduce science`; not part of `all`.
-pub const SCIENCE_NAMES: [&str; 6] = [
+/// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`,
+/// `safety-offroad`, see [`crate::safety`]) and disturbances where memory matters (`patches`,
+/// `patches-offroad`, `moving-patch`, `payload-drop`). Run by name or all together by
+/// `fastslow reproduce science`; not part of `all`.
+pub const SCIENCE_NAMES: [&str; 8] = [
     "safety",
     "safety-localisation",
     "safety-input",
+    "safety-offroad",
     "patches",
+    "patches-offroad",
     "moving-patch",
     "payload-drop",
 ];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 18] = [
+const BUILTIN_FILES: [(&str, &str); 20] = [
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
     ("fig6", include_str!("../scenarios/fig6.toml")),
@@ -160,7 +162,15 @@ const BUILTIN_FILES: [(&str, &str); 18] = [
         "safety-input",
         include_str!("../scenarios/science/safety-input.toml"),
     ),
+    (
+        "safety-offroad",
+        include_str!("../scenarios/science/safety-offroad.toml"),
+    ),
     ("patches", include_str!("../scenarios/science/patches.toml")),
+    (
+        "patches-offroad",
+        include_str!("../scenarios/science/patches-offroad.toml"),
+    ),
     (
         "moving-patch",
         include_str!("../scenarios/science/moving-patch.toml"),
