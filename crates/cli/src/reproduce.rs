@@ -20,9 +20,10 @@ use fastslow_experiments::{Manifest, Scenario, Shard, output};
 pub struct ReproduceArgs {
     /// Experiment: fig4, fig5, fig6, fig7, timing, all (the paper's), or ablations (the shipped
     /// ablation sweeps; not part of all), or one ablation scenario by name, or science (issue
-    /// #10's safety and memory scenarios: safety, safety-localisation, safety-input, patches,
-    /// moving-patch, payload-drop; not part of all) or one of them by name, or faults (issue
-    /// #11's fault injection: one setting per fault kind, a table per fault; not part of all).
+    /// #10's safety and memory scenarios: safety, safety-localisation, safety-input,
+    /// safety-offroad, patches, patches-offroad, moving-patch, payload-drop, per-stage,
+    /// per-stage-patches; not part of all) or one of them by name, or faults (issue #11's fault
+    /// injection: one setting per fault kind, a table per fault; not part of all).
     #[arg(default_value = "all")]
     experiment: String,
     #[command(flatten)]
@@ -198,12 +199,34 @@ fn check_flagged(finished: &[Finished]) -> Result<()> {
     Ok(())
 }
 
+/// The `reproduce` argument that names these experiments: `all`, `ablations` or `science` when
+/// they are exactly one of those sets, otherwise their names (for `merge`/`report` of a folder).
+fn experiments_command(finished: &[Finished]) -> String {
+    let mut names: Vec<&str> = finished.iter().map(|f| f.name.as_str()).collect();
+    names.sort_unstable();
+    let same = |set: &[&str]| {
+        let mut set = set.to_vec();
+        set.sort_unstable();
+        set == names
+    };
+    if same(&BUILTIN_NAMES) {
+        "all".into()
+    } else if same(&ABLATION_NAMES) {
+        "ablations".into()
+    } else if same(&SCIENCE_NAMES) {
+        "science".into()
+    } else {
+        names.join(" / ")
+    }
+}
+
 fn write_top_summary(out: &Path, finished: &[Finished], quick: bool, secs: f64) -> Result<()> {
-    let md = top_summary(finished, quick, secs, "");
+    let command = experiments_command(finished);
+    let md = top_summary(finished, quick, secs, "", &command);
     fastslow_io::write_atomic(out.join("summary.md"), md.as_bytes())?;
     // The same text with links from the repository root, to be copied to REPRODUCTION.md.
     let prefix = format!("{}/", out.display());
-    let md = top_summary(finished, quick, secs, &prefix);
+    let md = top_summary(finished, quick, secs, &prefix, &command);
     fastslow_io::write_atomic(out.join("REPRODUCTION.md"), md.as_bytes())?;
     Ok(())
 }

@@ -20,7 +20,11 @@
 //! **not separated** when it contains 0, **contradicted** when it excludes 0 the other way.
 //! With `bound = x` instead of `b` the claim is on the arm's own mean (e.g. "M-RMSZ < 1"), and
 //! `direction = "equivalent"` with a relative `margin` claims $|d| < \text{margin}\cdot|\bar b|$
-//! (reproduced when the CI lies inside the band, contradicted when entirely outside).
+//! (reproduced when the CI lies inside the band, contradicted when entirely outside), and
+//! `direction = "not_worse"` with a `margin` is the one-sided (non-inferiority) form for metrics
+//! where lower is better, $d < \text{margin}\cdot|\bar b|$: reproduced when the CI's upper end is
+//! below the margin, contradicted when its lower end is at or above it (a being *better* than b
+//! by any amount is "not worse", which an equivalence band would wrongly leave unseparated).
 //!
 //! **Arms** select units by `learner`, `propagator`, `backend` and swept keys (`setting`), and
 //! runs by `runs` (a range), `config` and `block` (`first` / `later` run of a configuration
@@ -196,6 +200,8 @@ pub enum ClaimDirection {
     Greater,
     /// |a − b| < margin · |b|.
     Equivalent,
+    /// a − b < margin · |b| (a is not worse than b by more than the margin; lower is better).
+    NotWorse,
 }
 
 /// How a replicate's runs are combined into the arm's statistic.
@@ -280,13 +286,15 @@ impl ClaimSpec {
                 ));
             }
         }
-        if self.direction == ClaimDirection::Equivalent
-            && !self.margin.is_some_and(|m| m.is_finite() && m > 0.0)
+        if matches!(
+            self.direction,
+            ClaimDirection::Equivalent | ClaimDirection::NotWorse
+        ) && !self.margin.is_some_and(|m| m.is_finite() && m > 0.0)
         {
             return Err(bad_field(
                 file,
                 field("margin"),
-                "an equivalence claim needs a relative margin > 0",
+                "an equivalence or not_worse claim needs a relative margin > 0",
             ));
         }
         if let Some(b) = self.bound
@@ -849,6 +857,16 @@ fn judge(
                 Verdict::NotSeparated
             }
         }
+        ClaimDirection::NotWorse => {
+            let m = claim.margin.unwrap_or(0.0) * r.mean_b.abs();
+            if p.ci.high < m {
+                Verdict::Reproduced
+            } else if p.ci.low >= m {
+                Verdict::Contradicted
+            } else {
+                Verdict::NotSeparated
+            }
+        }
     };
     r.verdict = v.to_string();
     r
@@ -900,4 +918,55 @@ pub fn verdict_counts(results: &[ClaimResult]) -> String {
         .map(|(k, n)| format!("{n} {k}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A claim of `payload-drop` (it has `margin = 0.1`) with the direction under test.
+    fn claim_with(direction: ClaimDirection) -> (Scenario, ClaimSpec) {
+        let scenario = Scenario::builtin("payload-drop").expect("shipped scenario");
+        let mut claim = scenario
+            .claims
+            .iter()
+            .find(|c| c.margin.is_some())
+            .expect("a claim with a margin")
+            .clone();
+        claim.direction = direction;
+        claim.margin = Some(0.1);
+        (scenario, claim)
+    }
+
+    /// Paired values: b ≈ 1 everywhere, a = b + shift (with a little spread).
+    fn pairs(shift: f64) -> (Vec<f64>, Vec<f64>) {
+        let ys: Vec<f64> = (0..8).map(|i| 1.0 + 0.001 * i as f64).collect();
+        let xs = ys
+            .iter()
+            .enumerate()
+            .map(|(i, y)| y + shift + 0.002 * ((i % 3) as f64 - 1.0))
+            .collect();
+        (xs, ys)
+    }
+
+    fn verdict_of(direction: ClaimDirection, shift: f64) -> String {
+        let (scenario, claim) = claim_with(direction);
+        let (xs, ys) = pairs(shift);
+        judge(&scenario, &claim, "test", "", &xs, &ys).verdict
+    }
+
+    #[test]
+    fn not_worse_is_one_sided_and_equivalence_is_two_sided() {
+        // a much better than b (−0.5 against a margin of 0.1): not worse, but not equivalent.
+        assert_eq!(verdict_of(ClaimDirection::NotWorse, -0.5), "reproduced");
+        assert_eq!(verdict_of(ClaimDirection::Equivalent, -0.5), "contradicted");
+        // Within the margin on either side: both hold.
+        assert_eq!(verdict_of(ClaimDirection::NotWorse, 0.03), "reproduced");
+        assert_eq!(verdict_of(ClaimDirection::Equivalent, 0.03), "reproduced");
+        // Worse by more than the margin: both fail.
+        assert_eq!(verdict_of(ClaimDirection::NotWorse, 0.3), "contradicted");
+        assert_eq!(verdict_of(ClaimDirection::Equivalent, 0.3), "contradicted");
+        // Straddling the margin: not separated.
+        assert_eq!(verdict_of(ClaimDirection::NotWorse, 0.1), "not separated");
+    }
 }

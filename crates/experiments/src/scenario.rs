@@ -108,16 +108,18 @@ pub const ABLATION_NAMES: [&str; 7] = [
 ];
 
 /// Names of the shipped science scenarios of issue #10 (`crates/experiments/scenarios/science/`):
-/// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`, see
-/// [`crate::safety`]) and
-/// disturbances where memory matters (`patches`, `moving-patch`, `payload-drop`), per-stage
-/// long-term models on Fig. 5 and the patches (`per-stage`, `per-stage-patches`). Run by name or
-/// all together by `fastslow reproduce science`; not part of `all`.
-pub const SCIENCE_NAMES: [&str; 8] = [
+/// chance-constraint calibration (`safety`, `safety-localisation`, `safety-input`,
+/// `safety-offroad`, see [`crate::safety`]), disturbances where memory matters (`patches`,
+/// `patches-offroad`, `moving-patch`, `payload-drop`) and per-stage long-term models on Fig. 5
+/// and the patches (`per-stage`, `per-stage-patches`). Run by name or all together by
+/// `fastslow reproduce science`; not part of `all`.
+pub const SCIENCE_NAMES: [&str; 10] = [
     "safety",
     "safety-localisation",
     "safety-input",
+    "safety-offroad",
     "patches",
+    "patches-offroad",
     "moving-patch",
     "payload-drop",
     "per-stage",
@@ -130,7 +132,7 @@ pub const SCIENCE_NAMES: [&str; 8] = [
 pub const RELIABILITY_NAMES: [&str; 1] = ["faults"];
 
 /// The shipped scenario files, embedded at compile time.
-const BUILTIN_FILES: [(&str, &str); 21] = [
+const BUILTIN_FILES: [(&str, &str); 23] = [
     ("faults", include_str!("../scenarios/faults.toml")),
     ("fig4", include_str!("../scenarios/fig4.toml")),
     ("fig5", include_str!("../scenarios/fig5.toml")),
@@ -179,7 +181,15 @@ const BUILTIN_FILES: [(&str, &str); 21] = [
         "safety-input",
         include_str!("../scenarios/science/safety-input.toml"),
     ),
+    (
+        "safety-offroad",
+        include_str!("../scenarios/science/safety-offroad.toml"),
+    ),
     ("patches", include_str!("../scenarios/science/patches.toml")),
+    (
+        "patches-offroad",
+        include_str!("../scenarios/science/patches-offroad.toml"),
+    ),
     (
         "moving-patch",
         include_str!("../scenarios/science/moving-patch.toml"),
