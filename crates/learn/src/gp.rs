@@ -709,33 +709,57 @@ mod tests {
             .collect()
     }
 
-    /// The latent value and gradient covariance against an independent dense computation:
-    /// the joint posterior covariance of $f$ at $\mathbf x \pm h\mathbf e_d$ with $K_y^{-1}$ by
-    /// matrix inversion, turned into the covariance of central differences (error O(h²)).
-    #[test]
-    fn gradient_covariance_matches_dense_finite_differences() {
+    /// An independent dense reference for the GP posterior: $K_y^{-1}$ by matrix inversion,
+    /// with the hyperparameters of the uncertainty tests.
+    struct DenseReference {
+        pts: Vec<(Vector2<f64>, f64)>,
+        inv_ls2: [f64; 2],
+        kinv: DMatrix<f64>,
+    }
+
+    impl DenseReference {
+        fn k(&self, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+            kernel(0.3, &self.inv_ls2, a, b)
+        }
+
+        /// The posterior covariance of the latent $f$ between `a` and `b`.
+        fn posterior_cov(&self, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+            let n = self.pts.len();
+            let ka = DVector::from_iterator(n, self.pts.iter().map(|p| self.k(a, &p.0)));
+            let kb = DVector::from_iterator(n, self.pts.iter().map(|p| self.k(b, &p.0)));
+            self.k(a, b) - ka.dot(&(&self.kinv * kb))
+        }
+    }
+
+    /// The GP fitted on `n` curve points and its dense reference.
+    fn dense_reference(n: usize) -> (Gp, DenseReference) {
         let hyp = GpHyper {
             length_scales: [0.4, 0.25],
             signal_var: 0.3,
             noise_var: 0.02,
         };
-        let pts = curve_points(25);
+        let pts = curve_points(n);
         let gp = Gp::fit(&hyp, Vector2::new(1.0, -1.0), &pts).unwrap();
-        let n = pts.len();
         let inv_ls2 = [1.0 / 0.16, 1.0 / 0.0625];
-        let k = |a: &Vector2<f64>, b: &Vector2<f64>| kernel(0.3, &inv_ls2, a, b);
         let mut ky = DMatrix::<f64>::zeros(n, n);
         for i in 0..n {
             for j in 0..n {
-                ky[(i, j)] = k(&pts[i].0, &pts[j].0) + if i == j { 0.02 } else { 0.0 };
+                ky[(i, j)] =
+                    kernel(0.3, &inv_ls2, &pts[i].0, &pts[j].0) + if i == j { 0.02 } else { 0.0 };
             }
         }
         let kinv = ky.try_inverse().unwrap();
-        let post = |a: &Vector2<f64>, b: &Vector2<f64>| {
-            let ka = DVector::from_iterator(n, pts.iter().map(|p| k(a, &p.0)));
-            let kb = DVector::from_iterator(n, pts.iter().map(|p| k(b, &p.0)));
-            k(a, b) - ka.dot(&(&kinv * kb))
-        };
+        (gp, DenseReference { pts, inv_ls2, kinv })
+    }
+
+    /// The latent value and gradient covariance against an independent dense computation:
+    /// the joint posterior covariance of $f$ at $\mathbf x \pm h\mathbf e_d$ with $K_y^{-1}$ by
+    /// matrix inversion, turned into the covariance of central differences (error O(h²)).
+    #[test]
+    fn gradient_covariance_matches_dense_finite_differences() {
+        let (gp, dense) = dense_reference(25);
+        let inv_ls2 = dense.inv_ls2;
+        let post = |a: &Vector2<f64>, b: &Vector2<f64>| dense.posterior_cov(a, b);
         let h = 1e-4;
         for x in [
             Vector2::new(0.1, 0.2),
@@ -773,28 +797,8 @@ mod tests {
     /// recursion of `noise`.
     #[test]
     fn horizon_variances_match_the_closed_form() {
-        let hyp = GpHyper {
-            length_scales: [0.4, 0.25],
-            signal_var: 0.3,
-            noise_var: 0.02,
-        };
-        let pts = curve_points(20);
-        let gp = Gp::fit(&hyp, Vector2::new(1.0, -1.0), &pts).unwrap();
-        let n = pts.len();
-        let inv_ls2 = [1.0 / 0.16, 1.0 / 0.0625];
-        let k = |a: &Vector2<f64>, b: &Vector2<f64>| kernel(0.3, &inv_ls2, a, b);
-        let mut ky = DMatrix::<f64>::zeros(n, n);
-        for i in 0..n {
-            for j in 0..n {
-                ky[(i, j)] = k(&pts[i].0, &pts[j].0) + if i == j { 0.02 } else { 0.0 };
-            }
-        }
-        let kinv = ky.try_inverse().unwrap();
-        let post = |a: &Vector2<f64>, b: &Vector2<f64>| {
-            let ka = DVector::from_iterator(n, pts.iter().map(|p| k(a, &p.0)));
-            let kb = DVector::from_iterator(n, pts.iter().map(|p| k(b, &p.0)));
-            k(a, b) - ka.dot(&(&kinv * kb))
-        };
+        let (gp, dense) = dense_reference(20);
+        let post = |a: &Vector2<f64>, b: &Vector2<f64>| dense.posterior_cov(a, b);
         let dt = 0.1;
         let xs: Vec<_> = (0..12)
             .map(|j| Vector2::new(0.2 + 0.03 * j as f64, 0.1 - 0.02 * j as f64))
