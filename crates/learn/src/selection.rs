@@ -965,6 +965,10 @@ pub struct RunIndex {
     /// first piece (for the tests, which must see every path).
     #[cfg(test)]
     paths: [usize; 4],
+    /// Tests only: take the portable lane loops even where the CPU has AVX2, so that the
+    /// randomised equality test covers both compilations of the same source.
+    #[cfg(test)]
+    portable_only: bool,
 }
 
 impl RunIndex {
@@ -1092,11 +1096,22 @@ impl RunIndex {
         Ok(())
     }
 
+    /// Whether the AVX2 compilation of the lane loops is used: the CPU has it (and, in tests,
+    /// the portable loops are not forced).
+    #[cfg(target_arch = "x86_64")]
+    fn avx2(&self) -> bool {
+        #[cfg(test)]
+        if self.portable_only {
+            return false;
+        }
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+
     /// Flags and products over the whole window, in the order of `blocked_products`.
     fn rebuild(&mut self, live: &LiveWindow) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
+        if self.avx2() {
+            // SAFETY: the CPU has AVX2 (checked by `avx2`).
             unsafe { avx2::rebuild(&mut self.chunks, live) };
             return;
         }
@@ -1118,8 +1133,8 @@ impl RunIndex {
             k0: (p0 % BLOCK) as usize,
         };
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
+        if self.avx2() {
+            // SAFETY: the CPU has AVX2 (checked by `avx2`).
             unsafe { avx2::slide(&mut self.chunks, live, &s) };
             return;
         }
@@ -1464,7 +1479,12 @@ mod index_tests {
             };
             let mut store = ExperienceStore::new(n_recent);
             let (mut c1, mut c2) = (DofCache::default(), DofCache::default());
-            let mut index = RunIndex::default();
+            // Odd seeds take the portable lane loops, even seeds the AVX2 ones where the CPU
+            // has them: both compilations must give the exhaustive selection's bits.
+            let mut index = RunIndex {
+                portable_only: seed % 2 == 1,
+                ..RunIndex::default()
+            };
             let mut live = LiveWindow::default();
             let (mut a, mut b) = (AxisSelection::default(), AxisSelection::default());
             for run in 0..60usize {
