@@ -283,26 +283,24 @@ pub fn run_closed_loop_unit_traced(
                 vertex: Some(vertex),
                 upcoming,
             };
-            let asked = if learner_failed {
-                // An injected learner error: the step uses the static prior (counted below).
-                Err(())
-            } else if per_stage {
-                stage_vertices(course.path(), &mpc, vertex, upcoming, &mut stages);
-                let q = StageQuery {
-                    whole,
-                    stage_vertices: &stages,
-                };
-                learner.stage_models(&q, &mut models).map_err(|_| ())
-            } else {
-                learner
-                    .model(&whole)
-                    .map(|model| {
+            // An injected learner error (counted above) skips the learner: the static prior.
+            let learnt = !learner_failed
+                && if per_stage {
+                    stage_vertices(course.path(), &mpc, vertex, upcoming, &mut stages);
+                    let q = StageQuery {
+                        whole,
+                        stage_vertices: &stages,
+                    };
+                    learner.stage_models(&q, &mut models).is_ok()
+                } else {
+                    learner.model(&whole).is_ok_and(|model| {
                         models.clear();
                         models.push(model);
+                        true
                     })
-                    .map_err(|_| ())
-            };
-            if asked.is_err() || !models.iter().all(|m| m.v.is_valid() && m.omega.is_valid()) {
+                }
+                && models.iter().all(|m| m.v.is_valid() && m.omega.is_valid());
+            if !learnt {
                 if !learner_failed {
                     learner_fallbacks += 1;
                 }

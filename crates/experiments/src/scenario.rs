@@ -807,11 +807,7 @@ impl Scenario {
             seed: unit.seed,
             setting: self.setting(unit),
         };
-        let text = serde_json::to_string(&ctx).unwrap_or_default();
-        format!(
-            "{:016x}",
-            derive_seed(fnv1a64(text.as_bytes()), &["memory"], &[])
-        )
+        hash_of(&ctx, "memory")
     }
 
     /// The first setting (the only one without a sweep).
@@ -982,13 +978,7 @@ impl Scenario {
             seed: unit.seed,
             setting: self.setting(unit),
         };
-        // serde_json writes struct fields in declaration order and floats by shortest
-        // round-trip, so the text (and the hash) is stable across runs and machines.
-        let text = serde_json::to_string(&ctx).unwrap_or_default();
-        format!(
-            "{:016x}",
-            derive_seed(fnv1a64(text.as_bytes()), &["fingerprint"], &[])
-        )
+        hash_of(&ctx, "fingerprint")
     }
 
     /// Rough peak memory (bytes) of this scenario's unit results: closed-loop runs keep about
@@ -1470,6 +1460,17 @@ fn splitmix64(x: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// A stable 16-hex-digit hash of `value`'s JSON text under `tag` (the unit fingerprint and the
+/// memory fingerprint). serde_json writes struct fields in declaration order and floats by
+/// shortest round-trip, so the text (and the hash) is stable across runs and machines.
+fn hash_of<T: Serialize>(value: &T, tag: &str) -> String {
+    let text = serde_json::to_string(value).unwrap_or_default();
+    format!(
+        "{:016x}",
+        derive_seed(fnv1a64(text.as_bytes()), &[tag], &[])
+    )
 }
 
 /// FNV-1a 64-bit hash of `bytes` followed by one 0xff separator byte.
