@@ -35,6 +35,7 @@ mod experience;
 mod group;
 mod log;
 mod numeric;
+mod parquet_pages;
 mod prior;
 mod raw;
 mod table;

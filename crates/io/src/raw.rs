@@ -599,18 +599,44 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> PolarsResult<T>) -> std::result::Re
 
 /// Reads a whole Parquet file, projected on `columns` when given.
 pub(crate) fn read_parquet_frame(path: &Path, columns: Option<Vec<String>>) -> Result<DataFrame> {
-    let file = std::fs::File::open(path).map_err(|e| IoError::Io {
+    let bytes = std::fs::read(path).map_err(|e| IoError::Io {
         path: path.to_path_buf(),
-        action: "opening".into(),
+        action: "reading".into(),
         error: e,
     })?;
-    guarded(move || ParquetReader::new(file).with_columns(columns).finish()).map_err(|message| {
-        IoError::Format {
+    let bytes = polars_buffer::Buffer::from(bytes);
+    // Guarded too: the header parser is polars' own.
+    guarded(|| Ok(crate::parquet_pages::check(&bytes)))
+        .and_then(|checked| checked)
+        .map_err(|message| IoError::Format {
             path: path.to_path_buf(),
             action: "reading".into(),
             message,
-        }
-    })
+        })?;
+    let reader = std::io::Cursor::new(bytes);
+    let df = guarded(move || ParquetReader::new(reader).with_columns(columns).finish()).map_err(
+        |message| IoError::Format {
+            path: path.to_path_buf(),
+            action: "reading".into(),
+            message,
+        },
+    )?;
+    // Polars does not check that the decoded columns agree in length: a corrupt page can
+    // decode to fewer values than the row count of its row group (seen in fuzzing: an empty
+    // `run` column in a 5-row table). Every reader indexes columns by row, so refuse it here.
+    let n_rows = df.height();
+    if let Some(col) = df.columns().iter().find(|c| c.len() != n_rows) {
+        return Err(IoError::Format {
+            path: path.to_path_buf(),
+            action: "reading".into(),
+            message: format!(
+                "the file is corrupt (column `{}` has {} values for {n_rows} rows)",
+                col.name(),
+                col.len()
+            ),
+        });
+    }
+    Ok(df)
 }
 
 /// The column names of a Parquet file (from its footer).

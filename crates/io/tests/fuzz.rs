@@ -194,3 +194,40 @@ fn the_seed_files_are_valid() {
     let prior = r#"{"w0": [1.0, -1.0], "v0": [[1.0, 0.0], [0.0, 1.0]], "a0": 5.0, "b0": 0.0125}"#;
     assert!(PriorSpec::parse(prior, Path::new("p.json"), 2).is_ok());
 }
+
+#[test]
+fn a_corrupt_parquet_column_shorter_than_the_table_is_an_error() {
+    // Found by `mutated_parquet_never_panics` in CI: one byte of the seed file set to `,` left
+    // the `run` column empty while the table had rows; the log check then indexed past it.
+    let dir = TempDir::new("fuzz-pq-short");
+    let bytes = apply(parquet_bytes(), &[Edit::Set(9230149309061977609, 44)]);
+    read_all(&dir.0, "m.parquet", &bytes).unwrap();
+    let err = Log::read(dir.0.join("m.parquet")).unwrap_err().to_string();
+    assert!(err.contains("corrupt"), "{err}");
+}
+
+#[test]
+fn every_one_byte_edit_of_a_parquet_log_is_read_or_refused() {
+    // Exhaustive where the property tests sample: each byte of the seed file set to a few
+    // values, deleted, or preceded by a thrift field header. Before the page-header check, 18 of
+    // these aborted the process (a negative value count in a data page header made polars
+    // reserve 2^61 bytes), which no `catch_unwind` can stop. ~3,000 bytes x 6 edits.
+    let seed = parquet_bytes();
+    let dir = TempDir::new("fuzz-pq-sweep");
+    for i in 0..seed.len() {
+        let edits = [
+            Edit::Set(i, 0x00),
+            Edit::Set(i, 0x01),
+            Edit::Set(i, 0x07),
+            Edit::Set(i, 0xff),
+            Edit::Delete(i),
+            Edit::Insert(i, 0x15),
+        ];
+        for e in edits {
+            let bytes = apply(seed.clone(), std::slice::from_ref(&e));
+            if let Err(err) = read_all(&dir.0, "m.parquet", &bytes) {
+                panic!("{e:?}: {err}");
+            }
+        }
+    }
+}
