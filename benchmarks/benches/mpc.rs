@@ -25,6 +25,7 @@ use fastslow_mpc::{MpcConfig, MpcController};
 use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
 use nalgebra::{Matrix2, Vector2};
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 fn static_model() -> RobotModel {
     let p = DriveParams::NOMINAL;
@@ -81,9 +82,58 @@ fn bench_mpc(c: &mut Criterion) {
     group.finish();
 }
 
+/// The feedback phase of a real-time-iteration step alone (issue #12 target: ≤ 30 µs): 30
+/// stages, one QP per step, in closed loop on the circle. Each timed iteration is
+/// `feedback` from the measured state; `prepare` (shift, rollout, linearisation, propagation,
+/// tightening, and whatever assembly and solver set-up the controller does before the
+/// measurement) and the plant step run outside the timed part (`iter_custom`).
+fn bench_rti_feedback(c: &mut Criterion) {
+    let course = Course::circle();
+    let model = static_model();
+    let mut group = c.benchmark_group("mpc_rti_feedback");
+    for backend in ["osqp", "riccati"] {
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let config = MpcConfig {
+            backend: backend.into(),
+            rti: true,
+            ..MpcConfig::default()
+        };
+        let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+        // Past the start transient and the cold first step (full SQP).
+        for _ in 0..30 {
+            let out = mpc.step(&plant.measure(), &model).unwrap();
+            plant.step(out.command).unwrap();
+        }
+        group.bench_function(backend, |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    mpc.prepare(&model).unwrap();
+                    let s = plant.measure();
+                    let t = Instant::now();
+                    let out = mpc.feedback(black_box(&s), &model).unwrap();
+                    total += t.elapsed();
+                    black_box(out.command);
+                    if out.finished {
+                        plant.reset_to_start();
+                        mpc.reset();
+                        // The next step would be a cold start (full SQP): not the phase timed.
+                        let out = mpc.step(&plant.measure(), &model).unwrap();
+                        plant.step(out.command).unwrap();
+                    } else {
+                        plant.step(out.command).unwrap();
+                    }
+                }
+                total
+            })
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50);
-    targets = bench_mpc
+    targets = bench_mpc, bench_rti_feedback
 }
 criterion_main!(benches);

@@ -66,6 +66,7 @@
 //! | `your_robot` | the loop of `docs/use-on-your-robot.md`: your path, prior, limits, real-time iteration, fallbacks, a log |
 //! | `closed_loop_timing` | the tail of the step time over whole runs, with and without `warm_up` |
 //! | `step_profile` | where the time of a control step goes, per backend |
+//! | `rti_phases` | the two phases of a real-time-iteration step timed apart (and countable apart with callgrind) |
 
 pub mod assembly;
 pub mod closed_loop;
