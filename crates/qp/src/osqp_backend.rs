@@ -25,6 +25,14 @@
 //!   iterate no longer matches the scaled problem, and because a rebuilt solver keeps nothing.
 //!   After an infeasible or failed solve the next one starts from the last good solution, not
 //!   from the failed iterate; with none, from zero (a cold start).
+//! - **Prepared** ([`QpBackend::prepare`] then [`QpBackend::solve_prepared`], the real-time
+//!   iteration's split): `prepare` does all of the above but the ADMM iterations — validation,
+//!   the in-place update with its refactorisation, the warm start — and `solve_prepared`
+//!   overwrites only the bounds of the given rows (`update_bounds` on the kept bound vectors)
+//!   and iterates. OSQP's scaling depends on $P$, $A$ and $q$ only, and `update_bounds` leaves
+//!   the iterate alone, so the solver state and the answer are those of [`QpBackend::solve`] on
+//!   the same problem (tested bit for bit), as long as no row changes between equality and
+//!   inequality (then `update_bounds` refactorises, as a solve would).
 //!
 //! # Settings chosen here, and why
 //! - **Polishing off** by default ([`OsqpBackend::set_polish`] turns it on). Polishing solves one
@@ -78,9 +86,22 @@ pub struct OsqpBackend {
     /// Last usable $(x, y)$: the warm start for the next solve.
     last_good: Option<(Vec<f64>, Vec<f64>)>,
     stats: QpStats,
-    /// Scratch for the bounds in OSQP's form (no allocation after the first solve).
+    /// Scratch for the bounds in OSQP's form (no allocation after the first solve). After a
+    /// [`QpBackend::prepare`] they hold the prepared problem's bounds, which
+    /// [`QpBackend::solve_prepared`] overwrites row by row.
     l_buf: Vec<f64>,
     u_buf: Vec<f64>,
+    /// A preparation not yet solved (see [`QpBackend::prepare`]).
+    prepared: Option<Prepared>,
+}
+
+/// What [`QpBackend::prepare`] left for the solve: the shape it loaded and whether it set the
+/// solver up from scratch (counted when the solve runs, so that each solve counts once).
+#[derive(Debug, Clone, Copy)]
+struct Prepared {
+    n: usize,
+    m: usize,
+    rebuilt: bool,
 }
 
 impl std::fmt::Debug for OsqpBackend {
@@ -110,6 +131,7 @@ impl OsqpBackend {
             stats: QpStats::default(),
             l_buf: Vec::new(),
             u_buf: Vec::new(),
+            prepared: None,
         })
     }
 
@@ -119,12 +141,15 @@ impl OsqpBackend {
         if polish != self.polish {
             self.polish = polish;
             self.built = None;
+            self.prepared = None;
         }
     }
 
-    /// Forgets the warm start: the next solve starts from zero, as a fresh solver would.
+    /// Forgets the warm start: the next solve starts from zero, as a fresh solver would (a
+    /// pending preparation, warm-started already, is dropped: its solve runs in full).
     pub fn reset_warm_start(&mut self) {
         self.last_good = None;
+        self.prepared = None;
     }
 
     /// Solves that rebuilt the solver from scratch.
@@ -205,28 +230,66 @@ impl QpBackend for OsqpBackend {
 
     fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError> {
         problem.validate()?;
-        // OSQP's bounds, in buffers reused between solves.
-        let (mut l, mut u) = (
-            std::mem::take(&mut self.l_buf),
-            std::mem::take(&mut self.u_buf),
-        );
-        l.clear();
-        l.extend(
-            problem
-                .l
-                .iter()
-                .map(|&b| if is_infinite_bound(b) { -OSQP_INFTY } else { b }),
-        );
-        u.clear();
-        u.extend(
-            problem
-                .u
-                .iter()
-                .map(|&b| if is_infinite_bound(b) { OSQP_INFTY } else { b }),
-        );
+        let (l, u) = self.osqp_bounds(problem);
         let result = self.solve_with_bounds(problem, &l, &u);
         (self.l_buf, self.u_buf) = (l, u);
         result
+    }
+
+    /// Validates `problem`, loads it into the solver (updating in place, and refactorising
+    /// when $P$ or $A$ changed, as a solve would) and warm-starts it: everything of a solve but
+    /// the ADMM iterations. The solve's count as a rebuild or an update waits for the solve.
+    fn prepare(&mut self, problem: &QpProblem) -> Result<(), QpError> {
+        self.prepared = None;
+        problem.validate()?;
+        let (l, u) = self.osqp_bounds(problem);
+        let loaded = self.load(problem, &l, &u);
+        (self.l_buf, self.u_buf) = (l, u);
+        let rebuilt = loaded?;
+        self.warm_start(problem.n(), problem.m());
+        self.prepared = Some(Prepared {
+            n: problem.n(),
+            m: problem.m(),
+            rebuilt,
+        });
+        Ok(())
+    }
+
+    /// After a [`QpBackend::prepare`]: overwrites the bounds of `rows` only (OSQP's
+    /// `update_bounds`, which rescales the bound vectors and refactorises only if a row
+    /// changes between equality and inequality) and runs the ADMM iterations. Without a
+    /// pending preparation of this shape: [`QpBackend::solve`].
+    fn solve_prepared(
+        &mut self,
+        problem: &QpProblem,
+        rows: std::ops::Range<usize>,
+    ) -> Result<QpSolution, QpError> {
+        let prep = match self.prepared.take() {
+            Some(p) if p.n == problem.n() && p.m == problem.m() && self.built.is_some() => p,
+            other => {
+                self.prepared = other;
+                return self.solve(problem);
+            }
+        };
+        problem.validate_bounds(rows.clone())?;
+        for i in rows {
+            self.l_buf[i] = osqp_lower(problem.l[i]);
+            self.u_buf[i] = osqp_upper(problem.u[i]);
+        }
+        let (l, u) = (&self.l_buf, &self.u_buf);
+        let built = self.built.as_mut().expect("checked above");
+        if catch_unwind(AssertUnwindSafe(|| built.problem.update_bounds(l, u))).is_err() {
+            // As for a failed in-place update: set up from scratch, which reports errors as
+            // values.
+            self.built = None;
+            return self.solve(problem);
+        }
+        if prep.rebuilt {
+            self.stats.rebuilds += 1;
+        } else {
+            self.stats.updates += 1;
+        }
+        Ok(self.run(problem))
     }
 
     fn stats(&self) -> QpStats {
@@ -248,6 +311,20 @@ impl QpBackend for OsqpBackend {
 }
 
 impl OsqpBackend {
+    /// `problem`'s bounds in OSQP's form, in the reused buffers (taken out of `self`; put them
+    /// back).
+    fn osqp_bounds(&mut self, problem: &QpProblem) -> (Vec<f64>, Vec<f64>) {
+        let (mut l, mut u) = (
+            std::mem::take(&mut self.l_buf),
+            std::mem::take(&mut self.u_buf),
+        );
+        l.clear();
+        l.extend(problem.l.iter().map(|&b| osqp_lower(b)));
+        u.clear();
+        u.extend(problem.u.iter().map(|&b| osqp_upper(b)));
+        (l, u)
+    }
+
     /// [`QpBackend::solve`] after validation, with the bounds already in OSQP's form.
     fn solve_with_bounds(
         &mut self,
@@ -255,23 +332,41 @@ impl OsqpBackend {
         l: &[f64],
         u: &[f64],
     ) -> Result<QpSolution, QpError> {
-        let (n, m) = (problem.n(), problem.m());
+        // A preparation that set the solver up and was not solved counts as this solve's.
+        let prepared_rebuild = self.prepared.take().is_some_and(|p| p.rebuilt);
+        if self.load(problem, l, u)? || prepared_rebuild {
+            self.stats.rebuilds += 1;
+        } else {
+            self.stats.updates += 1;
+        }
+        self.warm_start(problem.n(), problem.m());
+        Ok(self.run(problem))
+    }
+
+    /// Puts `problem` into the solver: in place when the shape and patterns match the set-up
+    /// (`update_P_A` only when a value of $P$ or $A$ changed), from scratch otherwise. Returns
+    /// whether it set up from scratch.
+    fn load(&mut self, problem: &QpProblem, l: &[f64], u: &[f64]) -> Result<bool, QpError> {
         let updated = match self.built.as_mut() {
             Some(built) if built.p.same_pattern(&problem.p) && built.a.same_pattern(&problem.a) => {
                 Self::update_in_place(built, problem, l, u)
             }
             _ => false,
         };
-        if updated {
-            self.stats.updates += 1;
-        } else {
+        if !updated {
             // Drop the old workspace first: never two alive at once.
             self.built = None;
             self.built = Some(self.build(problem, l, u)?);
-            self.stats.rebuilds += 1;
         }
-        let built = self.built.as_mut().expect("built just above");
+        Ok(!updated)
+    }
 
+    /// Starts the next solve from the last usable solution of shape `(n, m)`, or from zero
+    /// (when [`QpSettings::warm_start`] is on; otherwise OSQP starts cold by itself).
+    fn warm_start(&mut self, n: usize, m: usize) {
+        let Some(built) = self.built.as_mut() else {
+            return;
+        };
         if self.settings.warm_start {
             let start = self
                 .last_good
@@ -287,7 +382,12 @@ impl OsqpBackend {
             };
             built.problem.warm_start(x0, y0);
         }
+    }
 
+    /// Runs OSQP on the loaded, warm-started problem and maps its outcome.
+    fn run(&mut self, problem: &QpProblem) -> QpSolution {
+        let (n, m) = (problem.n(), problem.m());
+        let built = self.built.as_mut().expect("loaded before running");
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             let status = built.problem.solve();
             let iterations = status.iter();
@@ -340,14 +440,24 @@ impl OsqpBackend {
                 None => self.last_good = Some((x.clone(), y.clone())),
             }
         }
-        Ok(QpSolution {
+        QpSolution {
             status,
             x,
             y,
             objective,
             iterations,
-        })
+        }
     }
+}
+
+/// A lower bound in OSQP's form (see [`INFINITE_BOUND`](crate::INFINITE_BOUND)).
+fn osqp_lower(b: f64) -> f64 {
+    if is_infinite_bound(b) { -OSQP_INFTY } else { b }
+}
+
+/// An upper bound in OSQP's form.
+fn osqp_upper(b: f64) -> f64 {
+    if is_infinite_bound(b) { OSQP_INFTY } else { b }
 }
 
 /// A borrowed view of `m` in the osqp crate's CSC type (no copy).

@@ -98,7 +98,23 @@ impl QpProblem {
         if self.q.iter().any(|v| !v.is_finite()) {
             return Err(QpError::Data("q has a non-finite entry".into()));
         }
-        for i in 0..m {
+        self.validate_bounds(0..m)
+    }
+
+    /// Checks the bounds of the rows in `rows` (the part of [`QpProblem::validate`] that a
+    /// change of those bounds alone can break).
+    ///
+    /// # Errors
+    /// [`QpError::Dimension`] when `rows` reaches beyond the rows of `l` or `u`,
+    /// [`QpError::Data`] naming the first row with bad bounds.
+    pub fn validate_bounds(&self, rows: std::ops::Range<usize>) -> Result<(), QpError> {
+        if rows.end > self.l.len().min(self.u.len()) {
+            return Err(QpError::Dimension(format!(
+                "rows {rows:?} beyond the {} constraints",
+                self.l.len().min(self.u.len())
+            )));
+        }
+        for i in rows {
             let (l, u) = (self.l[i], self.u[i]);
             // A lower bound at +infinity (or an upper one at -infinity) is no bound at all but
             // an empty constraint: reject it rather than guess. See `INFINITE_BOUND`.
@@ -265,6 +281,39 @@ pub trait QpBackend: Send {
     /// Forgets the warm start (the next solve starts cold), keeping the set-up. The default
     /// does nothing, which is right for a backend without warm start.
     fn reset_warm_start(&mut self) {}
+
+    /// Sets the backend up for `problem` ahead of its solve, when everything but the bounds of
+    /// a few rows is known before they are (the preparation phase of a real-time iteration):
+    /// a backend may validate the problem, load its matrices and vectors, factorise and
+    /// warm-start here, so that the following [`QpBackend::solve_prepared`] only overwrites
+    /// those rows' bounds and iterates. The default does nothing (the solve does everything).
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve`] for a malformed problem or a refused set-up (the caller may
+    /// then solve the problem in full, which reports the same error).
+    fn prepare(&mut self, problem: &QpProblem) -> Result<(), QpError> {
+        let _ = problem;
+        Ok(())
+    }
+
+    /// Solves `problem`, which must be the problem last given to [`QpBackend::prepare`] with
+    /// at most the bounds $l_i$, $u_i$ of the rows in `rows` changed. A backend that prepared
+    /// may read only those rows of `problem`'s bounds (and its `p`, `q` for the objective);
+    /// without a preparation to build on (none, or since invalidated) it solves `problem` in
+    /// full. The default solves `problem` with [`QpBackend::solve`], which is right for every
+    /// backend whose `prepare` does nothing.
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve`]. A backend that reads only `rows` reports a bad bound there as
+    /// [`QpError::Data`] and `rows` beyond the problem's rows as [`QpError::Dimension`].
+    fn solve_prepared(
+        &mut self,
+        problem: &QpProblem,
+        rows: std::ops::Range<usize>,
+    ) -> Result<QpSolution, QpError> {
+        let _ = rows;
+        self.solve(problem)
+    }
 
     /// Solves a stage-structured problem. The solution's `x` and `y` are laid out as in
     /// [`OcpQp::to_qp_problem`], whichever backend solves it.
