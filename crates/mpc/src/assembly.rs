@@ -55,6 +55,22 @@
 //! construction a pattern sink records the positions (values may be zero); afterwards a value
 //! sink scatters the values into the fixed CSC arrays through a precomputed index map, so the
 //! sparsity pattern never changes and a backend can update its matrices in place.
+//!
+//! # What the measurement changes
+//! Of everything in the QP, only the data of the initial state depend on the measured $s_0$
+//! and $d_0$ once the linearisation point is fixed: $s_0$ enters only through the stage-0
+//! dynamics offset $f(\bar s_0, \bar u_0) + A_0 (s_0 - \bar s_0) - B_0 \bar u_0$ and $d_0$
+//! only through the progress row. That is [`INITIAL_ROWS`], the six equalities (rows 0-5, $l = u$)
+//! of stage 0 in the sparse form (minus their share of the translation $A o$ when the QP is
+//! translated), and `b_vec` of stage 0 in the stage-wise form. $P$, $q$, $A$, every other bound
+//! and the translation do not: the cost is linearised about the iterate, not about $s_0$, and
+//! no row couples $s_0$ with a variable (it is data). The last command $u_{-1}$ (first rate
+//! term and rows 9-10) is known before the measurement. So after [`QpAssembly::update`] (and
+//! [`QpAssembly::translate`]) at a predicted initial state, [`QpAssembly::update_initial`]
+//! rewrites exactly those entries for the measured one, and a backend that was given the
+//! predicted problem ([`QpAssembly::prepare_backend`]) is told that only those rows changed
+//! ([`QpAssembly::solve_prepared_with`]). The result is the problem `update` would assemble from
+//! the measured state, bit for bit (tested in the controller).
 
 use fastslow_dynamics::State;
 use fastslow_qp::{CscMatrix, OcpQp, OcpStage, QpBackend, QpError, QpProblem, QpSolution};
@@ -84,6 +100,10 @@ const A_PATTERN: [(usize, usize); 10] = [
 ];
 /// Nonzero pattern of $B$ of eq. (31).
 const B_PATTERN: [(usize, usize); 2] = [(3, 0), (4, 1)];
+
+/// The rows of the sparse form that depend on the measured state (see the module docs):
+/// the stage-0 dynamics (31) and progress (18) equalities.
+pub const INITIAL_ROWS: std::ops::Range<usize> = 0..NX;
 
 /// Index of input `i` of stage `k`.
 pub fn iu(k: usize, i: usize) -> usize {
@@ -259,6 +279,9 @@ pub struct QpAssembly {
     x_map: Vec<usize>,
     /// Sparse-layout row $i$ is stage-wise row `y_map[i]`.
     y_map: Vec<usize>,
+    /// $(A o)_i$ of the rows [`INITIAL_ROWS`] from the last [`QpAssembly::translate`] (`None`
+    /// when the QP is not translated), for [`QpAssembly::update_initial`].
+    initial_shift: Option<[f64; NX]>,
 }
 
 impl QpAssembly {
@@ -304,6 +327,7 @@ impl QpAssembly {
             fill_stagewise: false,
             x_map,
             y_map,
+            initial_shift: None,
         };
         fill_ocp(&mut assembly.ocp, settings, &lin);
         Ok(assembly)
@@ -344,6 +368,58 @@ impl QpAssembly {
         Ok(QpSolution { x, y, ..sol })
     }
 
+    /// Sets `backend` up for the current QP ahead of a [`QpAssembly::solve_prepared_with`]
+    /// (see the module docs): [`QpBackend::prepare`] with the sparse form; nothing for a
+    /// stage-structured backend (the trait has no stage-wise preparation).
+    ///
+    /// # Errors
+    /// As [`QpBackend::prepare`].
+    pub fn prepare_backend(&self, backend: &mut dyn QpBackend) -> Result<(), QpError> {
+        if backend.capabilities().stage_structured {
+            return Ok(());
+        }
+        backend.prepare(&self.problem)
+    }
+
+    /// [`QpAssembly::solve_with`] after a [`QpAssembly::prepare_backend`] and a
+    /// [`QpAssembly::update_initial`]: the sparse form through [`QpBackend::solve_prepared`]
+    /// with [`INITIAL_ROWS`] as the changed rows; a stage-structured backend solves the
+    /// stage-wise form as in `solve_with`.
+    ///
+    /// # Errors
+    /// As the backend's solve.
+    pub fn solve_prepared_with(&self, backend: &mut dyn QpBackend) -> Result<QpSolution, QpError> {
+        if backend.capabilities().stage_structured {
+            return self.solve_with(backend);
+        }
+        backend.solve_prepared(&self.problem, INITIAL_ROWS)
+    }
+
+    /// Rewrites the entries that depend on the measured state (see the module docs) from
+    /// `lin`: the bounds of [`INITIAL_ROWS`] (translated as the last
+    /// [`QpAssembly::translate`] did) and, when filled, `b_vec` of stage 0 of the stage-wise
+    /// form. `lin` must be the linearisation of the last [`QpAssembly::update`] with at most
+    /// `d0` and `stages[0].f` changed; everything else is left as that update wrote it.
+    pub fn update_initial(&mut self, lin: &Linearisation) {
+        let rhs = dynamics_offset(&lin.stages[0], &lin.z_input[0]);
+        let values = [rhs[0], rhs[1], rhs[2], rhs[3], rhs[4], lin.d0];
+        let pr = &mut self.problem;
+        for (i, &v) in INITIAL_ROWS.zip(values.iter()) {
+            // As `translate`: a finite bound moves by (A o)_i.
+            let v = match &self.initial_shift {
+                Some(ao) if v.is_finite() => v - ao[i],
+                _ => v,
+            };
+            pr.l[i] = v;
+            pr.u[i] = v;
+        }
+        if self.fill_stagewise {
+            let b = &mut self.ocp.stages[0].b_vec;
+            b[..5].copy_from_slice(rhs.as_slice());
+            b[5] = lin.d0;
+        }
+    }
+
     /// The current QP.
     pub fn problem(&self) -> &QpProblem {
         &self.problem
@@ -379,6 +455,7 @@ impl QpAssembly {
         );
         debug_assert_eq!(sink.p_at, self.p_map.len());
         debug_assert_eq!(sink.a_at, self.a_map.len());
+        self.initial_shift = None;
         if self.fill_stagewise {
             fill_ocp(&mut self.ocp, settings, lin);
         }
@@ -417,6 +494,9 @@ impl QpAssembly {
                 pr.u[i] -= ao;
             }
         }
+        let mut shift = [0.0; NX];
+        shift.copy_from_slice(&scratch[INITIAL_ROWS]);
+        self.initial_shift = Some(shift);
     }
 }
 
@@ -494,10 +574,7 @@ fn walk<S: Sink>(
         q[islack(k)] += st.slack_linear;
 
         // ---- rows 0-4: linearised dynamics (31) ----
-        let ubar = &lin.z_input[k];
-        let mut rhs = sd.f;
-        rhs[3] -= sd.b[(3, 0)] * ubar[0];
-        rhs[4] -= sd.b[(4, 1)] * ubar[1];
+        let mut rhs = dynamics_offset(sd, &lin.z_input[k]);
         for j in 0..5 {
             sink.a(r0 + j, is(k, j), 1.0);
         }
@@ -567,6 +644,18 @@ fn walk<S: Sink>(
         l[r0 + 13] = 0.0;
         u[r0 + 13] = inf;
     }
+}
+
+/// $f(\bar s_k, \bar u_k) - B_k \bar u_k$ over the pattern of $B$: the offset of the
+/// linearised dynamics (31) of stage $k$ before its $-A_k \bar s_k$ part (none for $k = 0$,
+/// where $s_0$ is data). One function for both forms and [`QpAssembly::update_initial`], so
+/// that they compute it in the same order (the same bits).
+#[inline]
+fn dynamics_offset(sd: &StageData, ubar: &[f64; NU]) -> Vector5<f64> {
+    let mut rhs = sd.f;
+    rhs[3] -= sd.b[(3, 0)] * ubar[0];
+    rhs[4] -= sd.b[(4, 1)] * ubar[1];
+    rhs
 }
 
 #[inline]
@@ -727,10 +816,7 @@ pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
             }
         }
         // ---- dynamics k → k + 1: (31), (18) and the input copies ----
-        let ubar = &lin.z_input[k];
-        let mut rhs = sd.f;
-        rhs[3] -= sd.b[(3, 0)] * ubar[0];
-        rhs[4] -= sd.b[(4, 1)] * ubar[1];
+        let mut rhs = dynamics_offset(sd, &lin.z_input[k]);
         if k > 0 {
             let prev = &lin.z_state[k - 1];
             for &(j, i) in &A_PATTERN {

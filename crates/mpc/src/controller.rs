@@ -21,12 +21,22 @@
 //! # Real-time iteration (`rti = true`)
 //! As acados' RTI: one SQP iteration per step, split in two phases.
 //! - [`MpcController::prepare`] (before the measurement arrives): shift the plan, roll it out from
-//!   the state the previous plan predicted for now, $\bar s_0$, linearise about it and propagate
-//!   the covariance along it (everything that does not depend on the measurement).
-//! - [`MpcController::feedback`] (when the measurement $s_0$ arrives): progress $d_0$, fix the
-//!   initial state — the stage-0 dynamics become
-//!   $s_1 = f(\bar s_0, \bar u_0) + A_0 (s_0 - \bar s_0) + B_0 (u_0 - \bar u_0)$ — assemble and
-//!   solve one QP.
+//!   the state the previous plan predicted for now, $\bar s_0$, linearise about it, propagate
+//!   the covariance along it and tighten; then assemble the whole QP (and translate it for the
+//!   warm start) with $\bar s_0$, $\bar d_0$ in the initial-state rows, and let the backend
+//!   prepare its solve ([`fastslow_qp::QpBackend::prepare`]: OSQP validates, updates its
+//!   matrices, refactorises and warm-starts here). Everything that does not depend on the
+//!   measurement.
+//! - [`MpcController::feedback`] (when the measurement $s_0$ arrives): progress $d_0$ and the
+//!   heading branch, fix the initial state — the stage-0 dynamics become
+//!   $s_1 = f(\bar s_0, \bar u_0) + A_0 (s_0 - \bar s_0) + B_0 (u_0 - \bar u_0)$ — which
+//!   rewrites only the six initial-state equalities of the QP (the stage-0 dynamics offset and
+//!   the progress row: exactly the entries that depend on the measurement, see
+//!   [`crate::assembly`]), solve the QP (through
+//!   [`fastslow_qp::QpBackend::solve_prepared`], told that only those rows changed), the
+//!   command. The QP solved is bit for bit the one a full assembly from the measured state
+//!   gives (tested); if the last command was changed in between
+//!   ([`MpcController::set_last_command`]), the feedback assembles it in full.
 //!
 //! Without a plan to prepare from (the first step of a run without [`MpcController::warm_up`], or
 //! after a stop), the feedback phase runs the full `sqp_iterations` from the measured state.
@@ -65,8 +75,9 @@ use crate::uncertainty::sigma_along;
 pub struct StepTiming {
     /// The whole step: preparation plus feedback.
     pub total: Duration,
-    /// The preparation phase ([`MpcController::prepare`]); with RTI it holds the linearisation
-    /// and propagation of the step, which then do not count in the feedback phase.
+    /// The preparation phase ([`MpcController::prepare`]); with RTI it holds the linearisation,
+    /// propagation, assembly and the backend's preparation of the step's QP, which then do not
+    /// count in the feedback phase.
     pub prepare: Duration,
     /// The feedback phase ([`MpcController::feedback`]): from the measurement to the command.
     pub feedback: Duration,
@@ -74,9 +85,10 @@ pub struct StepTiming {
     pub linearise: Duration,
     /// Covariance propagation, all SQP iterations.
     pub propagate: Duration,
-    /// Writing values into the QP, all SQP iterations.
+    /// Writing values into the QP, all SQP iterations (with RTI: the assembly in the
+    /// preparation plus the initial-state rows in the feedback).
     pub assemble: Duration,
-    /// QP solves, all SQP iterations.
+    /// QP solves, all SQP iterations (with RTI: the backend's preparation plus the solve).
     pub solve: Duration,
 }
 
@@ -368,8 +380,10 @@ fn placeholder_model() -> RobotModel {
 enum Phase {
     /// Nothing prepared: the next `feedback` prepares first.
     Idle,
-    /// Prepared; `linearised` when the RTI preparation linearised about the predicted state.
-    Prepared { linearised: bool },
+    /// Prepared; `linearised` when the RTI preparation linearised about the predicted state,
+    /// `assembled` when it also assembled the QP there and the backend accepted its
+    /// preparation (the feedback then only rewrites the initial-state rows).
+    Prepared { linearised: bool, assembled: bool },
 }
 
 /// The tube MPCC path-following controller. See the [module docs](self).
@@ -397,6 +411,10 @@ pub struct MpcController<P: PathGeometry = Path> {
     /// Consecutive non-finite measurements.
     bad_streak: usize,
     stats: MpcStats,
+    /// With RTI, assemble the QP and prepare the backend in the preparation phase (always on;
+    /// off only in the test that compares the split with assembling everything in the
+    /// feedback phase, the controller before the split).
+    rti_split: bool,
 }
 
 impl<P: PathGeometry> std::fmt::Debug for MpcController<P> {
@@ -476,6 +494,7 @@ impl<P: PathGeometry> MpcController<P> {
             has_last_model: false,
             bad_streak: 0,
             stats: MpcStats::default(),
+            rti_split: true,
             config,
             path,
         })
@@ -621,7 +640,8 @@ impl<P: PathGeometry> MpcController<P> {
 
     /// The preparation phase of a step, before the measurement arrives: shifts the previous plan
     /// by one step and, with `rti`, rolls it out from the state it predicted for now, linearises
-    /// about it and propagates the covariance along it (see the [module docs](self)). Idempotent
+    /// about it, propagates the covariance along it, assembles the QP and prepares the
+    /// backend's solve (see the [module docs](self)). Idempotent
     /// until the next [`MpcController::feedback`]; [`MpcController::step`] calls both. With RTI
     /// the model given here is the one the step's QP is linearised with (the model given to
     /// `feedback` serves a cold start).
@@ -636,7 +656,10 @@ impl<P: PathGeometry> MpcController<P> {
         if self.screen_model(model.into())? {
             self.prepare_with()
         } else {
-            self.phase = Phase::Prepared { linearised: false };
+            self.phase = Phase::Prepared {
+                linearised: false,
+                assembled: false,
+            };
             Ok(())
         }
     }
@@ -667,7 +690,7 @@ impl<P: PathGeometry> MpcController<P> {
         let t_start = Instant::now();
         self.ws.timing = StepTiming::default();
         let n = self.config.horizon;
-        let mut linearised = false;
+        let (mut linearised, mut assembled) = (false, false);
         if self.has_plan && !self.plan_is_current {
             let predicted = self.ws.lin.z_state[0];
             let lin = &mut self.ws.lin;
@@ -691,12 +714,46 @@ impl<P: PathGeometry> MpcController<P> {
                 self.ws.sigma = self.tighten();
                 self.ws.timing.propagate += t.elapsed();
                 linearised = true;
+                if self.rti_split {
+                    // Everything of the QP but the initial-state rows (see the assembly's
+                    // module docs); those hold the prediction until the measurement arrives.
+                    let t = Instant::now();
+                    self.set_offset();
+                    self.qp.update(&self.settings, &self.ws.lin);
+                    if self.shift {
+                        self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
+                    }
+                    self.ws.timing.assemble += t.elapsed();
+                    // A refused preparation is not an error here: the feedback then assembles
+                    // and solves in full, and the solve reports it.
+                    let t = Instant::now();
+                    assembled = self.qp.prepare_backend(self.backend.as_mut()).is_ok();
+                    self.ws.timing.solve += t.elapsed();
+                }
             }
         }
         self.plan_is_current = false;
-        self.phase = Phase::Prepared { linearised };
+        self.phase = Phase::Prepared {
+            linearised,
+            assembled,
+        };
         self.ws.timing.prepare = t_start.elapsed();
         Ok(())
+    }
+
+    /// The translation $o$ of this step's QP variables (`warm_start_shift`): the backend's
+    /// warm start (its last solution, in $w$) stands for the iterate in $z$.
+    fn set_offset(&mut self) {
+        let ws = &mut self.ws;
+        for k in 0..self.config.horizon {
+            for i in 0..NU {
+                ws.offset[iu(k, i)] = ws.lin.z_input[k][i] - ws.x_warm[iu(k, i)];
+            }
+            for j in 0..NX {
+                ws.offset[is(k, j)] = ws.lin.z_state[k][j] - ws.x_warm[is(k, j)];
+            }
+            ws.offset[islack(k)] = -ws.x_warm[islack(k)];
+        }
     }
 
     /// The feedback phase of a step: from the measured state to the command (prepares first if
@@ -900,7 +957,13 @@ impl<P: PathGeometry> MpcController<P> {
     fn control(&mut self, measured: &State) -> Result<ControlSummary, MpcError> {
         self.prepare_with()?;
         let t_start = Instant::now();
-        let linearised = matches!(self.phase, Phase::Prepared { linearised: true });
+        let (linearised, assembled) = match self.phase {
+            Phase::Prepared {
+                linearised,
+                assembled,
+            } => (linearised, assembled),
+            Phase::Idle => (false, false),
+        };
         self.phase = Phase::Idle;
         let n = self.config.horizon;
         let mut timing = self.ws.timing;
@@ -912,6 +975,10 @@ impl<P: PathGeometry> MpcController<P> {
         s0[2] = unwrap_near(measured[2], r0.reference.heading);
         let had_plan = self.has_plan;
         let rti_ready = self.config.rti && linearised;
+        // The prepared QP holds everything but the initial-state rows, unless the last command
+        // changed since (`set_last_command`): it enters the first rate term and rows, and the
+        // preparation's tightening, so the QP is then assembled in full (as before the split).
+        let qp_prepared = rti_ready && assembled && self.ws.lin.u_prev == self.last_input;
         if rti_ready {
             // RTI: the QP was linearised about the predicted state s̄_0; fix the measured one.
             let ds = s0 - self.ws.s_nom[0];
@@ -938,17 +1005,9 @@ impl<P: PathGeometry> MpcController<P> {
 
         // 3. SQP. The QP is solved in w = z − o with o chosen so that the backend's warm start
         // (its last solution, in w) stands for this step's initial guess in z.
-        if self.shift {
-            let ws = &mut self.ws;
-            for k in 0..n {
-                for i in 0..NU {
-                    ws.offset[iu(k, i)] = ws.lin.z_input[k][i] - ws.x_warm[iu(k, i)];
-                }
-                for j in 0..NX {
-                    ws.offset[is(k, j)] = ws.lin.z_state[k][j] - ws.x_warm[is(k, j)];
-                }
-                ws.offset[islack(k)] = -ws.x_warm[islack(k)];
-            }
+        // (A prepared QP is translated already.)
+        if self.shift && !qp_prepared {
+            self.set_offset();
         }
         self.ws.statuses.clear();
         self.ws.iterations.clear();
@@ -976,15 +1035,24 @@ impl<P: PathGeometry> MpcController<P> {
                 timing.propagate += t.elapsed();
             }
 
+            let prepared = qp_prepared && it == 0;
             let t = Instant::now();
-            self.qp.update(&self.settings, &self.ws.lin);
-            if self.shift {
-                self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
+            if prepared {
+                self.qp.update_initial(&self.ws.lin);
+            } else {
+                self.qp.update(&self.settings, &self.ws.lin);
+                if self.shift {
+                    self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
+                }
             }
             timing.assemble += t.elapsed();
 
             let t = Instant::now();
-            let result = self.qp.solve_with(self.backend.as_mut());
+            let result = if prepared {
+                self.qp.solve_prepared_with(self.backend.as_mut())
+            } else {
+                self.qp.solve_with(self.backend.as_mut())
+            };
             timing.solve += t.elapsed();
             match result {
                 Ok(sol) => {
@@ -1356,6 +1424,91 @@ mod tests {
                 w_cov: nalgebra::Matrix2::from_diagonal(&nalgebra::Vector2::new(1e-3, 1e-3)),
                 noise_var: 0.01,
             },
+        }
+    }
+
+    /// Asserts `a` and `b` equal bit for bit, naming the first entry that differs.
+    fn same_bits(a: &[f64], b: &[f64], what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        if let Some(i) = (0..a.len()).find(|&i| a[i].to_bits() != b[i].to_bits()) {
+            panic!("{what}: entry {i} differs: {:e} vs {:e}", a[i], b[i]);
+        }
+    }
+
+    /// The RTI split — the QP assembled (and translated) and the backend prepared before the
+    /// measurement, only the initial-state rows written after it — solves the QP that
+    /// assembling everything in the feedback phase (the controller before the split,
+    /// `rti_split = false`) solves. Closed loop on the circle with the simulated plant's noisy
+    /// measurements, for osqp (translated sparse form, prepared backend), riccati (stage-wise
+    /// form) and clarabel (the default preparation): at every step the sparse QP bit for bit,
+    /// the stage-wise QP, the command, the plan and the solver iterations are equal. Every
+    /// fifth step the last command is changed between `prepare` and `feedback` (the split
+    /// then assembles in full), and the split must have run on the other steps.
+    #[test]
+    fn rti_split_solves_the_qp_of_the_full_assembly() {
+        let course = fastslow_sim::Course::circle();
+        let m = model();
+        for backend in ["osqp", "riccati", "clarabel"] {
+            let cfg = MpcConfig {
+                rti: true,
+                backend: backend.into(),
+                ..MpcConfig::default()
+            };
+            let mut split = MpcController::new(cfg.clone(), course.path().clone()).unwrap();
+            let mut full = MpcController::new(cfg, course.path().clone()).unwrap();
+            full.rti_split = false;
+            let mut plant =
+                fastslow_sim::Plant::new(&course, fastslow_sim::PlantConfig::default()).unwrap();
+            let (steps, mut split_steps) = (60, 0);
+            for k in 0..steps {
+                split.prepare(&m).unwrap();
+                full.prepare(&m).unwrap();
+                if k % 5 == 4 {
+                    let u = Input::new(0.9 * split.last_input[0], 0.5 * split.last_input[1]);
+                    split.set_last_command(&u);
+                    full.set_last_command(&u);
+                } else if matches!(
+                    split.phase,
+                    Phase::Prepared {
+                        assembled: true,
+                        ..
+                    }
+                ) {
+                    split_steps += 1;
+                }
+                let s = plant.measure();
+                let a = split.feedback(&s, &m).unwrap();
+                let b = full.feedback(&s, &m).unwrap();
+                let what = format!("{backend} step {k}");
+                assert!(!a.fallback && a.status.is_usable(), "{what}");
+                let (pa, pb) = (split.qp(), full.qp());
+                same_bits(&pa.q, &pb.q, &format!("{what}: q"));
+                same_bits(&pa.l, &pb.l, &format!("{what}: l"));
+                same_bits(&pa.u, &pb.u, &format!("{what}: u"));
+                same_bits(&pa.p.nzval, &pb.p.nzval, &format!("{what}: P"));
+                same_bits(&pa.a.nzval, &pb.a.nzval, &format!("{what}: A"));
+                for (j, (sa, sb)) in split
+                    .qp
+                    .ocp()
+                    .stages
+                    .iter()
+                    .zip(&full.qp.ocp().stages)
+                    .enumerate()
+                {
+                    assert!(sa == sb, "{what}: stage {j} of the stage-wise form differs");
+                }
+                same_bits(
+                    a.command.as_slice(),
+                    b.command.as_slice(),
+                    &format!("{what}: command"),
+                );
+                assert_eq!(split.plan(), full.plan(), "{what}: plan");
+                assert_eq!(split.plan_inputs(), full.plan_inputs(), "{what}");
+                assert_eq!(split.iterations(), full.iterations(), "{what}");
+                plant.step(a.command).unwrap();
+            }
+            // All steps but the first (cold, full SQP) and the changed-command ones.
+            assert_eq!(split_steps, steps - 1 - steps / 5, "{backend}");
         }
     }
 

@@ -68,6 +68,24 @@ impl QpBackend for Uncounted {
     fn stats(&self) -> QpStats {
         self.0.stats()
     }
+    // The real-time iteration's split: OSQP prepares in `prepare` and solves in
+    // `solve_prepared` (paused the same way).
+    fn prepare(&mut self, problem: &QpProblem) -> Result<(), QpError> {
+        PAUSED.with(|p| p.set(true));
+        let r = self.0.prepare(problem);
+        PAUSED.with(|p| p.set(false));
+        r
+    }
+    fn solve_prepared(
+        &mut self,
+        problem: &QpProblem,
+        rows: std::ops::Range<usize>,
+    ) -> Result<QpSolution, QpError> {
+        PAUSED.with(|p| p.set(true));
+        let r = self.0.solve_prepared(problem, rows);
+        PAUSED.with(|p| p.set(false));
+        r
+    }
 }
 
 #[test]
