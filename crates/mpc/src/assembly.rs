@@ -69,8 +69,10 @@
 //! [`QpAssembly::translate`]) at a predicted initial state, [`QpAssembly::update_initial`]
 //! rewrites exactly those entries for the measured one, and a backend that was given the
 //! predicted problem ([`QpAssembly::prepare_backend`]) is told that only those rows changed
-//! ([`QpAssembly::solve_prepared_with`]). The result is the problem `update` would assemble from
-//! the measured state, bit for bit (tested in the controller).
+//! ([`QpAssembly::solve_prepared_with`]; for a stage-structured backend
+//! [`QpBackend::prepare_ocp`] and [`QpBackend::solve_ocp_prepared`], whose defaults do nothing
+//! and solve in full). The result is the problem `update` would assemble from the measured
+//! state, bit for bit (tested in the controller).
 
 use fastslow_dynamics::State;
 use fastslow_qp::{CscMatrix, OcpQp, OcpStage, QpBackend, QpError, QpProblem, QpSolution};
@@ -363,36 +365,43 @@ impl QpAssembly {
             return backend.solve(&self.problem);
         }
         let sol = backend.solve_ocp(&self.ocp)?;
-        let x = self.x_map.iter().map(|&j| sol.x[j]).collect();
-        let y = self.y_map.iter().map(|&j| sol.y[j]).collect();
-        Ok(QpSolution { x, y, ..sol })
+        Ok(self.to_sparse_layout(sol))
     }
 
     /// Sets `backend` up for the current QP ahead of a [`QpAssembly::solve_prepared_with`]
-    /// (see the module docs): [`QpBackend::prepare`] with the sparse form; nothing for a
-    /// stage-structured backend (the trait has no stage-wise preparation).
+    /// (see the module docs): [`QpBackend::prepare`] with the sparse form, or
+    /// [`QpBackend::prepare_ocp`] with the stage-wise form for a stage-structured backend.
     ///
     /// # Errors
-    /// As [`QpBackend::prepare`].
+    /// As the backend's preparation.
     pub fn prepare_backend(&self, backend: &mut dyn QpBackend) -> Result<(), QpError> {
         if backend.capabilities().stage_structured {
-            return Ok(());
+            return backend.prepare_ocp(&self.ocp);
         }
         backend.prepare(&self.problem)
     }
 
     /// [`QpAssembly::solve_with`] after a [`QpAssembly::prepare_backend`] and a
     /// [`QpAssembly::update_initial`]: the sparse form through [`QpBackend::solve_prepared`]
-    /// with [`INITIAL_ROWS`] as the changed rows; a stage-structured backend solves the
-    /// stage-wise form as in `solve_with`.
+    /// with [`INITIAL_ROWS`] as the changed rows, or the stage-wise form (of which only stage
+    /// 0's `b_vec` changed) through [`QpBackend::solve_ocp_prepared`], mapped back as in
+    /// `solve_with`.
     ///
     /// # Errors
     /// As the backend's solve.
     pub fn solve_prepared_with(&self, backend: &mut dyn QpBackend) -> Result<QpSolution, QpError> {
-        if backend.capabilities().stage_structured {
-            return self.solve_with(backend);
+        if !backend.capabilities().stage_structured {
+            return backend.solve_prepared(&self.problem, INITIAL_ROWS);
         }
-        backend.solve_prepared(&self.problem, INITIAL_ROWS)
+        let sol = backend.solve_ocp_prepared(&self.ocp)?;
+        Ok(self.to_sparse_layout(sol))
+    }
+
+    /// A solution of the stage-wise form on the sparse layout (variables and row duals).
+    fn to_sparse_layout(&self, sol: QpSolution) -> QpSolution {
+        let x = self.x_map.iter().map(|&j| sol.x[j]).collect();
+        let y = self.y_map.iter().map(|&j| sol.y[j]).collect();
+        QpSolution { x, y, ..sol }
     }
 
     /// Rewrites the entries that depend on the measured state (see the module docs) from

@@ -21,6 +21,13 @@
 //! A backend says what it supports through [`QpBackend::capabilities`] (warm start, reset of
 //! the warm start, stage-structured input), so callers never test its name.
 //!
+//! A solve can be split for a real-time iteration: [`QpBackend::prepare`] (or
+//! [`QpBackend::prepare_ocp`]) with the problem known before the measurement, then
+//! [`QpBackend::solve_prepared`] (or [`QpBackend::solve_ocp_prepared`]) once the few entries
+//! that depend on it are written. The defaults solve in full; OSQP moves its validation,
+//! matrix update, refactorisation and warm start into the preparation (same answer, bit for
+//! bit).
+//!
 //! Both validate the problem ([`QpProblem::validate`]) before touching the solver, report the
 //! duals in one sign convention (see [`QpSolution::y`]) and count set-ups versus in-place
 //! updates ([`QpBackend::stats`]).

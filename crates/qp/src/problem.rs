@@ -328,6 +328,27 @@ pub trait QpBackend: Send {
     fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
         self.solve(&ocp.to_qp_problem()?)
     }
+
+    /// [`QpBackend::prepare`] for a stage-structured problem: sets the backend up for `ocp`
+    /// ahead of a [`QpBackend::solve_ocp_prepared`] in which only the initial-state data of
+    /// stage 0 (its `b_vec`) may have changed. The default does nothing.
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve_ocp`] for a malformed problem.
+    fn prepare_ocp(&mut self, ocp: &OcpQp) -> Result<(), QpError> {
+        let _ = ocp;
+        Ok(())
+    }
+
+    /// Solves `ocp`, which must be the problem last given to [`QpBackend::prepare_ocp`] with at
+    /// most `b_vec` of stage 0 changed (the data the measured initial state enters when it is
+    /// eliminated, as in the MPC's stage-wise form). The default is [`QpBackend::solve_ocp`].
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve_ocp`].
+    fn solve_ocp_prepared(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        self.solve_ocp(ocp)
+    }
 }
 
 /// What a [`QpBackend`] supports ([`QpBackend::capabilities`]).

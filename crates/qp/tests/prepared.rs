@@ -1,7 +1,8 @@
 //! `prepare` + `solve_prepared` (only some rows' bounds change after the preparation) gives
 //! the solve of the whole problem: bit for bit with OSQP (which prepares: refactorisation and
 //! warm start before, bounds after), and through the default with clarabel; it counts one
-//! solve; bad rows are errors, not panics.
+//! solve; bad rows are errors, not panics. The stage-wise split (`prepare_ocp`,
+//! `solve_ocp_prepared`) gives the full stage-wise solve.
 
 mod common;
 
@@ -166,4 +167,28 @@ fn osqp_prepared_bad_rows_are_errors() {
         b.solve_prepared(&qp, ROWS).unwrap().status,
         QpStatus::Solved
     );
+}
+
+/// The stage-wise preparation (`prepare_ocp`, then `solve_ocp_prepared` with only stage 0's
+/// `b_vec` changed) gives the full `solve_ocp` of the same problem, bit for bit, on the
+/// stage-structured backend, over a warm-started sequence: the contract a backend's own
+/// preparation must keep (riccati uses the defaults today).
+#[test]
+fn riccati_prepared_ocp_solves_are_full_solves() {
+    let base = fastslow_qp::synthetic::mpc_like_ocp(10);
+    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
+    let (mut full, mut split) = (make(), make());
+    for t in 0..8 {
+        let mut ocp = base.clone();
+        for (i, b) in ocp.stages[0].b_vec.iter_mut().enumerate() {
+            *b += 0.02 * (0.5 * t as f64 + i as f64).sin();
+        }
+        let mut pred = ocp.clone();
+        pred.stages[0].b_vec.iter_mut().for_each(|b| *b += 0.03);
+        let a = full.solve_ocp(&ocp).unwrap();
+        split.prepare_ocp(&pred).unwrap();
+        let b = split.solve_ocp_prepared(&ocp).unwrap();
+        assert_eq!(a.status, QpStatus::Solved, "step {t}");
+        same(&a, &b, &format!("riccati step {t}"));
+    }
 }
