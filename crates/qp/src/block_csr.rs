@@ -6,6 +6,10 @@
 //! and so which entries are zero, may change between solves), into storage reserved for the
 //! dense size: reloading never allocates.
 
+use crate::dims::Dim;
+#[cfg(test)]
+use crate::dims::Dyn;
+
 /// A `rows × cols` matrix holding only its nonzero entries, row by row.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BlockCsr {
@@ -42,8 +46,17 @@ impl BlockCsr {
     /// Every entry is written to the next free slot and the slot is kept only when the entry
     /// is nonzero: no branch on the values (whose zero pattern the branch predictor cannot
     /// learn across a row) and no `Vec` growth checks.
+    #[cfg(test)]
     pub(crate) fn load(&mut self, m: &[f64]) {
-        let (rows, cols) = (self.rows, self.cols);
+        self.load_dims(m, Dyn(self.rows), Dyn(self.cols));
+    }
+
+    /// [`BlockCsr::load`] with the block's dimensions as [`Dim`]s (which must equal its
+    /// own): with [`crate::dims::Fixed`] ones the loops unroll.
+    #[inline(always)]
+    pub(crate) fn load_dims<R: Dim, C: Dim>(&mut self, m: &[f64], r: R, c: C) {
+        let (rows, cols) = (r.n(), c.n());
+        debug_assert_eq!((rows, cols), (self.rows, self.cols));
         let idx = &mut self.idx[..rows * cols];
         let val = &mut self.val[..rows * cols];
         let rix = &mut self.rix[..rows * cols];
@@ -70,7 +83,7 @@ impl BlockCsr {
     }
 
     /// Row `i`'s column indices and values.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn row(&self, i: usize) -> (&[usize], &[f64]) {
         let (a, b) = (self.ptr[i], self.ptr[i + 1]);
         (&self.idx[a..b], &self.val[a..b])
@@ -84,14 +97,14 @@ impl BlockCsr {
     }
 
     /// $M_i x$, row `i` times `x`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
         let (idx, val) = self.row(i);
         idx.iter().zip(val).map(|(&j, &v)| v * x[j]).sum()
     }
 
     /// $y \mathrel{+}= M x$.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
         let (x, y) = (&x[..self.cols], &mut y[..self.rows]);
         let n = self.nnz;
@@ -101,7 +114,7 @@ impl BlockCsr {
     }
 
     /// $y \mathrel{+}= M^T x$.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn mul_t_add(&self, x: &[f64], y: &mut [f64]) {
         let (x, y) = (&x[..self.rows], &mut y[..self.cols]);
         let n = self.nnz;

@@ -11,6 +11,7 @@
 /// matrix in `a` (row-major; only the lower triangle is read). On return the lower triangle
 /// holds $L$ and the strict upper triangle is zeroed. Returns `false` (leaving `a` partly
 /// overwritten) when a pivot is not positive and finite.
+#[inline]
 pub(crate) fn cholesky(a: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let mut d = a[j * n + j];

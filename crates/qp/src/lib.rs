@@ -39,6 +39,7 @@ mod block_csr;
 pub mod clarabel_backend;
 pub mod csc;
 mod dense;
+mod dims;
 pub mod ocp;
 pub mod osqp_backend;
 pub mod problem;

@@ -128,6 +128,7 @@ use crate::dense::{
     cholesky, cholesky_solve, gemv_add, gemv_t_add, gemv_t_sub, lower_solve, norm_inf,
     upper_solve_t,
 };
+use crate::dims::{Dim, Dyn, with_dims};
 use crate::ocp::{OcpQp, OcpStage};
 use crate::problem::{
     QpBackend, QpCapabilities, QpError, QpProblem, QpSettings, QpSolution, QpStats, QpStatus,
@@ -206,18 +207,21 @@ impl Blocks {
             ds: BlockCsr::new(ns, nu),
         }
     }
+}
 
-    fn load(&mut self, st: &OcpStage) {
-        self.a.load(&st.a);
-        self.b.load(&st.b);
-        self.q.load(&st.q_mat);
-        self.s.load(&st.s_mat);
-        self.r.load(&st.r_mat);
-        self.c.load(&st.c);
-        self.d.load(&st.d);
-        self.cs.load(&st.cs);
-        self.ds.load(&st.ds);
-    }
+/// Reloads every block from `st` (whose dimensions are `x`, `u`, `x1`).
+#[inline(always)]
+fn load_blocks<X: Dim, U: Dim, X1: Dim>(blk: &mut Blocks, st: &OcpStage, x: X, u: U, x1: X1) {
+    let (g, s) = (Dyn(st.ng()), Dyn(st.ns()));
+    blk.a.load_dims(&st.a, x1, x);
+    blk.b.load_dims(&st.b, x1, u);
+    blk.q.load_dims(&st.q_mat, x, x);
+    blk.s.load_dims(&st.s_mat, u, x);
+    blk.r.load_dims(&st.r_mat, u, u);
+    blk.c.load_dims(&st.c, g, x);
+    blk.d.load_dims(&st.d, g, u);
+    blk.cs.load_dims(&st.cs, s, x);
+    blk.ds.load_dims(&st.ds, s, u);
 }
 
 /// Working memory of one stage.
@@ -478,7 +482,7 @@ impl StageWs {
 
 /// $\text{sign}\cdot a(z) + [\sigma]$ of a row, from the stage's values $a$ of the general and
 /// soft rows.
-#[inline]
+#[inline(always)]
 fn row_value(r: &Row, x: &[f64], u: &[f64], gval: &[f64], sval: &[f64], sg: &[f64]) -> f64 {
     match r.kind {
         Kind::X => r.sign * x[r.idx],
@@ -490,6 +494,7 @@ fn row_value(r: &Row, x: &[f64], u: &[f64], gval: &[f64], sval: &[f64], sg: &[f6
 }
 
 /// `gval = C x + D u`, `sval = Cs x + Ds u`.
+#[inline(always)]
 fn general_values(blk: &Blocks, x: &[f64], u: &[f64], gval: &mut [f64], sval: &mut [f64]) {
     for (j, g) in gval.iter_mut().enumerate() {
         *g = blk.c.row_dot(j, x) + blk.d.row_dot(j, u);
@@ -501,6 +506,7 @@ fn general_values(blk: &Blocks, x: &[f64], u: &[f64], gval: &mut [f64], sval: &m
 
 /// Adds $G^T v$ (one stage, `v` per row) to `(ox, ou, os)`; `cg`, `cs` are scratch.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn scatter_rows(
     blk: &Blocks,
     rows: &[Row],
@@ -531,6 +537,435 @@ fn scatter_rows(
     blk.ds.mul_t_add(cs, ou);
 }
 
+/// Running norms of [`Workspace::residuals`].
+#[derive(Debug, Default)]
+struct ResidualNorms {
+    rp: f64,
+    rd: f64,
+    cmax: f64,
+    csum: f64,
+}
+
+/// One stage of [`Workspace::residuals`]: `nw` is the next stage's $(\pi, x)$, `has_pi`
+/// whether this stage has a costate ($k > 0$). Generic over the dimensions (see
+/// [`crate::dims`]); every slice is cut to its exact length first, so that with [`Fixed`]
+/// dimensions the loops unroll and the bounds checks go.
+///
+/// [`Fixed`]: crate::dims::Fixed
+// Three of the arguments are the dimensions (see `crate::dims`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn residual_stage<X: Dim, U: Dim, X1: Dim>(
+    ws: &mut StageWs,
+    nw: Option<(&[f64], &[f64])>,
+    st: &OcpStage,
+    has_pi: bool,
+    acc: &mut ResidualNorms,
+    x: X,
+    u: U,
+    x1: X1,
+) {
+    let (nx, nu, nx1) = (x.n(), u.n(), x1.n());
+    let blk = &ws.blk;
+    let (xv, uv) = (&ws.x[..nx], &ws.u[..nu]);
+    let rx = &mut ws.rx[..nx];
+    let ru = &mut ws.ru[..nu];
+    // r_x = Q x + S^T u + q − π_k + A^T π_{k+1} − (G^T λ)_x, and so on.
+    rx.copy_from_slice(&st.q_vec[..nx]);
+    blk.q.mul_add(xv, rx);
+    blk.s.mul_t_add(uv, rx);
+    ru.copy_from_slice(&st.r_vec[..nu]);
+    blk.r.mul_add(uv, ru);
+    blk.s.mul_add(xv, ru);
+    for j in 0..ws.ns {
+        ws.rsg[j] = st.z_quad[j] * ws.sg[j] + st.z_lin[j];
+    }
+    if has_pi {
+        let pi = &ws.pi[..nx];
+        for i in 0..nx {
+            rx[i] -= pi[i];
+        }
+    }
+    if let Some((npi, nxv)) = nw {
+        let (npi, nxv) = (&npi[..nx1], &nxv[..nx1]);
+        blk.a.mul_t_add(npi, rx);
+        blk.b.mul_t_add(npi, ru);
+        // r_dyn = A x + B u + b − x_{k+1}.
+        let rdyn = &mut ws.rdyn[..nx1];
+        let bv = &st.b_vec[..nx1];
+        for i in 0..nx1 {
+            rdyn[i] = bv[i] - nxv[i];
+        }
+        blk.a.mul_add(xv, rdyn);
+        blk.b.mul_add(uv, rdyn);
+        acc.rp = acc.rp.max(norm_inf(rdyn));
+    }
+    general_values(blk, xv, uv, &mut ws.gval, &mut ws.sval);
+    let nr = ws.rows.len();
+    let (rows, h, t, lam) = (&ws.rows[..], &ws.h[..nr], &ws.t[..nr], &ws.lam[..nr]);
+    let (rg, rc) = (&mut ws.rg[..nr], &mut ws.rc[..nr]);
+    for i in 0..nr {
+        let val = row_value(&rows[i], xv, uv, &ws.gval, &ws.sval, &ws.sg);
+        rg[i] = val - h[i] - t[i];
+        // −λ for the scatter below (r_d has −G^T λ).
+        rc[i] = -lam[i];
+        let c = t[i] * lam[i];
+        acc.cmax = acc.cmax.max(c);
+        acc.csum += c;
+    }
+    acc.rp = acc.rp.max(norm_inf(rg));
+    scatter_rows(blk, rows, rc, rx, ru, &mut ws.rsg, &mut ws.cg, &mut ws.cs);
+    acc.rd = acc
+        .rd
+        .max(norm_inf(rx))
+        .max(norm_inf(ru))
+        .max(norm_inf(&ws.rsg));
+}
+
+/// One stage of [`Workspace::linear_residual`]: `nw` is the next stage's
+/// $(\Delta\pi, \Delta x)$, `has_pi` as in [`residual_stage`]; the stage's norm is
+/// maxed into `e`. Generic over the dimensions as [`residual_stage`].
+// Three of the arguments are the dimensions (see `crate::dims`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn linear_residual_stage<X: Dim, U: Dim, X1: Dim>(
+    ws: &mut StageWs,
+    nw: Option<(&[f64], &[f64])>,
+    st: &OcpStage,
+    has_pi: bool,
+    e: &mut f64,
+    x: X,
+    u: U,
+    x1: X1,
+) {
+    let (nx, nu, nx1) = (x.n(), u.n(), x1.n());
+    let blk = &ws.blk;
+    let (dx, du) = (&ws.dx[..nx], &ws.du[..nu]);
+    let ex = &mut ws.ex[..nx];
+    let eu = &mut ws.eu[..nu];
+    ex.copy_from_slice(&ws.rx[..nx]);
+    eu.copy_from_slice(&ws.ru[..nu]);
+    ws.esg.copy_from_slice(&ws.rsg);
+    blk.q.mul_add(dx, ex);
+    blk.s.mul_t_add(du, ex);
+    blk.r.mul_add(du, eu);
+    blk.s.mul_add(dx, eu);
+    for j in 0..ws.ns {
+        ws.esg[j] += st.z_quad[j] * ws.dsg[j];
+    }
+    if has_pi {
+        let dpi = &ws.dpi[..nx];
+        for i in 0..nx {
+            ex[i] -= dpi[i];
+        }
+    }
+    if let Some((ndpi, ndx)) = nw {
+        let (ndpi, ndx) = (&ndpi[..nx1], &ndx[..nx1]);
+        blk.a.mul_t_add(ndpi, ex);
+        blk.b.mul_t_add(ndpi, eu);
+        let edyn = &mut ws.edyn[..nx1];
+        let rdyn = &ws.rdyn[..nx1];
+        for i in 0..nx1 {
+            edyn[i] = rdyn[i] - ndx[i];
+        }
+        blk.a.mul_add(dx, edyn);
+        blk.b.mul_add(du, edyn);
+        *e = e.max(norm_inf(edyn));
+    }
+    for (s, d) in ws.src.iter_mut().zip(&ws.dlam) {
+        *s = -d;
+    }
+    scatter_rows(
+        blk,
+        &ws.rows,
+        &ws.src,
+        ex,
+        eu,
+        &mut ws.esg,
+        &mut ws.cg,
+        &mut ws.cs,
+    );
+    *e = e.max(norm_inf(ex)).max(norm_inf(eu)).max(norm_inf(&ws.esg));
+}
+
+/// One stage of [`Workspace::factorise`]: the condensed blocks and the Riccati step from
+/// the next stage's $P_{k+1}$ (`pnext`, empty on the last stage). Generic over the
+/// dimensions as [`residual_stage`].
+#[inline(always)]
+fn factor_stage<X: Dim, U: Dim, X1: Dim>(
+    ws: &mut StageWs,
+    pnext: &[f64],
+    st: &OcpStage,
+    x: X,
+    u: U,
+    x1: X1,
+) -> Result<(), FactorFailed> {
+    let (nx, nu, nx1) = (x.n(), u.n(), x1.n());
+    let ns = ws.ns;
+    // The condensed blocks are built in place of Q^e (p), S^e (se) and R^e (lr).
+    let p = &mut ws.p[..nx * nx];
+    let se = &mut ws.se[..nu * nx];
+    let lr = &mut ws.lr[..nu * nu];
+    p.copy_from_slice(&st.q_mat[..nx * nx]);
+    se.copy_from_slice(&st.s_mat[..nu * nx]);
+    lr.copy_from_slice(&st.r_mat[..nu * nu]);
+    ws.wg.iter_mut().for_each(|v| *v = 0.0);
+    // Soft rows: D^l into beta, D^u into ws, z^q + D^σ into hss (for now).
+    for j in 0..ns {
+        ws.beta[j] = 0.0;
+        ws.ws[j] = 0.0;
+        ws.hss[j] = st.z_quad[j];
+    }
+    let nr = ws.rows.len();
+    let (t, lam, tinv) = (&ws.t[..nr], &ws.lam[..nr], &mut ws.tinv[..nr]);
+    for (i, r) in ws.rows.iter().enumerate() {
+        let ti = 1.0 / t[i];
+        tinv[i] = ti;
+        let d = lam[i] * ti;
+        match r.kind {
+            Kind::X => p[r.idx * nx + r.idx] += d,
+            Kind::U => lr[r.idx * nu + r.idx] += d,
+            Kind::G => ws.wg[r.idx] += d,
+            Kind::Soft if r.sign > 0.0 => ws.beta[r.idx] += d,
+            Kind::Soft => ws.ws[r.idx] += d,
+            Kind::Slack => ws.hss[r.idx] += d,
+        }
+    }
+    for j in 0..ns {
+        // With a = D^l, b = D^u, c = z^q + D^σ: H_σσ = a + b + c, β = a − b and the
+        // row's weight a + b − β²/H_σσ = (4ab + c(a + b))/H_σσ. The second form has no
+        // cancellation: near the solution a or b is huge and c tiny, and the first form
+        // would lose every digit of the (small) true weight.
+        let (a, b, c) = (ws.beta[j], ws.ws[j], ws.hss[j]);
+        let h = a + b + c;
+        ws.hss[j] = h;
+        ws.beta[j] = a - b;
+        ws.ws[j] = (4.0 * a * b + c * (a + b)) / h;
+    }
+    // Rank-one terms w_j c_j c_j^T with c_j = [C_j, D_j], over the row's nonzeros.
+    let blk = &ws.blk;
+    for (w, c, d) in [(&ws.wg, &blk.c, &blk.d), (&ws.ws, &blk.cs, &blk.ds)] {
+        for (j, &wj) in w.iter().enumerate() {
+            if wj == 0.0 {
+                continue;
+            }
+            let (cxi, cxv) = c.row(j);
+            let (cui, cuv) = d.row(j);
+            for (&a, &va) in cxi.iter().zip(cxv) {
+                let wa = wj * va;
+                let row = &mut p[a * nx..(a + 1) * nx];
+                for (&b, &vb) in cxi.iter().zip(cxv) {
+                    row[b] += wa * vb;
+                }
+            }
+            for (&a, &va) in cui.iter().zip(cuv) {
+                let wa = wj * va;
+                let row = &mut se[a * nx..(a + 1) * nx];
+                for (&b, &vb) in cxi.iter().zip(cxv) {
+                    row[b] += wa * vb;
+                }
+                let row = &mut lr[a * nu..(a + 1) * nu];
+                for (&b, &vb) in cui.iter().zip(cuv) {
+                    row[b] += wa * vb;
+                }
+            }
+        }
+    }
+    // Backward Riccati step (matrices): Q^e into p, S^e into se, R^e into lr.
+    if nx1 > 0 {
+        let pn = &pnext[..nx1 * nx1];
+        // PA = P A and PB = P B over the nonzeros of A and B: column j of PA gains
+        // A_qj times column q of P, which is row q of the symmetric P.
+        let pa = &mut ws.pa[..nx1 * nx];
+        let pb = &mut ws.pb[..nx1 * nu];
+        pa.iter_mut().for_each(|v| *v = 0.0);
+        pb.iter_mut().for_each(|v| *v = 0.0);
+        for ((&q, &j), &v) in blk.a.entries() {
+            let prow = &pn[q * nx1..(q + 1) * nx1];
+            let col = &mut pa[j..];
+            for i in 0..nx1 {
+                col[i * nx] += prow[i] * v;
+            }
+        }
+        for ((&q, &j), &v) in blk.b.entries() {
+            let prow = &pn[q * nx1..(q + 1) * nx1];
+            let col = &mut pb[j..];
+            for i in 0..nx1 {
+                col[i * nu] += prow[i] * v;
+            }
+        }
+        // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
+        // result gains M_qj times row q of P M.
+        for ((&q, &j), &v) in blk.a.entries() {
+            let parow = &pa[q * nx..(q + 1) * nx];
+            let row = &mut p[j * nx..(j + 1) * nx];
+            for c in 0..nx {
+                row[c] += v * parow[c];
+            }
+        }
+        for ((&q, &j), &v) in blk.b.entries() {
+            let parow = &pa[q * nx..(q + 1) * nx];
+            let row = &mut se[j * nx..(j + 1) * nx];
+            for c in 0..nx {
+                row[c] += v * parow[c];
+            }
+            let pbrow = &pb[q * nu..(q + 1) * nu];
+            let row = &mut lr[j * nu..(j + 1) * nu];
+            for c in 0..nu {
+                row[c] += v * pbrow[c];
+            }
+        }
+    }
+    for i in 0..nu {
+        lr[i * nu + i] += REG;
+    }
+    if !cholesky(lr, nu) {
+        return Err(FactorFailed);
+    }
+    // W = L^{-1} S^e by forward substitution, row by row (W is nu × nx); then
+    // P = Q^e − (S^e)^T (R^e)^{-1} S^e = Q^e − W^T W.
+    if nx > 0 {
+        let w = &mut ws.w[..nu * nx];
+        for i in 0..nu {
+            let (done, rest) = w.split_at_mut(i * nx);
+            let wi = &mut rest[..nx];
+            wi.copy_from_slice(&se[i * nx..(i + 1) * nx]);
+            for m in 0..i {
+                let l = lr[i * nu + m];
+                let wm = &done[m * nx..(m + 1) * nx];
+                for c in 0..nx {
+                    wi[c] -= l * wm[c];
+                }
+            }
+            let inv = 1.0 / lr[i * nu + i];
+            for c in 0..nx {
+                wi[c] *= inv;
+            }
+        }
+        for i in 0..nu {
+            let wi = &w[i * nx..(i + 1) * nx];
+            for a in 0..nx {
+                let wa = wi[a];
+                if wa == 0.0 {
+                    continue;
+                }
+                let row = &mut p[a * nx..(a + 1) * nx];
+                for b in 0..nx {
+                    row[b] -= wa * wi[b];
+                }
+            }
+        }
+    }
+    // Symmetrised (the products above are symmetric only up to rounding).
+    for a in 0..nx {
+        for b in 0..a {
+            let m = 0.5 * (p[a * nx + b] + p[b * nx + a]);
+            p[a * nx + b] = m;
+            p[b * nx + a] = m;
+        }
+    }
+    Ok(())
+}
+
+/// One stage of the backward pass of [`Workspace::direction`]: the reduced gradients and the
+/// Riccati vectors from the next stage's $(P_{k+1}, p_{k+1})$ (`nw`). Generic over the
+/// dimensions as [`residual_stage`].
+#[inline(always)]
+fn backward_stage<X: Dim, U: Dim, X1: Dim>(
+    ws: &mut StageWs,
+    nw: Option<(&[f64], &[f64])>,
+    x: X,
+    u: U,
+    x1: X1,
+) {
+    let (nx, nu, nx1) = (x.n(), u.n(), x1.n());
+    let nr = ws.rows.len();
+    // ψ = (r_c + λ r_g) / t per row, into dt (scratch until the forward pass).
+    {
+        let (rc, lam, rg, tinv) = (&ws.rc[..nr], &ws.lam[..nr], &ws.rg[..nr], &ws.tinv[..nr]);
+        let dt = &mut ws.dt[..nr];
+        for i in 0..nr {
+            dt[i] = (rc[i] + lam[i] * rg[i]) * tinv[i];
+        }
+    }
+    let gx = &mut ws.gx[..nx];
+    let gu = &mut ws.gu[..nu];
+    gx.copy_from_slice(&ws.rx[..nx]);
+    gu.copy_from_slice(&ws.ru[..nu]);
+    ws.gs.copy_from_slice(&ws.rsg);
+    scatter_rows(
+        &ws.blk, &ws.rows, &ws.dt, gx, gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
+    );
+    // Eliminate the slacks: g_w −= c_j β_j g_σj / H_σσj.
+    for j in 0..ws.ns {
+        ws.cs[j] = -ws.beta[j] * ws.gs[j] / ws.hss[j];
+    }
+    ws.blk.cs.mul_t_add(&ws.cs, gx);
+    ws.blk.ds.mul_t_add(&ws.cs, gu);
+    // v = P_{k+1} β_k + p_{k+1}; q^e = g_x + A^T v; r^e = g_u + B^T v.
+    let pv = &mut ws.pv[..nx];
+    let kff = &mut ws.kff[..nu];
+    pv.copy_from_slice(gx);
+    kff.copy_from_slice(gu);
+    if let Some((np, npv)) = nw {
+        let v = &mut ws.v[..nx1];
+        v.copy_from_slice(&npv[..nx1]);
+        gemv_add(&np[..nx1 * nx1], nx1, nx1, &ws.rdyn[..nx1], v);
+        ws.blk.a.mul_t_add(v, pv);
+        ws.blk.b.mul_t_add(v, kff);
+    }
+    // w = L^{-1} r^e (the feedforward is k = −L^{-T} w); p = q^e + (S^e)^T k
+    // = q^e − W^T w.
+    lower_solve(&ws.lr[..nu * nu], nu, kff);
+    gemv_t_sub(&ws.w[..nu * nx], nu, nx, kff, pv);
+}
+
+/// One stage of the forward pass of [`Workspace::direction`]: $\Delta u_k$, the next
+/// stage's $\Delta x_{k+1}$ and $\Delta\pi_{k+1}$ (into `nw`), and this stage's slack, row
+/// slack and multiplier steps. Generic over the dimensions as [`residual_stage`].
+#[inline(always)]
+fn forward_stage<X: Dim, U: Dim, X1: Dim>(
+    ws: &mut StageWs,
+    nw: Option<&mut StageWs>,
+    x: X,
+    u: U,
+    x1: X1,
+) {
+    let (nx, nu, nx1) = (x.n(), u.n(), x1.n());
+    let lr = &ws.lr[..nu * nu];
+    let dx = &ws.dx[..nx];
+    let du = &mut ws.du[..nu];
+    // Δu = K Δx + k = −L^{-T} (W Δx + w).
+    du.copy_from_slice(&ws.kff[..nu]);
+    gemv_add(&ws.w[..nu * nx], nu, nx, dx, du);
+    upper_solve_t(lr, nu, du);
+    for v in du.iter_mut() {
+        *v = -*v;
+    }
+    if let Some(nw) = nw {
+        let ndx = &mut nw.dx[..nx1];
+        ndx.copy_from_slice(&ws.rdyn[..nx1]);
+        ws.blk.a.mul_add(dx, ndx);
+        ws.blk.b.mul_add(du, ndx);
+        let ndpi = &mut nw.dpi[..nx1];
+        ndpi.copy_from_slice(&nw.pv[..nx1]);
+        gemv_add(&nw.p[..nx1 * nx1], nx1, nx1, ndx, ndpi);
+    }
+    // Slacks: Δσ = (−g_σ − β c^T Δw) / H_σσ; then Δt, Δλ per row.
+    general_values(&ws.blk, dx, du, &mut ws.gval, &mut ws.sval);
+    for j in 0..ws.ns {
+        ws.dsg[j] = (-ws.gs[j] - ws.beta[j] * ws.sval[j]) / ws.hss[j];
+    }
+    let nr = ws.rows.len();
+    let (rg, rc, lam, tinv) = (&ws.rg[..nr], &ws.rc[..nr], &ws.lam[..nr], &ws.tinv[..nr]);
+    let (dt, dlam) = (&mut ws.dt[..nr], &mut ws.dlam[..nr]);
+    for i in 0..nr {
+        let g = row_value(&ws.rows[i], dx, du, &ws.gval, &ws.sval, &ws.dsg);
+        dt[i] = g + rg[i];
+        dlam[i] = -(rc[i] + lam[i] * dt[i]) * tinv[i];
+    }
+}
+
 /// Why the Riccati factorisation failed.
 #[derive(Debug, Clone, Copy)]
 struct FactorFailed;
@@ -542,6 +977,9 @@ struct Workspace {
     /// Cholesky factor of $P_0$ (when $n_{x,0} > 0$).
     lp0: Vec<f64>,
     nrows: usize,
+    /// Run every stage kernel with run-time dimensions (see [`crate::dims`]); only the
+    /// tests that compare the two instantiations set it.
+    generic: bool,
 }
 
 impl Workspace {
@@ -558,6 +996,7 @@ impl Workspace {
             stages,
             lp0: vec![0.0; nx0 * nx0],
             nrows,
+            generic: false,
         }
     }
 
@@ -569,9 +1008,14 @@ impl Workspace {
     /// Starts from the primal point in `w` (slacks and multipliers as for a cold start).
     fn initialise(&mut self, ocp: &OcpQp, guess: Option<&[f64]>, dual_floor: Option<f64>) {
         let mut at = 0;
+        let generic = self.generic;
         for (ws, st) in self.stages.iter_mut().zip(&ocp.stages) {
             ws.load_bounds(st);
-            ws.blk.load(st);
+            with_dims!(
+                generic,
+                (ws.nx, ws.nu, ws.nx1),
+                load_blocks(&mut ws.blk, st)
+            );
             match guess {
                 Some(g) => {
                     ws.x.copy_from_slice(&g[at..at + ws.nx]);
@@ -639,71 +1083,23 @@ impl Workspace {
     /// \max t_i\lambda_i, \mu)$.
     fn residuals(&mut self, ocp: &OcpQp) -> (f64, f64, f64, f64) {
         let n = self.stages.len();
-        let (mut rp, mut rd, mut cmax, mut csum) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0);
+        let mut acc = ResidualNorms::default();
         for k in 0..n {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let st = &ocp.stages[k];
-            let nx = ws.nx;
-            let blk = &ws.blk;
-            // r_x = Q x + S^T u + q − π_k + A^T π_{k+1} − (G^T λ)_x, and so on.
-            ws.rx.copy_from_slice(&st.q_vec);
-            blk.q.mul_add(&ws.x, &mut ws.rx);
-            blk.s.mul_t_add(&ws.u, &mut ws.rx);
-            ws.ru.copy_from_slice(&st.r_vec);
-            blk.r.mul_add(&ws.u, &mut ws.ru);
-            blk.s.mul_add(&ws.x, &mut ws.ru);
-            for j in 0..ws.ns {
-                ws.rsg[j] = st.z_quad[j] * ws.sg[j] + st.z_lin[j];
-            }
-            if k > 0 {
-                for i in 0..nx {
-                    ws.rx[i] -= ws.pi[i];
-                }
-            }
-            if let Some(nw) = next.first() {
-                blk.a.mul_t_add(&nw.pi, &mut ws.rx);
-                blk.b.mul_t_add(&nw.pi, &mut ws.ru);
-                // r_dyn = A x + B u + b − x_{k+1}.
-                for i in 0..ws.nx1 {
-                    ws.rdyn[i] = st.b_vec[i] - nw.x[i];
-                }
-                blk.a.mul_add(&ws.x, &mut ws.rdyn);
-                blk.b.mul_add(&ws.u, &mut ws.rdyn);
-                rp = rp.max(norm_inf(&ws.rdyn));
-            }
-            general_values(&ws.blk, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
-            for i in 0..ws.rows.len() {
-                let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
-                ws.rg[i] = val - ws.h[i] - ws.t[i];
-                // −λ for the scatter below (r_d has −G^T λ).
-                ws.rc[i] = -ws.lam[i];
-                let c = ws.t[i] * ws.lam[i];
-                cmax = cmax.max(c);
-                csum += c;
-            }
-            rp = rp.max(norm_inf(&ws.rg));
-            scatter_rows(
-                &ws.blk,
-                &ws.rows,
-                &ws.rc,
-                &mut ws.rx,
-                &mut ws.ru,
-                &mut ws.rsg,
-                &mut ws.cg,
-                &mut ws.cs,
+            let nw = next.first().map(|nw| (&nw.pi[..], &nw.x[..]));
+            with_dims!(
+                self.generic,
+                (ws.nx, ws.nu, ws.nx1),
+                residual_stage(ws, nw, &ocp.stages[k], k > 0, &mut acc)
             );
-            rd = rd
-                .max(norm_inf(&ws.rx))
-                .max(norm_inf(&ws.ru))
-                .max(norm_inf(&ws.rsg));
         }
         let mu = if self.nrows > 0 {
-            csum / self.nrows as f64
+            acc.csum / self.nrows as f64
         } else {
             0.0
         };
-        (rp, rd, cmax, mu)
+        (acc.rp, acc.rd, acc.cmax, mu)
     }
 
     /// The matrix part: condensed stage blocks and the backward Riccati recursion.
@@ -712,149 +1108,12 @@ impl Workspace {
         for k in (0..n).rev() {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let st = &ocp.stages[k];
-            let (nx, nu, ns) = (ws.nx, ws.nu, ws.ns);
-            // The condensed blocks are built in place of Q^e (p), S^e (se) and R^e (lr).
-            ws.p.copy_from_slice(&st.q_mat);
-            ws.se.copy_from_slice(&st.s_mat);
-            ws.lr.copy_from_slice(&st.r_mat);
-            ws.wg.iter_mut().for_each(|v| *v = 0.0);
-            // Soft rows: D^l into beta, D^u into ws, z^q + D^σ into hss (for now).
-            for j in 0..ns {
-                ws.beta[j] = 0.0;
-                ws.ws[j] = 0.0;
-                ws.hss[j] = st.z_quad[j];
-            }
-            for (i, r) in ws.rows.iter().enumerate() {
-                let ti = 1.0 / ws.t[i];
-                ws.tinv[i] = ti;
-                let d = ws.lam[i] * ti;
-                match r.kind {
-                    Kind::X => ws.p[r.idx * nx + r.idx] += d,
-                    Kind::U => ws.lr[r.idx * nu + r.idx] += d,
-                    Kind::G => ws.wg[r.idx] += d,
-                    Kind::Soft if r.sign > 0.0 => ws.beta[r.idx] += d,
-                    Kind::Soft => ws.ws[r.idx] += d,
-                    Kind::Slack => ws.hss[r.idx] += d,
-                }
-            }
-            for j in 0..ns {
-                // With a = D^l, b = D^u, c = z^q + D^σ: H_σσ = a + b + c, β = a − b and the
-                // row's weight a + b − β²/H_σσ = (4ab + c(a + b))/H_σσ. The second form has no
-                // cancellation: near the solution a or b is huge and c tiny, and the first form
-                // would lose every digit of the (small) true weight.
-                let (a, b, c) = (ws.beta[j], ws.ws[j], ws.hss[j]);
-                let h = a + b + c;
-                ws.hss[j] = h;
-                ws.beta[j] = a - b;
-                ws.ws[j] = (4.0 * a * b + c * (a + b)) / h;
-            }
-            // Rank-one terms w_j c_j c_j^T with c_j = [C_j, D_j], over the row's nonzeros.
-            let blk = &ws.blk;
-            for (w, c, d) in [(&ws.wg, &blk.c, &blk.d), (&ws.ws, &blk.cs, &blk.ds)] {
-                for (j, &wj) in w.iter().enumerate() {
-                    if wj == 0.0 {
-                        continue;
-                    }
-                    let (cxi, cxv) = c.row(j);
-                    let (cui, cuv) = d.row(j);
-                    for (&a, &va) in cxi.iter().zip(cxv) {
-                        let wa = wj * va;
-                        let row = &mut ws.p[a * nx..(a + 1) * nx];
-                        for (&b, &vb) in cxi.iter().zip(cxv) {
-                            row[b] += wa * vb;
-                        }
-                    }
-                    for (&a, &va) in cui.iter().zip(cuv) {
-                        let wa = wj * va;
-                        let row = &mut ws.se[a * nx..(a + 1) * nx];
-                        for (&b, &vb) in cxi.iter().zip(cxv) {
-                            row[b] += wa * vb;
-                        }
-                        let row = &mut ws.lr[a * nu..(a + 1) * nu];
-                        for (&b, &vb) in cui.iter().zip(cuv) {
-                            row[b] += wa * vb;
-                        }
-                    }
-                }
-            }
-            // Backward Riccati step (matrices): Q^e into p, S^e into se, R^e into lr.
-            if let Some(nw) = next.first() {
-                let nx1 = ws.nx1;
-                // PA = P A and PB = P B over the nonzeros of A and B: column j of PA gains
-                // A_qj times column q of P, which is row q of the symmetric P.
-                ws.pa.iter_mut().for_each(|v| *v = 0.0);
-                ws.pb.iter_mut().for_each(|v| *v = 0.0);
-                for ((&q, &j), &v) in blk.a.entries() {
-                    let prow = &nw.p[q * nx1..(q + 1) * nx1];
-                    for (o, &pv) in ws.pa[j..].iter_mut().step_by(nx).zip(prow) {
-                        *o += pv * v;
-                    }
-                }
-                for ((&q, &j), &v) in blk.b.entries() {
-                    let prow = &nw.p[q * nx1..(q + 1) * nx1];
-                    for (o, &pv) in ws.pb[j..].iter_mut().step_by(nu).zip(prow) {
-                        *o += pv * v;
-                    }
-                }
-                // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
-                // result gains M_qj times row q of P M.
-                for ((&q, &j), &v) in blk.a.entries() {
-                    let parow = &ws.pa[q * nx..(q + 1) * nx];
-                    for (o, &x) in ws.p[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
-                        *o += v * x;
-                    }
-                }
-                for ((&q, &j), &v) in blk.b.entries() {
-                    let parow = &ws.pa[q * nx..(q + 1) * nx];
-                    for (o, &x) in ws.se[j * nx..(j + 1) * nx].iter_mut().zip(parow) {
-                        *o += v * x;
-                    }
-                    let pbrow = &ws.pb[q * nu..(q + 1) * nu];
-                    for (o, &x) in ws.lr[j * nu..(j + 1) * nu].iter_mut().zip(pbrow) {
-                        *o += v * x;
-                    }
-                }
-            }
-            for i in 0..nu {
-                ws.lr[i * nu + i] += REG;
-            }
-            if !cholesky(&mut ws.lr, nu) {
-                return Err(FactorFailed);
-            }
-            // W = L^{-1} S^e by forward substitution, row by row (W is nu × nx); then
-            // P = Q^e − (S^e)^T (R^e)^{-1} S^e = Q^e − W^T W.
-            for i in 0..nu * usize::from(nx > 0) {
-                let (done, rest) = ws.w.split_at_mut(i * nx);
-                let wi = &mut rest[..nx];
-                wi.copy_from_slice(&ws.se[i * nx..(i + 1) * nx]);
-                for (m, wm) in done.chunks_exact(nx).enumerate() {
-                    let l = ws.lr[i * nu + m];
-                    for (o, &x) in wi.iter_mut().zip(wm) {
-                        *o -= l * x;
-                    }
-                }
-                let inv = 1.0 / ws.lr[i * nu + i];
-                wi.iter_mut().for_each(|v| *v *= inv);
-            }
-            for wi in ws.w.chunks_exact(nx.max(1)).take(nu * usize::from(nx > 0)) {
-                for (a, &wa) in wi.iter().enumerate() {
-                    if wa == 0.0 {
-                        continue;
-                    }
-                    for (o, &wb) in ws.p[a * nx..(a + 1) * nx].iter_mut().zip(wi) {
-                        *o -= wa * wb;
-                    }
-                }
-            }
-            // Symmetrised (the products above are symmetric only up to rounding).
-            for a in 0..nx {
-                for b in 0..a {
-                    let m = 0.5 * (ws.p[a * nx + b] + ws.p[b * nx + a]);
-                    ws.p[a * nx + b] = m;
-                    ws.p[b * nx + a] = m;
-                }
-            }
+            let pnext: &[f64] = next.first().map_or(&[], |nw| &nw.p[..]);
+            with_dims!(
+                self.generic,
+                (ws.nx, ws.nu, ws.nx1),
+                factor_stage(ws, pnext, &ocp.stages[k])
+            )?;
         }
         let nx0 = self.stages[0].nx;
         if nx0 > 0 {
@@ -876,37 +1135,8 @@ impl Workspace {
         for k in (0..n).rev() {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let (nx, nu) = (ws.nx, ws.nu);
-            // ψ = (r_c + λ r_g) / t per row, into dt (scratch until the forward pass).
-            for i in 0..ws.rows.len() {
-                ws.dt[i] = (ws.rc[i] + ws.lam[i] * ws.rg[i]) * ws.tinv[i];
-            }
-            ws.gx.copy_from_slice(&ws.rx);
-            ws.gu.copy_from_slice(&ws.ru);
-            ws.gs.copy_from_slice(&ws.rsg);
-            scatter_rows(
-                &ws.blk, &ws.rows, &ws.dt, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg,
-                &mut ws.cs,
-            );
-            // Eliminate the slacks: g_w −= c_j β_j g_σj / H_σσj.
-            for j in 0..ws.ns {
-                ws.cs[j] = -ws.beta[j] * ws.gs[j] / ws.hss[j];
-            }
-            ws.blk.cs.mul_t_add(&ws.cs, &mut ws.gx);
-            ws.blk.ds.mul_t_add(&ws.cs, &mut ws.gu);
-            // v = P_{k+1} β_k + p_{k+1}; q^e = g_x + A^T v; r^e = g_u + B^T v.
-            ws.pv.copy_from_slice(&ws.gx);
-            ws.kff.copy_from_slice(&ws.gu);
-            if let Some(nw) = next.first() {
-                ws.v.copy_from_slice(&nw.pv);
-                gemv_add(&nw.p, ws.nx1, ws.nx1, &ws.rdyn, &mut ws.v);
-                ws.blk.a.mul_t_add(&ws.v, &mut ws.pv);
-                ws.blk.b.mul_t_add(&ws.v, &mut ws.kff);
-            }
-            // w = L^{-1} r^e (the feedforward is k = −L^{-T} w); p = q^e + (S^e)^T k
-            // = q^e − W^T w.
-            lower_solve(&ws.lr, nu, &mut ws.kff);
-            gemv_t_sub(&ws.w, nu, nx, &ws.kff, &mut ws.pv);
+            let nw = next.first().map(|nw| (&nw.p[..], &nw.pv[..]));
+            with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), backward_stage(ws, nw));
         }
         // Forward.
         {
@@ -922,29 +1152,8 @@ impl Workspace {
         for k in 0..n {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let (nx, nu) = (ws.nx, ws.nu);
-            // Δu = K Δx + k = −L^{-T} (W Δx + w).
-            ws.du.copy_from_slice(&ws.kff);
-            gemv_add(&ws.w, nu, nx, &ws.dx, &mut ws.du);
-            upper_solve_t(&ws.lr, nu, &mut ws.du);
-            ws.du.iter_mut().for_each(|v| *v = -*v);
-            if let Some(nw) = next.first_mut() {
-                nw.dx.copy_from_slice(&ws.rdyn);
-                ws.blk.a.mul_add(&ws.dx, &mut nw.dx);
-                ws.blk.b.mul_add(&ws.du, &mut nw.dx);
-                nw.dpi.copy_from_slice(&nw.pv);
-                gemv_add(&nw.p, ws.nx1, ws.nx1, &nw.dx, &mut nw.dpi);
-            }
-            // Slacks: Δσ = (−g_σ − β c^T Δw) / H_σσ; then Δt, Δλ per row.
-            general_values(&ws.blk, &ws.dx, &ws.du, &mut ws.gval, &mut ws.sval);
-            for j in 0..ws.ns {
-                ws.dsg[j] = (-ws.gs[j] - ws.beta[j] * ws.sval[j]) / ws.hss[j];
-            }
-            for i in 0..ws.rows.len() {
-                let g = row_value(&ws.rows[i], &ws.dx, &ws.du, &ws.gval, &ws.sval, &ws.dsg);
-                ws.dt[i] = g + ws.rg[i];
-                ws.dlam[i] = -(ws.rc[i] + ws.lam[i] * ws.dt[i]) * ws.tinv[i];
-            }
+            let nw = next.first_mut();
+            with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), forward_stage(ws, nw));
         }
     }
 
@@ -957,51 +1166,12 @@ impl Workspace {
         for k in 0..n {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
-            let st = &ocp.stages[k];
-            let nx = ws.nx;
-            let blk = &ws.blk;
-            ws.ex.copy_from_slice(&ws.rx);
-            ws.eu.copy_from_slice(&ws.ru);
-            ws.esg.copy_from_slice(&ws.rsg);
-            blk.q.mul_add(&ws.dx, &mut ws.ex);
-            blk.s.mul_t_add(&ws.du, &mut ws.ex);
-            blk.r.mul_add(&ws.du, &mut ws.eu);
-            blk.s.mul_add(&ws.dx, &mut ws.eu);
-            for j in 0..ws.ns {
-                ws.esg[j] += st.z_quad[j] * ws.dsg[j];
-            }
-            if k > 0 {
-                for i in 0..nx {
-                    ws.ex[i] -= ws.dpi[i];
-                }
-            }
-            if let Some(nw) = next.first() {
-                blk.a.mul_t_add(&nw.dpi, &mut ws.ex);
-                blk.b.mul_t_add(&nw.dpi, &mut ws.eu);
-                for i in 0..ws.nx1 {
-                    ws.edyn[i] = ws.rdyn[i] - nw.dx[i];
-                }
-                blk.a.mul_add(&ws.dx, &mut ws.edyn);
-                blk.b.mul_add(&ws.du, &mut ws.edyn);
-                e = e.max(norm_inf(&ws.edyn));
-            }
-            for i in 0..ws.rows.len() {
-                ws.src[i] = -ws.dlam[i];
-            }
-            scatter_rows(
-                &ws.blk,
-                &ws.rows,
-                &ws.src,
-                &mut ws.ex,
-                &mut ws.eu,
-                &mut ws.esg,
-                &mut ws.cg,
-                &mut ws.cs,
+            let nw = next.first().map(|nw| (&nw.dpi[..], &nw.dx[..]));
+            with_dims!(
+                self.generic,
+                (ws.nx, ws.nu, ws.nx1),
+                linear_residual_stage(ws, nw, &ocp.stages[k], k > 0, &mut e)
             );
-            e = e
-                .max(norm_inf(&ws.ex))
-                .max(norm_inf(&ws.eu))
-                .max(norm_inf(&ws.esg));
         }
         e
     }
@@ -1092,25 +1262,26 @@ impl Workspace {
         s / self.nrows as f64
     }
 
-    fn take_step(&mut self, a: f64) {
+    /// Takes the step of length `a`; returns whether the new iterate is finite. (As in
+    /// `ocp::all_finite`: $0 \cdot v$ is $\pm 0$ for a finite $v$ and NaN otherwise, and a NaN
+    /// survives the sum, so the check costs one multiply-add per entry in the same pass.)
+    fn take_step(&mut self, a: f64) -> bool {
+        let mut nan = 0.0_f64;
+        let mut step = |v: &mut [f64], d: &[f64]| {
+            for (v, d) in v.iter_mut().zip(d) {
+                *v += a * d;
+                nan += *v * 0.0;
+            }
+        };
         for ws in &mut self.stages {
-            for (v, d) in ws.x.iter_mut().zip(&ws.dx) {
-                *v += a * d;
-            }
-            for (v, d) in ws.u.iter_mut().zip(&ws.du) {
-                *v += a * d;
-            }
-            for (v, d) in ws.sg.iter_mut().zip(&ws.dsg) {
-                *v += a * d;
-            }
-            for (v, d) in ws.pi.iter_mut().zip(&ws.dpi) {
-                *v += a * d;
-            }
-            for i in 0..ws.rows.len() {
-                ws.t[i] += a * ws.dt[i];
-                ws.lam[i] += a * ws.dlam[i];
-            }
+            step(&mut ws.x, &ws.dx);
+            step(&mut ws.u, &ws.du);
+            step(&mut ws.sg, &ws.dsg);
+            step(&mut ws.pi, &ws.dpi);
+            step(&mut ws.t, &ws.dt);
+            step(&mut ws.lam, &ws.dlam);
         }
+        nan == 0.0
     }
 
     /// Is the dual direction $(\Delta\pi, \Delta\lambda)$ a certificate of primal
@@ -1227,18 +1398,6 @@ impl Workspace {
         slope < -tol
     }
 
-    fn finite(&self) -> bool {
-        self.stages.iter().all(|ws| {
-            ws.x.iter()
-                .chain(&ws.u)
-                .chain(&ws.sg)
-                .chain(&ws.pi)
-                .chain(&ws.t)
-                .chain(&ws.lam)
-                .all(|v| v.is_finite())
-        })
-    }
-
     /// Writes the primal solution (sparse-form layout) into `x` and the duals into `y`.
     fn write_solution(&self, x: &mut [f64], y: &mut [f64], row_offsets: &[usize]) {
         let mut at = 0;
@@ -1281,6 +1440,10 @@ pub struct RiccatiBackend {
     has_guess: bool,
     /// The workspace holds the duals of the solve `guess` came from.
     dual_warm: bool,
+    /// Run the stage kernels with run-time dimensions only (see [`crate::dims`]): for the
+    /// tests comparing them with the fixed-dimension ones.
+    #[cfg(test)]
+    force_generic_kernels: bool,
 }
 
 impl RiccatiBackend {
@@ -1298,6 +1461,8 @@ impl RiccatiBackend {
             guess: Vec::new(),
             has_guess: false,
             dual_warm: false,
+            #[cfg(test)]
+            force_generic_kernels: false,
         })
     }
 
@@ -1329,6 +1494,10 @@ impl RiccatiBackend {
             self.stats.rebuilds += 1;
         } else {
             self.stats.updates += 1;
+        }
+        #[cfg(test)]
+        if let Some(ws) = self.ws.as_mut() {
+            ws.generic = self.force_generic_kernels;
         }
         let (n, m) = (ocp.nvar(), ocp.nrow());
         out.x.resize(n, 0.0);
@@ -1464,8 +1633,7 @@ impl RiccatiBackend {
                     break;
                 }
             }
-            ws.take_step(a);
-            if !ws.finite() {
+            if !ws.take_step(a) {
                 status = QpStatus::NumericalError;
                 break;
             }
@@ -1544,3 +1712,7 @@ impl QpBackend for RiccatiBackend {
         self.guess.clear();
     }
 }
+
+#[cfg(test)]
+#[path = "riccati_backend_tests.rs"]
+mod tests;

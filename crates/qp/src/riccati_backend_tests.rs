@@ -1,0 +1,142 @@
+//! The stage kernels compiled for fixed dimensions ([`crate::dims::Fixed`]) against the same
+//! kernels with run-time dimensions: the same operations in the same order, so every solve
+//! must give the same bits.
+
+use super::RiccatiBackend;
+use crate::ocp::{OcpQp, OcpStage};
+use crate::problem::{QpSettings, QpSolution, QpStatus};
+use crate::synthetic::mpc_like_ocp;
+
+/// A deterministic pseudo-random number in $[-1, 1)$ (a 64-bit LCG).
+fn next(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+/// An OCP shaped like the MPC's (first stage without a state, then $n_x = 9$, $n_u = 3$,
+/// two general rows and one soft row, a last stage without an input), with random convex
+/// data and bounds that are active at the solution.
+fn mpc_shaped(seed: u64, horizon: usize) -> OcpQp {
+    let mut r = seed;
+    let (nx, nu) = (9, 3);
+    let mut stages = Vec::new();
+    for k in 0..=horizon {
+        let sx = if k == 0 { 0 } else { nx };
+        let (su, sx1, ng) = if k < horizon { (nu, nx, 2) } else { (0, 0, 0) };
+        let ns = usize::from(k > 0);
+        let mut st = OcpStage::new(sx, su, sx1, ng, ns);
+        for i in 0..sx {
+            st.q_mat[i * sx + i] = 1.0 + next(&mut r).abs();
+            st.q_vec[i] = 2.0 * next(&mut r);
+        }
+        if sx > 1 {
+            let v = 0.3 * next(&mut r);
+            st.q_mat[1] = v;
+            st.q_mat[sx] = v;
+        }
+        for i in 0..su {
+            st.r_mat[i * su + i] = 0.5 + next(&mut r).abs();
+            st.r_vec[i] = next(&mut r);
+            st.lbu[i] = -0.5 - 0.5 * next(&mut r).abs();
+            st.ubu[i] = 0.5 + 0.5 * next(&mut r).abs();
+            if sx > 0 {
+                st.s_mat[i * sx + i] = 0.1 * next(&mut r);
+            }
+        }
+        for i in 0..sx1 {
+            st.b_vec[i] = 0.1 * next(&mut r);
+            for j in 0..sx {
+                if i == j || (i + 1) % sx == j {
+                    st.a[i * sx + j] = if i == j { 1.0 } else { 0.1 * next(&mut r) };
+                }
+            }
+        }
+        for i in 0..sx1.min(nu) {
+            st.b[(sx1 - nu + i) * su + i] = 1.0;
+            st.b[i * su + i] = 0.1 * next(&mut r);
+        }
+        for i in 0..ng {
+            st.d[i * su + i] = 1.0;
+            if sx > 0 {
+                st.c[i * sx + sx - nu + i] = -1.0;
+            }
+            st.lg[i] = -0.2;
+            st.ug[i] = 0.2;
+        }
+        for j in 0..ns {
+            for c in [0, 1, 5] {
+                st.cs[j * sx + c] = next(&mut r);
+            }
+            st.ls[j] = -0.3;
+            st.us[j] = 0.3;
+            st.z_lin[j] = 50.0;
+            st.z_quad[j] = 0.1;
+        }
+        stages.push(st);
+    }
+    OcpQp { stages }
+}
+
+fn empty() -> QpSolution {
+    QpSolution {
+        status: QpStatus::NumericalError,
+        x: Vec::new(),
+        y: Vec::new(),
+        objective: f64::NAN,
+        iterations: 0,
+    }
+}
+
+/// Solves `problems` in turn (warm-started from each other) with the fixed-dimension and
+/// the run-time-dimension kernels, and compares every solution bit for bit.
+fn same_bits(problems: &[OcpQp]) {
+    let mut fixed = RiccatiBackend::new(QpSettings::default()).unwrap();
+    let mut generic = RiccatiBackend::new(QpSettings::default()).unwrap();
+    generic.force_generic_kernels = true;
+    let (mut a, mut b) = (empty(), empty());
+    for (i, p) in problems.iter().cycle().take(3 * problems.len()).enumerate() {
+        fixed.solve_ocp_into(p, &mut a).unwrap();
+        generic.solve_ocp_into(p, &mut b).unwrap();
+        assert!(a.status.is_usable(), "solve {i}: {:?}", a.status);
+        assert_eq!(a.status, b.status, "solve {i}");
+        assert_eq!(a.iterations, b.iterations, "solve {i}");
+        assert_eq!(a.objective.to_bits(), b.objective.to_bits(), "solve {i}");
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.x), bits(&b.x), "solve {i}: x");
+        assert_eq!(bits(&a.y), bits(&b.y), "solve {i}: y");
+    }
+}
+
+#[test]
+fn fixed_and_generic_kernels_give_the_same_bits_on_mpc_shaped_problems() {
+    let problems: Vec<OcpQp> = (1..4).map(|s| mpc_shaped(s, 30)).collect();
+    // The draws exercise the inequalities: on each, some input bound is active.
+    for p in &problems {
+        let mut backend = RiccatiBackend::new(QpSettings::default()).unwrap();
+        let mut sol = empty();
+        backend.solve_ocp_into(p, &mut sol).unwrap();
+        let active = (0..p.len()).any(|k| {
+            let (st, o) = (&p.stages[k], p.var_offsets(k));
+            (0..st.nu).any(|i| {
+                let u = sol.x[o.u + i];
+                (u - st.lbu[i]).abs() < 1e-6 || (u - st.ubu[i]).abs() < 1e-6
+            })
+        });
+        assert!(active, "no active input bound");
+    }
+    same_bits(&problems);
+}
+
+#[test]
+fn fixed_and_generic_kernels_give_the_same_bits_on_mpc_like_ocp() {
+    let a = mpc_like_ocp(30);
+    let mut b = a.clone();
+    for st in &mut b.stages {
+        for (i, q) in st.q_vec.iter_mut().enumerate() {
+            *q += 0.05 * (0.7 * i as f64).sin();
+        }
+    }
+    same_bits(&[a, b]);
+}
