@@ -93,11 +93,13 @@
 //! have $t = 0$, where the barrier is undefined. With [`QpSettings::warm_start`] on, a solve
 //! of the same shape as the last usable one starts from all of that solve's iterate: the
 //! primal point $z$, the costates $\pi$, the multipliers pushed off zero,
-//! $\lambda \leftarrow \max(\lambda, 10^{-4})$, and the slacks of the new problem's rows at
-//! $z$, $t = \max(G z - h, 10^{-4})$. The complementarity then starts near $10^{-4}$
-//! instead of 1, and a neighbouring problem (the next SQP iteration, the next control step)
-//! is solved in 3 iterations instead of 8 in the MPC closed loop (`step_profile`), 2 to 3
-//! instead of 14 on `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy, as
+//! $\lambda \leftarrow \max(\lambda, 10^{-6})$, and the slacks of the new problem's rows at
+//! $z$, $t = \max(G z - h, 10^{-6})$. The complementarity then starts near $10^{-6}$
+//! (the default `eps_abs`) instead of 1, and a neighbouring problem (the next SQP iteration,
+//! the next control step) is solved in 2 iterations instead of 8 in the MPC closed loop
+//! (`step_profile riccati x 100`; floors of $10^{-4}$ and $10^{-5}$ took 3, $10^{-7}$ 2 with
+//! more 3-iteration solves: 731 M, 763 M, 620 M instructions against 586 M at $10^{-6}$),
+//! 2 to 3 instead of 14 on `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy, as
 //! HPIPM's warm start does. A guess from [`RiccatiBackend::set_initial_guess`] is primal only:
 //! the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
 //! takes its primal point, slacks and multipliers from one Newton solve of
@@ -151,7 +153,7 @@ const STEP_FRACTION: f64 = 0.995;
 const MIN_STEP: f64 = 1e-8;
 /// A warm start's slacks and multipliers start at least this far from zero (see the module
 /// docs, "Warm start").
-const WARM_FLOOR: f64 = 1e-4;
+const WARM_FLOOR: f64 = 1e-6;
 
 /// What one inequality row constrains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
