@@ -11,7 +11,7 @@
 /// matrix in `a` (row-major; only the lower triangle is read). On return the lower triangle
 /// holds $L$ and the strict upper triangle is zeroed. Returns `false` (leaving `a` partly
 /// overwritten) when a pivot is not positive and finite.
-#[inline]
+#[inline(always)]
 pub(crate) fn cholesky(a: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let mut d = a[j * n + j];
@@ -44,7 +44,7 @@ pub(crate) fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 }
 
 /// Solves $L y = b$ in place (forward substitution), with $L$ from [`cholesky`].
-#[inline]
+#[inline(always)]
 pub(crate) fn lower_solve(l: &[f64], n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut s = b[i];
@@ -56,7 +56,7 @@ pub(crate) fn lower_solve(l: &[f64], n: usize, b: &mut [f64]) {
 }
 
 /// Solves $L^T x = y$ in place (back substitution), with $L$ from [`cholesky`].
-#[inline]
+#[inline(always)]
 pub(crate) fn upper_solve_t(l: &[f64], n: usize, b: &mut [f64]) {
     for i in (0..n).rev() {
         let mut s = b[i];
@@ -68,7 +68,7 @@ pub(crate) fn upper_solve_t(l: &[f64], n: usize, b: &mut [f64]) {
 }
 
 /// $y \mathrel{+}= M x$ for the `rows × cols` matrix $M$.
-#[inline]
+#[inline(always)]
 pub(crate) fn gemv_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
     if cols == 0 {
         return;
@@ -80,7 +80,7 @@ pub(crate) fn gemv_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [
 }
 
 /// $y \mathrel{+}= M^T x$ for the `rows × cols` matrix $M$.
-#[inline]
+#[inline(always)]
 pub(crate) fn gemv_t_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
     if cols == 0 {
         return;
@@ -97,7 +97,7 @@ pub(crate) fn gemv_t_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
 }
 
 /// $y \mathrel{-}= M^T x$ for the `rows × cols` matrix $M$.
-#[inline]
+#[inline(always)]
 pub(crate) fn gemv_t_sub(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
     if cols == 0 {
         return;
@@ -111,7 +111,7 @@ pub(crate) fn gemv_t_sub(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
 }
 
 /// Largest absolute entry (0 for an empty slice).
-#[inline]
+#[inline(always)]
 pub(crate) fn norm_inf(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |a, x| a.max(x.abs()))
 }

@@ -235,6 +235,10 @@ struct StageWs {
     ns: usize,
     nx1: usize,
     rows: Vec<Row>,
+    /// Where the state, input and general rows end in `rows` (they come in that order,
+    /// then the soft rows): the per-row loops run one kind at a time, without a branch on
+    /// the kind.
+    seg: [usize; 3],
     /// The stage's matrices over their nonzeros.
     blk: Blocks,
     /// $h$ of each row (refreshed every solve).
@@ -291,6 +295,10 @@ struct StageWs {
     /// $P_{k+1} A_k$ and $P_{k+1} B_k$.
     pa: Vec<f64>,
     pb: Vec<f64>,
+    /// $(P_{k+1} A_k)^T$ and $(P_{k+1} B_k)^T$, built first (row by row, contiguous) and then
+    /// transposed into `pa`, `pb`.
+    pat: Vec<f64>,
+    pbt: Vec<f64>,
     v: Vec<f64>,
     // Iterative refinement: the linear system's residual, and the saved direction.
     ex: Vec<f64>,
@@ -333,9 +341,13 @@ impl StageWs {
             }
             *r += lo.len();
         };
+        let mut seg = [0; 3];
         push_box(&mut rows, Kind::X, &st.lbx, &st.ubx, &mut r);
+        seg[0] = rows.len();
         push_box(&mut rows, Kind::U, &st.lbu, &st.ubu, &mut r);
+        seg[1] = rows.len();
         push_box(&mut rows, Kind::G, &st.lg, &st.ug, &mut r);
+        seg[2] = rows.len();
         for j in 0..ns {
             // Sparse-form rows: a − σ ≤ us (r), a + σ ≥ ls (r + 1), σ ≥ 0 (r + 2).
             if !is_infinite_bound(st.us[j]) {
@@ -371,6 +383,7 @@ impl StageWs {
             ns,
             nx1,
             rows,
+            seg,
             blk: Blocks::new(nx, nu, nx1, ng, ns),
             h: z(nr),
             t: z(nr),
@@ -413,6 +426,8 @@ impl StageWs {
             lr: z(nu * nu),
             pa: z(nx1 * nx),
             pb: z(nx1 * nu),
+            pat: z(nx * nx1),
+            pbt: z(nu * nx1),
             v: z(nx1),
             ex: z(nx),
             eu: z(nu),
@@ -506,12 +521,14 @@ fn general_values(blk: &Blocks, x: &[f64], u: &[f64], gval: &mut [f64], sval: &m
     }
 }
 
-/// Adds $G^T v$ (one stage, `v` per row) to `(ox, ou, os)`; `cg`, `cs` are scratch.
+/// Adds $G^T v$ (one stage, `v` per row) to `(ox, ou, os)`; `cg`, `cs` are scratch. `seg`
+/// as [`StageWs::seg`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn scatter_rows(
     blk: &Blocks,
     rows: &[Row],
+    seg: [usize; 3],
     v: &[f64],
     ox: &mut [f64],
     ou: &mut [f64],
@@ -521,22 +538,59 @@ fn scatter_rows(
 ) {
     cg.iter_mut().for_each(|c| *c = 0.0);
     cs.iter_mut().for_each(|c| *c = 0.0);
-    for (r, &vi) in rows.iter().zip(v) {
-        match r.kind {
-            Kind::X => ox[r.idx] += r.sign * vi,
-            Kind::U => ou[r.idx] += r.sign * vi,
-            Kind::G => cg[r.idx] += r.sign * vi,
-            Kind::Soft => {
-                cs[r.idx] += r.sign * vi;
-                os[r.idx] += vi;
-            }
-            Kind::Slack => os[r.idx] += vi,
+    let v = &v[..rows.len()];
+    for (r, &vi) in rows[..seg[0]].iter().zip(v) {
+        ox[r.idx] += r.sign * vi;
+    }
+    for (r, &vi) in rows[seg[0]..seg[1]].iter().zip(&v[seg[0]..]) {
+        ou[r.idx] += r.sign * vi;
+    }
+    for (r, &vi) in rows[seg[1]..seg[2]].iter().zip(&v[seg[1]..]) {
+        cg[r.idx] += r.sign * vi;
+    }
+    for (r, &vi) in rows[seg[2]..].iter().zip(&v[seg[2]..]) {
+        if r.kind == Kind::Soft {
+            cs[r.idx] += r.sign * vi;
         }
+        os[r.idx] += vi;
     }
     blk.c.mul_t_add(cg, ox);
     blk.d.mul_t_add(cg, ou);
     blk.cs.mul_t_add(cs, ox);
     blk.ds.mul_t_add(cs, ou);
+}
+
+/// $\text{sign}\cdot a(z) + [\sigma]$ of every row into `out` (as [`row_value`], one kind
+/// at a time; `seg` as [`StageWs::seg`]).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn row_values(
+    rows: &[Row],
+    seg: [usize; 3],
+    x: &[f64],
+    u: &[f64],
+    gval: &[f64],
+    sval: &[f64],
+    sg: &[f64],
+    out: &mut [f64],
+) {
+    let out = &mut out[..rows.len()];
+    for (r, o) in rows[..seg[0]].iter().zip(out.iter_mut()) {
+        *o = r.sign * x[r.idx];
+    }
+    for (r, o) in rows[seg[0]..seg[1]].iter().zip(&mut out[seg[0]..]) {
+        *o = r.sign * u[r.idx];
+    }
+    for (r, o) in rows[seg[1]..seg[2]].iter().zip(&mut out[seg[1]..]) {
+        *o = r.sign * gval[r.idx];
+    }
+    for (r, o) in rows[seg[2]..].iter().zip(&mut out[seg[2]..]) {
+        *o = if r.kind == Kind::Soft {
+            r.sign * sval[r.idx] + sg[r.idx]
+        } else {
+            sg[r.idx]
+        };
+    }
 }
 
 /// Running norms of [`Workspace::residuals`].
@@ -606,9 +660,9 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
     let nr = ws.rows.len();
     let (rows, h, t, lam) = (&ws.rows[..], &ws.h[..nr], &ws.t[..nr], &ws.lam[..nr]);
     let (rg, rc) = (&mut ws.rg[..nr], &mut ws.rc[..nr]);
+    row_values(rows, ws.seg, xv, uv, &ws.gval, &ws.sval, &ws.sg, rg);
     for i in 0..nr {
-        let val = row_value(&rows[i], xv, uv, &ws.gval, &ws.sval, &ws.sg);
-        rg[i] = val - h[i] - t[i];
+        rg[i] = rg[i] - h[i] - t[i];
         // −λ for the scatter below (r_d has −G^T λ).
         rc[i] = -lam[i];
         let c = t[i] * lam[i];
@@ -616,7 +670,17 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
         acc.csum += c;
     }
     acc.rp = acc.rp.max(norm_inf(rg));
-    scatter_rows(blk, rows, rc, rx, ru, &mut ws.rsg, &mut ws.cg, &mut ws.cs);
+    scatter_rows(
+        blk,
+        rows,
+        ws.seg,
+        rc,
+        rx,
+        ru,
+        &mut ws.rsg,
+        &mut ws.cg,
+        &mut ws.cs,
+    );
     acc.rd = acc
         .rd
         .max(norm_inf(rx))
@@ -680,6 +744,7 @@ fn linear_residual_stage<X: Dim, U: Dim, X1: Dim>(
     scatter_rows(
         blk,
         &ws.rows,
+        ws.seg,
         &ws.src,
         ex,
         eu,
@@ -720,17 +785,27 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
     }
     let nr = ws.rows.len();
     let (t, lam, tinv) = (&ws.t[..nr], &ws.lam[..nr], &mut ws.tinv[..nr]);
-    for (i, r) in ws.rows.iter().enumerate() {
-        let ti = 1.0 / t[i];
-        tinv[i] = ti;
-        let d = lam[i] * ti;
+    for i in 0..nr {
+        tinv[i] = 1.0 / t[i];
+    }
+    let (rows, seg) = (&ws.rows[..nr], ws.seg);
+    for i in 0..seg[0] {
+        let j = rows[i].idx;
+        p[j * nx + j] += lam[i] * tinv[i];
+    }
+    for i in seg[0]..seg[1] {
+        let j = rows[i].idx;
+        lr[j * nu + j] += lam[i] * tinv[i];
+    }
+    for i in seg[1]..seg[2] {
+        ws.wg[rows[i].idx] += lam[i] * tinv[i];
+    }
+    for i in seg[2]..nr {
+        let (r, d) = (&rows[i], lam[i] * tinv[i]);
         match r.kind {
-            Kind::X => p[r.idx * nx + r.idx] += d,
-            Kind::U => lr[r.idx * nu + r.idx] += d,
-            Kind::G => ws.wg[r.idx] += d,
             Kind::Soft if r.sign > 0.0 => ws.beta[r.idx] += d,
             Kind::Soft => ws.ws[r.idx] += d,
-            Kind::Slack => ws.hss[r.idx] += d,
+            _ => ws.hss[r.idx] += d,
         }
     }
     for j in 0..ns {
@@ -776,24 +851,35 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
     // Backward Riccati step (matrices): Q^e into p, S^e into se, R^e into lr.
     if nx1 > 0 {
         let pn = &pnext[..nx1 * nx1];
-        // PA = P A and PB = P B over the nonzeros of A and B: column j of PA gains
-        // A_qj times column q of P, which is row q of the symmetric P.
-        let pa = &mut ws.pa[..nx1 * nx];
-        let pb = &mut ws.pb[..nx1 * nu];
-        pa.iter_mut().for_each(|v| *v = 0.0);
-        pb.iter_mut().for_each(|v| *v = 0.0);
+        // PA = P A and PB = P B over the nonzeros of A and B, built transposed:
+        // row j of (PA)^T = A^T P gains A_qj times row q of P (contiguous), then
+        // transposed into PA.
+        let pat = &mut ws.pat[..nx * nx1];
+        let pbt = &mut ws.pbt[..nu * nx1];
+        pat.iter_mut().for_each(|v| *v = 0.0);
+        pbt.iter_mut().for_each(|v| *v = 0.0);
         for ((&q, &j), &v) in blk.a.entries() {
             let prow = &pn[q * nx1..(q + 1) * nx1];
-            let col = &mut pa[j..];
+            let out = &mut pat[j * nx1..(j + 1) * nx1];
             for i in 0..nx1 {
-                col[i * nx] += prow[i] * v;
+                out[i] += prow[i] * v;
             }
         }
         for ((&q, &j), &v) in blk.b.entries() {
             let prow = &pn[q * nx1..(q + 1) * nx1];
-            let col = &mut pb[j..];
+            let out = &mut pbt[j * nx1..(j + 1) * nx1];
             for i in 0..nx1 {
-                col[i * nu] += prow[i] * v;
+                out[i] += prow[i] * v;
+            }
+        }
+        let pa = &mut ws.pa[..nx1 * nx];
+        let pb = &mut ws.pb[..nx1 * nu];
+        for i in 0..nx1 {
+            for j in 0..nx {
+                pa[i * nx + j] = pat[j * nx1 + i];
+            }
+            for j in 0..nu {
+                pb[i * nu + j] = pbt[j * nx1 + i];
             }
         }
         // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
@@ -846,11 +932,10 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         }
         for i in 0..nu {
             let wi = &w[i * nx..(i + 1) * nx];
+            // No test for a zero w_a: a branch in this loop costs more than the
+            // multiplications it would save, and stops the inner loop from vectorising.
             for a in 0..nx {
                 let wa = wi[a];
-                if wa == 0.0 {
-                    continue;
-                }
                 let row = &mut p[a * nx..(a + 1) * nx];
                 for b in 0..nx {
                     row[b] -= wa * wi[b];
@@ -896,7 +981,7 @@ fn backward_stage<X: Dim, U: Dim, X1: Dim>(
     gu.copy_from_slice(&ws.ru[..nu]);
     ws.gs.copy_from_slice(&ws.rsg);
     scatter_rows(
-        &ws.blk, &ws.rows, &ws.dt, gx, gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
+        &ws.blk, &ws.rows, ws.seg, &ws.dt, gx, gu, &mut ws.gs, &mut ws.cg, &mut ws.cs,
     );
     // Eliminate the slacks: g_w −= c_j β_j g_σj / H_σσj.
     for j in 0..ws.ns {
@@ -961,9 +1046,9 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
     let nr = ws.rows.len();
     let (rg, rc, lam, tinv) = (&ws.rg[..nr], &ws.rc[..nr], &ws.lam[..nr], &ws.tinv[..nr]);
     let (dt, dlam) = (&mut ws.dt[..nr], &mut ws.dlam[..nr]);
+    row_values(&ws.rows, ws.seg, dx, du, &ws.gval, &ws.sval, &ws.dsg, dt);
     for i in 0..nr {
-        let g = row_value(&ws.rows[i], dx, du, &ws.gval, &ws.sval, &ws.dsg);
-        dt[i] = g + rg[i];
+        dt[i] += rg[i];
         dlam[i] = -(rc[i] + lam[i] * dt[i]) * tinv[i];
     }
 }
@@ -1327,7 +1412,7 @@ impl Workspace {
                 }
             }
             scatter_rows(
-                &ws.blk, &ws.rows, &ws.rc, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg,
+                &ws.blk, &ws.rows, ws.seg, &ws.rc, &mut ws.gx, &mut ws.gu, &mut ws.gs, &mut ws.cg,
                 &mut ws.cs,
             );
             res = res
@@ -1398,6 +1483,34 @@ impl Workspace {
             }
         }
         slope < -tol
+    }
+
+    /// The objective at the iterate: [`OcpQp::objective`] of the written solution (up to
+    /// rounding), over the nonzeros of the cost blocks.
+    fn objective(&self, ocp: &OcpQp) -> f64 {
+        let mut f = 0.0;
+        for (ws, st) in self.stages.iter().zip(&ocp.stages) {
+            let (x, u, blk) = (&ws.x, &ws.u, &ws.blk);
+            for ((&i, &j), &v) in blk.q.entries() {
+                f += 0.5 * v * x[i] * x[j];
+            }
+            for ((&i, &j), &v) in blk.s.entries() {
+                f += v * u[i] * x[j];
+            }
+            for ((&i, &j), &v) in blk.r.entries() {
+                f += 0.5 * v * u[i] * u[j];
+            }
+            for (q, xi) in st.q_vec.iter().zip(x) {
+                f += q * xi;
+            }
+            for (r, ui) in st.r_vec.iter().zip(u) {
+                f += r * ui;
+            }
+            for j in 0..ws.ns {
+                f += st.z_lin[j] * ws.sg[j] + 0.5 * st.z_quad[j] * ws.sg[j] * ws.sg[j];
+            }
+        }
+        f
     }
 
     /// Writes the primal solution (sparse-form layout) into `x` and the duals into `y`.
@@ -1657,7 +1770,7 @@ impl RiccatiBackend {
             }
             _ => {
                 ws.write_solution(&mut out.x, &mut out.y, &self.row_offsets);
-                out.objective = ocp.objective(&out.x);
+                out.objective = ws.objective(ocp);
             }
         }
         if self.settings.warm_start && status.is_usable() {
