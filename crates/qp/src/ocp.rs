@@ -379,18 +379,6 @@ impl OcpQp {
                 }
             }
             for (name, m, n) in [("q_mat", &st.q_mat, nx), ("r_mat", &st.r_mat, nu)] {
-                // One branch-free pass first (the entries are finite here); the position is
-                // looked for only when some pair is off.
-                let mut worst = f64::NEG_INFINITY;
-                for i in 0..n {
-                    for j in 0..i {
-                        let (a, b) = (m[i * n + j], m[j * n + i]);
-                        worst = worst.max((a - b).abs() - 1e-12 * (1.0 + a.abs().max(b.abs())));
-                    }
-                }
-                if worst <= 0.0 {
-                    continue;
-                }
                 for i in 0..n {
                     for j in 0..i {
                         let (a, b) = (m[i * n + j], m[j * n + i]);

@@ -239,6 +239,9 @@ struct StageWs {
     /// then the soft rows): the per-row loops run one kind at a time, without a branch on
     /// the kind.
     seg: [usize; 3],
+    /// Largest step in $[0, 1]$ keeping this stage's $t$, $\lambda$ non-negative, for the
+    /// direction of the last forward pass.
+    max_step: f64,
     /// The stage's matrices over their nonzeros.
     blk: Blocks,
     /// $h$ of each row (refreshed every solve).
@@ -384,6 +387,7 @@ impl StageWs {
             nx1,
             rows,
             seg,
+            max_step: 1.0,
             blk: Blocks::new(nx, nu, nx1, ng, ns),
             h: z(nr),
             t: z(nr),
@@ -932,13 +936,11 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         }
         for i in 0..nu {
             let wi = &w[i * nx..(i + 1) * nx];
-            // No test for a zero w_a: a branch in this loop costs more than the
-            // multiplications it would save, and stops the inner loop from vectorising.
-            for a in 0..nx {
-                let wa = wi[a];
-                let row = &mut p[a * nx..(a + 1) * nx];
-                for b in 0..nx {
-                    row[b] -= wa * wi[b];
+            // No test for a zero w_a: W = L^{-1} S^e is dense once P is, so the test
+            // would only add a branch per entry.
+            for (row, &wa) in p.chunks_exact_mut(nx).zip(wi) {
+                for (o, &wb) in row.iter_mut().zip(wi) {
+                    *o -= wa * wb;
                 }
             }
         }
@@ -1045,12 +1047,22 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
     }
     let nr = ws.rows.len();
     let (rg, rc, lam, tinv) = (&ws.rg[..nr], &ws.rc[..nr], &ws.lam[..nr], &ws.tinv[..nr]);
+    let t = &ws.t[..nr];
     let (dt, dlam) = (&mut ws.dt[..nr], &mut ws.dlam[..nr]);
     row_values(&ws.rows, ws.seg, dx, du, &ws.gval, &ws.sval, &ws.dsg, dt);
+    // The stage's bound on the step (as `Workspace::max_step`), while the row is at hand.
+    let mut a = 1.0_f64;
     for i in 0..nr {
         dt[i] += rg[i];
         dlam[i] = -(rc[i] + lam[i] * dt[i]) * tinv[i];
+        if dt[i] < 0.0 {
+            a = a.min(-t[i] / dt[i]);
+        }
+        if dlam[i] < 0.0 {
+            a = a.min(-lam[i] / dlam[i]);
+        }
     }
+    ws.max_step = a;
 }
 
 /// Why the Riccati factorisation failed.
@@ -1303,19 +1315,27 @@ impl Workspace {
     }
 
     /// The direction for the current `rc`, refined while its linear residual is above
-    /// `tol` (at most [`REFINE_STEPS`] times).
-    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) {
+    /// `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in $[0, 1]$ keeping
+    /// $t$ and $\lambda$ non-negative ([`Workspace::max_step`]).
+    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) -> f64 {
         self.direction();
         // Far from the solution the barrier weights are moderate and the step's own error is
         // far below the residuals it reduces: refine only once μ is small.
-        if mu > REFINE_BELOW_MU {
-            return;
-        }
-        for _ in 0..REFINE_STEPS {
-            if self.linear_residual(ocp) <= tol {
-                break;
+        let mut refined = false;
+        if mu <= REFINE_BELOW_MU {
+            for _ in 0..REFINE_STEPS {
+                if self.linear_residual(ocp) <= tol {
+                    break;
+                }
+                self.refine();
+                refined = true;
             }
-            self.refine();
+        }
+        if refined {
+            self.max_step()
+        } else {
+            // The forward pass bounded the step stage by stage.
+            self.stages.iter().fold(1.0_f64, |a, w| a.min(w.max_step))
         }
     }
 
@@ -1693,8 +1713,7 @@ impl RiccatiBackend {
                 }
             }
             let tol_lin = 0.1 * tol_p.min(tol_d);
-            ws.refined_direction(ocp, tol_lin, mu);
-            let a_aff = ws.max_step();
+            let a_aff = ws.refined_direction(ocp, tol_lin, mu);
             let mu_aff = ws.mu_after(a_aff);
             let sigma = if mu > 0.0 {
                 (mu_aff / mu).clamp(0.0, 1.0).powi(3)
@@ -1709,8 +1728,7 @@ impl RiccatiBackend {
                     w.rc[i] = w.t[i] * w.lam[i] + w.dt_aff[i] * w.dlam_aff[i] - sigma * mu;
                 }
             }
-            ws.refined_direction(ocp, tol_lin, mu);
-            let mut a = (STEP_FRACTION * ws.max_step()).min(1.0);
+            let mut a = (STEP_FRACTION * ws.refined_direction(ocp, tol_lin, mu)).min(1.0);
             // Safeguard: Mehrotra's second-order term can point the step where complementarity
             // grows (seen from poor starting points: μ cycling by a factor of 10). Then take the
             // plain centred Newton step instead (σ below 1, so that it lowers μ to first order).
@@ -1721,8 +1739,7 @@ impl RiccatiBackend {
                         w.rc[i] = w.t[i] * w.lam[i] - sigma * mu;
                     }
                 }
-                ws.refined_direction(ocp, tol_lin, mu);
-                a = (STEP_FRACTION * ws.max_step()).min(1.0);
+                a = (STEP_FRACTION * ws.refined_direction(ocp, tol_lin, mu)).min(1.0);
                 // The centred step still raises μ when its second-order term Δt∘Δλ outweighs
                 // the first-order decrease (−(1 − σ)μ per unit step). Once the residuals are
                 // below μ, μ is all that is left to reduce: shorten the step until it falls.
