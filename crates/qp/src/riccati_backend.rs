@@ -63,6 +63,14 @@
 //! entries, $B_k$ 6 of 27, its constraint rows 1 to 3 of 12, so $P_{k+1}A_k$,
 //! $A_k^T P_{k+1} A_k$ and the residuals cost a fraction of their dense form.
 //!
+//! The per-stage work (residuals, condensing and factorisation, the two passes of a
+//! direction, the linear residual, reloading the blocks) is written once against
+//! `crate::dims::Dim` and compiled both for run-time dimensions and, for the stage shapes
+//! of the MPC ($n_x = 9$, $n_u = 3$) and of `synthetic::mpc_like_ocp` ($6$, $3$), with
+//! constant ones, where the loops unroll and the bounds checks go. The two give the same
+//! bits (unit test). On `step_profile riccati x 100` this and the warm start below took the
+//! solver from 952 M to 474 M instructions.
+//!
 //! $R^e_k$ and $P_0$ get a regularisation of $10^{-10}$ on the diagonal: it lets the recursion
 //! run through problems that are only convex (and the unbounded ones, which are detected
 //! below). The residuals are always computed exactly, so this only makes each Newton step
