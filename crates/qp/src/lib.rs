@@ -46,6 +46,7 @@ mod block_csr;
 pub mod clarabel_backend;
 pub mod csc;
 mod dense;
+mod dims;
 pub mod ocp;
 pub mod osqp_backend;
 pub mod problem;
