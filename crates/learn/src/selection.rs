@@ -439,18 +439,17 @@ fn log_lik_of(t: &Tested, pq: f64, pg: f64, live: &LiveWindow) -> f64 {
         let nu = t.m.nu;
         t.c * live.len() as f64 + 0.5 * nu * pq.ln() - 0.5 * (nu + 1.0) * pg.ln()
     } else {
-        flushed_log_lik(t, live)
+        flushed_log_lik(&t.point_model(), t.c, t.m.nu, live)
     }
 }
 
 /// The same sum when the products overflow: products flushed into their logarithm before
 /// they could overflow.
-fn flushed_log_lik(t: &Tested, live: &LiveWindow) -> f64 {
-    let pm = t.point_model();
+fn flushed_log_lik(pm: &PointModel, c: f64, nu: f64, live: &LiveWindow) -> f64 {
     let (mut prod_q, mut prod_g) = (1.0f64, 1.0f64);
     let (mut ln_q, mut ln_g) = (0.0, 0.0);
     for j in 0..live.len() {
-        let (q, g, _) = point_factors(&pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        let (q, g, _) = point_factors(pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
         prod_q *= q;
         prod_g *= g;
         if prod_q > 1e100 {
@@ -464,8 +463,7 @@ fn flushed_log_lik(t: &Tested, live: &LiveWindow) -> f64 {
     }
     ln_q += prod_q.ln();
     ln_g += prod_g.ln();
-    let nu = t.m.nu;
-    t.c * live.len() as f64 + 0.5 * nu * ln_q - 0.5 * (nu + 1.0) * ln_g
+    c * live.len() as f64 + 0.5 * nu * ln_q - 0.5 * (nu + 1.0) * ln_g
 }
 
 /// As [`window_log_lik`]; stops counting as soon as `stop_at` points are beyond the band
@@ -594,6 +592,12 @@ struct Tested {
 
 impl Tested {
     fn new(m: Local, k: f64, cache: &mut DofCache) -> Self {
+        let log_const = cache.log_const(m.nu);
+        Self::with_log_const(m, k, log_const)
+    }
+
+    /// As [`Tested::new`] with `log_const` = [`DofCache::log_const`]`(m.nu)` given.
+    fn with_log_const(m: Local, k: f64, log_const: f64) -> Self {
         let (s2, nu) = (m.s2, m.nu);
         // The same expressions as `window_log_lik_cached`, so every number is bit-identical.
         let band = if nu > 2.0 {
@@ -605,9 +609,10 @@ impl Tested {
             m,
             band,
             inv_nu_s2: 1.0 / (nu * s2),
-            c: cache.log_const(nu) - 0.5 * s2.ln(),
+            c: log_const - 0.5 * s2.ln(),
         }
     }
+
     /// The constants `point_factors` needs.
     fn point_model(&self) -> PointModel {
         let m = &self.m;
@@ -739,8 +744,19 @@ type Pair = [Lanes; 2];
 struct Chunk {
     /// The `PointModel` entries (zeros for runs without a model and the padding).
     pm: [Lanes; 7],
+    /// Bit $l$ set iff run $l$ of the chunk has a local model (enough data in the section).
+    has: u32,
+    /// Per run: $\nu$ of its local model.
+    nu: Lanes,
+    /// Per run: `Tested::c`, the log-density constant of its local model.
+    c: Lanes,
+    /// Per run: critical count $k^*$ for the window length `RunIndex::kc_for`.
+    kc: [usize; LANES],
     /// Per run: bit $i$ set iff the $i$-th newest live point is beyond its band.
     flags: [u64; LANES],
+    /// Per run: the number of set `flags` (counted where the flags change, in the lane loops,
+    /// which the x86-64 build compiles with the `popcnt` instruction).
+    count: [u32; LANES],
     /// Row $k$ (of `BLOCK` (8)): the suffix products of the first block from offset $k$ on.
     tail: [Pair; BLOCK as usize],
     /// Row `b % RING`: the products of complete block $b$.
@@ -756,7 +772,12 @@ struct Chunk {
 impl Chunk {
     const EMPTY: Self = Self {
         pm: [[0.0; LANES]; 7],
+        has: 0,
+        nu: [0.0; LANES],
+        c: [0.0; LANES],
+        kc: [usize::MAX; LANES],
         flags: [0; LANES],
+        count: [0; LANES],
         tail: [[[1.0; LANES]; 2]; BLOCK as usize],
         ring: [[[1.0; LANES]; 2]; RING],
         mid: [[1.0; LANES]; 2],
@@ -781,6 +802,19 @@ impl Chunk {
             out[l] = u64::from(r2 > band[l] * q1);
         }
         (p, out)
+    }
+
+    /// `log_lik_of` of run `l` from its window products (the same expressions, so the same
+    /// bits).
+    #[inline(always)]
+    fn log_lik(&self, l: usize, live: &LiveWindow) -> f64 {
+        let (pq, pg) = (self.prod[0][l], self.prod[1][l]);
+        if pq <= PRODUCT_LIMIT && pg <= PRODUCT_LIMIT {
+            let nu = self.nu[l];
+            self.c[l] * live.len() as f64 + 0.5 * nu * pq.ln() - 0.5 * (nu + 1.0) * pg.ln()
+        } else {
+            flushed_log_lik(&self.pm.map(|v| v[l]), self.c[l], self.nu[l], live)
+        }
     }
 
     /// Flags and products over the whole window, in the order of `blocked_products`.
@@ -819,7 +853,16 @@ impl Chunk {
             }
         }
         self.flags = bits;
+        self.count_flags();
         self.finish(t, mid, head);
+    }
+
+    /// `count` from `flags`.
+    #[inline(always)]
+    fn count_flags(&mut self) {
+        for (c, f) in self.count.iter_mut().zip(&self.flags) {
+            *c = f.count_ones();
+        }
     }
 
     /// Stores $M$, $H$ and the window products $(T\cdot M)\cdot H$.
@@ -841,6 +884,7 @@ impl Chunk {
         for (f, o) in self.flags.iter_mut().zip(o) {
             *f = ((*f << 1) | o) & s.mask;
         }
+        self.count_flags();
         let mut head = self.head;
         if s.completes {
             // The previous last block is complete: into the ring; the new point starts H.
@@ -945,12 +989,9 @@ pub struct RunIndex {
     /// The prior's constants (its $\nu$ changes every step; kept apart so they do not crowd
     /// the local models' entries out of the shared cache).
     prior_cache: DofCache,
-    /// Per run: effective number of its points in the recent section.
+    /// Per run: effective number of its points in the recent section (a run has a local
+    /// model, `Chunk::has`, iff this is at least `min_local_points`).
     n_local: Vec<f64>,
-    /// Per run: its local model (`None`: too little data in the recent section).
-    models: Vec<Option<Tested>>,
-    /// Per run: critical count $k^*$ for the window length `kc_for`.
-    kc: Vec<usize>,
     /// Per run: `(count, n, p-value)` of the last binomial p-value computed for it.
     p_memo: Vec<(usize, usize, f64)>,
     /// The runs' flags, models and window products, `LANES` runs per chunk.
@@ -959,6 +1000,8 @@ pub struct RunIndex {
     upcoming: Vec<SuffStats<2>>,
     /// Scratch: the runs' statistics in the recent or upcoming section.
     locals: Vec<SuffStats<2>>,
+    /// Scratch: the accepted runs of the step, in run order.
+    accepted: Vec<usize>,
     /// The store's prefix sums vertex-major.
     vm: VertexMajor,
     /// How often each path ran: rebuild, slide, slide completing a block, slide moving the
@@ -998,7 +1041,6 @@ impl RunIndex {
         self.window_for = None;
         self.kc_for = usize::MAX;
         self.n_local.clear();
-        self.models.clear();
         // Every run's window first, from the vertex-major copy (two sequential rows).
         self.vm.sync(store);
         self.vm.sections(store, recent, &mut self.locals);
@@ -1006,26 +1048,39 @@ impl RunIndex {
         // Only the models are reset: flags and products are rebuilt before they are read
         // (`window_for` is cleared), and clearing 3 kB per chunk would cost more than the fits.
         self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
-        for (run, local) in self.locals.iter().enumerate() {
-            let tested = if local.sum_w >= params.min_local_points {
-                let m = match weak.fit(local) {
-                    Some(m) => m,
-                    None => Local::of(&weak.nig().posterior(local)?),
+        // Consecutive runs mostly share ν: the log-density constant of the last one is reused.
+        let mut last_nu = (f64::NAN, 0.0);
+        for (c, locals) in self.chunks.iter_mut().zip(self.locals.chunks(LANES)) {
+            c.has = 0;
+            for (l, local) in locals.iter().enumerate() {
+                let pm = if local.sum_w >= params.min_local_points {
+                    let m = match weak.fit(local) {
+                        Some(m) => m,
+                        None => Local::of(&weak.nig().posterior(local)?),
+                    };
+                    if m.nu.to_bits() != last_nu.0.to_bits() {
+                        last_nu = (m.nu, cache.log_const(m.nu));
+                    }
+                    let t = Tested::with_log_const(m, k, last_nu.1);
+                    c.has |= 1 << l;
+                    c.nu[l] = t.m.nu;
+                    c.c[l] = t.c;
+                    t.point_model()
+                } else {
+                    [0.0; 7]
                 };
-                Some(Tested::new(m, k, cache))
-            } else {
-                None
-            };
-            let pm = tested.map_or([0.0; 7], |t| t.point_model());
-            let c = &mut self.chunks[run / LANES];
-            for (v, x) in c.pm.iter_mut().zip(pm) {
-                v[run % LANES] = x;
+                for (v, x) in c.pm.iter_mut().zip(pm) {
+                    v[l] = x;
+                }
             }
-            self.n_local.push(local.sum_w);
-            self.models.push(tested);
+            for l in locals.len()..LANES {
+                for v in &mut c.pm {
+                    v[l] = 0.0;
+                }
+            }
+            c.kc = [usize::MAX; LANES];
         }
-        self.kc.clear();
-        self.kc.resize(n_runs, usize::MAX);
+        self.n_local.extend(self.locals.iter().map(|s| s.sum_w));
         self.p_memo.clear();
         self.p_memo
             .resize(n_runs, (usize::MAX, usize::MAX, f64::NAN));
@@ -1046,21 +1101,24 @@ impl RunIndex {
     ) -> Result<(), LearnError> {
         let n = live.len();
         let key = (store.generation(), recent);
-        if self.models_for != Some(key) || self.models.len() != store.n_runs() {
+        if self.models_for != Some(key) || self.n_local.len() != store.n_runs() {
             self.refit(store, weak, recent, params, cache)?;
         }
         if self.kc_for != n {
             // Runs mostly share ν: one critical count per distinct value in a row.
             let mut last = (f64::NAN, 0usize);
-            for (kc, m) in self.kc.iter_mut().zip(&self.models) {
-                if let Some(t) = m {
-                    if t.m.nu != last.0 {
-                        last = (
-                            t.m.nu,
-                            cache.critical_count(t.m.nu, params.sigma_bound, n, params.alpha),
-                        );
+            for c in &mut self.chunks {
+                for l in 0..LANES {
+                    if c.has & (1 << l) != 0 {
+                        let nu = c.nu[l];
+                        if nu != last.0 {
+                            last = (
+                                nu,
+                                cache.critical_count(nu, params.sigma_bound, n, params.alpha),
+                            );
+                        }
+                        c.kc[l] = last.1;
                     }
-                    *kc = last.1;
                 }
             }
             self.kc_for = n;
@@ -1104,14 +1162,14 @@ impl RunIndex {
         if self.portable_only {
             return false;
         }
-        std::arch::is_x86_feature_detected!("avx2")
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
     }
 
     /// Flags and products over the whole window, in the order of `blocked_products`.
     fn rebuild(&mut self, live: &LiveWindow) {
         #[cfg(target_arch = "x86_64")]
         if self.avx2() {
-            // SAFETY: the CPU has AVX2 (checked by `avx2`).
+            // SAFETY: the CPU has AVX2 and POPCNT (checked by `avx2`).
             unsafe { avx2::rebuild(&mut self.chunks, live) };
             return;
         }
@@ -1134,7 +1192,7 @@ impl RunIndex {
         };
         #[cfg(target_arch = "x86_64")]
         if self.avx2() {
-            // SAFETY: the CPU has AVX2 (checked by `avx2`).
+            // SAFETY: the CPU has AVX2 and POPCNT (checked by `avx2`).
             unsafe { avx2::slide(&mut self.chunks, live, &s) };
             return;
         }
@@ -1166,12 +1224,12 @@ fn slide_chunks(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
 mod avx2 {
     use super::{Chunk, LiveWindow, Slide, rebuild_chunks, slide_chunks};
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     pub(super) fn rebuild(chunks: &mut [Chunk], live: &LiveWindow) {
         rebuild_chunks(chunks, live);
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     pub(super) fn slide(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
         slide_chunks(chunks, live, s);
     }
@@ -1218,57 +1276,64 @@ pub fn select_runs_indexed(
     let n = live.len();
     index.refresh(store, live, weak, recent, params, cache)?;
     let mut best = f64::NEG_INFINITY;
-    for run in 0..index.models.len() {
-        let mut verdict = RunVerdict {
-            run,
-            n_local: index.n_local[run],
-            outside: 0,
-            p_value: 1.0,
-            log_lik: f64::NEG_INFINITY,
-            verdict: Verdict::TooLittleData,
-            weight: 0.0,
-        };
-        if let Some(t) = &index.models[run] {
-            let chunk = &index.chunks[run / LANES];
-            let count = chunk.flags[run % LANES].count_ones() as usize;
-            let kc = index.kc[run];
-            // Where the exhaustive loop stops: at the critical count.
-            let reported = count.min(kc);
-            if reported > 0 {
-                let memo = &mut index.p_memo[run];
-                if memo.0 != reported || memo.1 != n {
-                    *memo = (reported, n, cache.binomial_tail(t.m.nu, k, reported, n));
+    index.accepted.clear();
+    let n_runs = index.n_local.len();
+    out.runs.reserve(n_runs);
+    for (ci, chunk) in index.chunks.iter().enumerate() {
+        let first = ci * LANES;
+        for l in 0..LANES.min(n_runs - first) {
+            let run = first + l;
+            let mut verdict = RunVerdict {
+                run,
+                n_local: index.n_local[run],
+                outside: 0,
+                p_value: 1.0,
+                log_lik: f64::NEG_INFINITY,
+                verdict: Verdict::TooLittleData,
+                weight: 0.0,
+            };
+            if chunk.has & (1 << l) != 0 {
+                let count = chunk.count[l] as usize;
+                let kc = chunk.kc[l];
+                // Where the exhaustive loop stops: at the critical count.
+                let reported = count.min(kc);
+                if reported > 0 {
+                    let memo = &mut index.p_memo[run];
+                    if memo.0 != reported || memo.1 != n {
+                        *memo = (
+                            reported,
+                            n,
+                            cache.binomial_tail(chunk.nu[l], k, reported, n),
+                        );
+                    }
+                    verdict.p_value = memo.2;
                 }
-                verdict.p_value = memo.2;
-            }
-            verdict.outside = reported;
-            if count >= kc {
-                verdict.log_lik = f64::NAN;
-                verdict.verdict = Verdict::FailedBinomial;
-            } else {
-                let prod = chunk.prod;
-                let ll = log_lik_of(t, prod[0][run % LANES], prod[1][run % LANES], live);
-                verdict.log_lik = ll;
-                verdict.verdict = if ll < prior_ll || ll.is_nan() {
-                    Verdict::LessLikelyThanPrior
+                verdict.outside = reported;
+                if count >= kc {
+                    verdict.log_lik = f64::NAN;
+                    verdict.verdict = Verdict::FailedBinomial;
                 } else {
-                    best = best.max(ll);
-                    Verdict::Accepted
-                };
+                    let ll = chunk.log_lik(l, live);
+                    verdict.log_lik = ll;
+                    verdict.verdict = if ll < prior_ll || ll.is_nan() {
+                        Verdict::LessLikelyThanPrior
+                    } else {
+                        best = best.max(ll);
+                        index.accepted.push(run);
+                        Verdict::Accepted
+                    };
+                }
             }
+            out.runs.push(verdict);
         }
-        out.runs.push(verdict);
     }
     let mut stats = SuffStats::zero();
     if best > f64::NEG_INFINITY {
         index.refresh_upcoming(store, upcoming);
-        for r in out
-            .runs
-            .iter_mut()
-            .filter(|r| r.verdict == Verdict::Accepted)
-        {
+        for &run in &index.accepted {
+            let r = &mut out.runs[run];
             r.weight = (r.log_lik - best).exp();
-            let s = index.upcoming[r.run];
+            let s = index.upcoming[run];
             out.fit_points += r.weight * s.sum_w;
             stats += s.scaled(r.weight);
         }
