@@ -698,23 +698,44 @@ impl VertexMajor {
     /// [`ExperienceStore::section`] of every run, in run order, into `out`.
     fn sections(&self, store: &ExperienceStore, section: Section, out: &mut Vec<SuffStats<2>>) {
         out.clear();
+        out.resize(store.n_runs(), SuffStats::zero());
+        self.sections_of(store, section, 0, out);
+    }
+
+    /// [`ExperienceStore::section`] of runs `first .. first + out.len()` into `out`.
+    fn sections_of(
+        &self,
+        store: &ExperienceStore,
+        section: Section,
+        first: usize,
+        out: &mut [SuffStats<2>],
+    ) {
+        let runs = first..first + out.len();
         match section {
             Section::Vertices(v0, v1) if self.usable && !self.rows.is_empty() => {
                 let last = self.rows.len() - 1;
-                let row = |v: u32| &self.rows[(v as usize).min(last)];
+                let row = |v: u32| &self.rows[(v as usize).min(last)][runs.clone()];
                 let (a, b) = (row(v0), row(v1));
-                let it = a.iter().zip(b).zip(&self.has_vertices).zip(&self.totals);
-                out.extend(it.map(|(((pa, pb), &hv), tot)| {
-                    if !hv {
+                let it = a
+                    .iter()
+                    .zip(b)
+                    .zip(&self.has_vertices[runs.clone()])
+                    .zip(&self.totals[runs.clone()]);
+                for (o, (((pa, pb), &hv), tot)) in out.iter_mut().zip(it) {
+                    *o = if !hv {
                         *tot
                     } else if v0 >= v1 {
                         SuffStats::zero()
                     } else {
                         *pb - *pa
-                    }
-                }));
+                    };
+                }
             }
-            _ => out.extend((0..store.n_runs()).map(|run| store.section(run, section))),
+            _ => {
+                for (o, run) in out.iter_mut().zip(runs) {
+                    *o = store.section(run, section);
+                }
+            }
         }
     }
 }
@@ -973,7 +994,10 @@ struct Slide {
 ///   than one point or moved by more, a restart) rebuilds the products over the whole window
 ///   in the same order.
 ///
-/// Memory per past run and actuator: about 650 bytes (400 of them the window products),
+/// A step is one pass over the runs, `LANES` (8) at a time: each chunk is refitted (new
+/// section), rebuilt or slid, and its verdicts are taken while it is in cache.
+///
+/// Memory per past run and actuator: about 600 bytes (340 of them the window products),
 /// plus the vertex-major copy of its prefix sums (64 bytes per vertex).
 #[derive(Debug, Clone, Default)]
 pub struct RunIndex {
@@ -1026,107 +1050,49 @@ impl RunIndex {
         }
     }
 
-    /// Number of runs padded to a multiple of `LANES`.
-    /// Refits every run's local model on the recent section.
-    fn refit(
-        &mut self,
-        store: &ExperienceStore,
-        weak: &WeakPrior,
-        recent: Section,
-        params: &SelectionParams,
-        cache: &mut DofCache,
-    ) -> Result<(), LearnError> {
-        let k = params.sigma_bound;
-        self.models_for = None;
-        self.window_for = None;
-        self.kc_for = usize::MAX;
-        self.n_local.clear();
-        // Every run's window first, from the vertex-major copy (two sequential rows).
-        self.vm.sync(store);
-        self.vm.sections(store, recent, &mut self.locals);
-        let n_runs = self.locals.len();
-        // Only the models are reset: flags and products are rebuilt before they are read
-        // (`window_for` is cleared), and clearing 3 kB per chunk would cost more than the fits.
-        self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
-        // Consecutive runs mostly share ν: the log-density constant of the last one is reused.
-        let mut last_nu = (f64::NAN, 0.0);
-        for (c, locals) in self.chunks.iter_mut().zip(self.locals.chunks(LANES)) {
-            c.has = 0;
-            for (l, local) in locals.iter().enumerate() {
-                let pm = if local.sum_w >= params.min_local_points {
-                    let m = match weak.fit(local) {
-                        Some(m) => m,
-                        None => Local::of(&weak.nig().posterior(local)?),
-                    };
-                    if m.nu.to_bits() != last_nu.0.to_bits() {
-                        last_nu = (m.nu, cache.log_const(m.nu));
-                    }
-                    let t = Tested::with_log_const(m, k, last_nu.1);
-                    c.has |= 1 << l;
-                    c.nu[l] = t.m.nu;
-                    c.c[l] = t.c;
-                    t.point_model()
-                } else {
-                    [0.0; 7]
-                };
-                for (v, x) in c.pm.iter_mut().zip(pm) {
-                    v[l] = x;
-                }
-            }
-            for l in locals.len()..LANES {
-                for v in &mut c.pm {
-                    v[l] = 0.0;
-                }
-            }
-            c.kc = [usize::MAX; LANES];
-        }
-        self.n_local.extend(self.locals.iter().map(|s| s.sum_w));
-        self.p_memo.clear();
-        self.p_memo
-            .resize(n_runs, (usize::MAX, usize::MAX, f64::NAN));
-        self.models_for = Some((store.generation(), recent));
-        self.upcoming_for = None;
-        Ok(())
-    }
-
-    /// Brings local models, critical counts, flags and window products up to date.
-    fn refresh(
+    /// Brings local models, critical counts, excursion flags and window products up to date and
+    /// appends every run's verdict to `out.runs`, one chunk at a time: each chunk is refitted,
+    /// rebuilt or slid and then read while it is in cache, so a step is one pass over the
+    /// index. The accepted runs are left in `accepted` (in run order); returns the largest
+    /// log-likelihood among them (−∞ if none).
+    #[allow(clippy::too_many_arguments)]
+    fn step(
         &mut self,
         store: &ExperienceStore,
         live: &LiveWindow,
         weak: &WeakPrior,
-        recent: Section,
         params: &SelectionParams,
         cache: &mut DofCache,
-    ) -> Result<(), LearnError> {
+        prior_ll: f64,
+        out: &mut AxisSelection,
+    ) -> Result<f64, LearnError> {
         let n = live.len();
+        let k = params.sigma_bound;
+        let n_runs = store.n_runs();
+        let recent = store.recent_section();
         let key = (store.generation(), recent);
-        if self.models_for != Some(key) || self.n_local.len() != store.n_runs() {
-            self.refit(store, weak, recent, params, cache)?;
+        let refit = self.models_for != Some(key) || self.n_local.len() != n_runs;
+        if refit {
+            // New local models: everything derived from them is invalid until the pass ends.
+            self.models_for = None;
+            self.window_for = None;
+            self.upcoming_for = None;
+            self.kc_for = usize::MAX;
+            self.vm.sync(store);
+            // Only the models are reset: flags and products are rebuilt below, and clearing
+            // 3 kB per chunk would cost more than the fits.
+            self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
+            self.n_local.clear();
+            self.n_local.resize(n_runs, 0.0);
+            self.p_memo.clear();
+            self.p_memo
+                .resize(n_runs, (usize::MAX, usize::MAX, f64::NAN));
         }
-        if self.kc_for != n {
-            // Runs mostly share ν: one critical count per distinct value in a row.
-            let mut last = (f64::NAN, 0usize);
-            for c in &mut self.chunks {
-                for l in 0..LANES {
-                    if c.has & (1 << l) != 0 {
-                        let nu = c.nu[l];
-                        if nu != last.0 {
-                            last = (
-                                nu,
-                                cache.critical_count(nu, params.sigma_bound, n, params.alpha),
-                            );
-                        }
-                        c.kc[l] = last.1;
-                    }
-                }
-            }
-            self.kc_for = n;
-        }
+        let new_kc = self.kc_for != n;
         let serial = store.live_stamp().0;
         let (p0, p1) = (live.start, live.start + n as u64);
-        match self.window_for {
-            Some(w) if w == (serial, p0, p1) => {}
+        let op = match self.window_for {
+            Some(w) if w == (serial, p0, p1) => WindowOp::Keep,
             Some((s, q0, q1))
                 if s == serial
                     && q1 + 1 == p1
@@ -1140,18 +1106,138 @@ impl RunIndex {
                     self.paths[2] += usize::from((p1 - 1).is_multiple_of(BLOCK));
                     self.paths[3] += usize::from(p0 / BLOCK != q0 / BLOCK);
                 }
-                self.slide(live, q0);
+                // The window slid by one point (it may also have grown by one): score the new
+                // point, extend H, and when a block boundary is crossed move the completed
+                // block into the ring or make the next block the first piece.
+                WindowOp::Slide(Slide {
+                    mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
+                    completes: (p1 - 1).is_multiple_of(BLOCK),
+                    tail_moved: p0 / BLOCK != q0 / BLOCK,
+                    bt: p0 / BLOCK,
+                    bh: (p1 - 1) / BLOCK,
+                    k0: (p0 % BLOCK) as usize,
+                })
             }
             _ => {
                 #[cfg(test)]
                 {
                     self.paths[0] += 1;
                 }
-                self.rebuild(live);
+                WindowOp::Rebuild
+            }
+        };
+        #[cfg(target_arch = "x86_64")]
+        let wide = self.avx2();
+        #[cfg(not(target_arch = "x86_64"))]
+        let wide = false;
+        let mut best = f64::NEG_INFINITY;
+        self.accepted.clear();
+        out.runs.reserve(n_runs);
+        // Consecutive runs mostly share ν: the constants of the last one are reused.
+        let mut last_const = (f64::NAN, 0.0);
+        let mut last_kc = (f64::NAN, 0usize);
+        let mut locals = [SuffStats::<2>::zero(); LANES];
+        for (ci, chunk) in self.chunks.iter_mut().enumerate() {
+            let first = ci * LANES;
+            let len = LANES.min(n_runs - first);
+            if refit {
+                let locals = &mut locals[..len];
+                self.vm.sections_of(store, recent, first, locals);
+                chunk.has = 0;
+                for (l, local) in locals.iter().enumerate() {
+                    let pm = if local.sum_w >= params.min_local_points {
+                        let m = match weak.fit(local) {
+                            Some(m) => m,
+                            None => Local::of(&weak.nig().posterior(local)?),
+                        };
+                        if m.nu.to_bits() != last_const.0.to_bits() {
+                            last_const = (m.nu, cache.log_const(m.nu));
+                        }
+                        let t = Tested::with_log_const(m, k, last_const.1);
+                        chunk.has |= 1 << l;
+                        chunk.nu[l] = t.m.nu;
+                        chunk.c[l] = t.c;
+                        t.point_model()
+                    } else {
+                        [0.0; 7]
+                    };
+                    for (v, x) in chunk.pm.iter_mut().zip(pm) {
+                        v[l] = x;
+                    }
+                    self.n_local[first + l] = local.sum_w;
+                }
+                for l in len..LANES {
+                    for v in &mut chunk.pm {
+                        v[l] = 0.0;
+                    }
+                }
+            }
+            if new_kc {
+                for l in 0..len {
+                    if chunk.has & (1 << l) != 0 {
+                        let nu = chunk.nu[l];
+                        if nu != last_kc.0 {
+                            last_kc = (nu, cache.critical_count(nu, k, n, params.alpha));
+                        }
+                        chunk.kc[l] = last_kc.1;
+                    }
+                }
+            }
+            match &op {
+                WindowOp::Keep => {}
+                WindowOp::Slide(s) => slide_chunk(wide, chunk, live, s),
+                WindowOp::Rebuild => rebuild_chunk(wide, chunk, live),
+            }
+            for l in 0..len {
+                let run = first + l;
+                let mut verdict = RunVerdict {
+                    run,
+                    n_local: self.n_local[run],
+                    outside: 0,
+                    p_value: 1.0,
+                    log_lik: f64::NEG_INFINITY,
+                    verdict: Verdict::TooLittleData,
+                    weight: 0.0,
+                };
+                if chunk.has & (1 << l) != 0 {
+                    let count = chunk.count[l] as usize;
+                    let kc = chunk.kc[l];
+                    // Where the exhaustive loop stops: at the critical count.
+                    let reported = count.min(kc);
+                    if reported > 0 {
+                        let memo = &mut self.p_memo[run];
+                        if memo.0 != reported || memo.1 != n {
+                            *memo = (
+                                reported,
+                                n,
+                                cache.binomial_tail(chunk.nu[l], k, reported, n),
+                            );
+                        }
+                        verdict.p_value = memo.2;
+                    }
+                    verdict.outside = reported;
+                    if count >= kc {
+                        verdict.log_lik = f64::NAN;
+                        verdict.verdict = Verdict::FailedBinomial;
+                    } else {
+                        let ll = chunk.log_lik(l, live);
+                        verdict.log_lik = ll;
+                        verdict.verdict = if ll < prior_ll || ll.is_nan() {
+                            Verdict::LessLikelyThanPrior
+                        } else {
+                            best = best.max(ll);
+                            self.accepted.push(run);
+                            Verdict::Accepted
+                        };
+                    }
+                }
+                out.runs.push(verdict);
             }
         }
+        self.models_for = Some(key);
+        self.kc_for = n;
         self.window_for = Some((serial, p0, p1));
-        Ok(())
+        Ok(best)
     }
 
     /// Whether the AVX2 compilation of the lane loops is used: the CPU has it (and, in tests,
@@ -1164,74 +1250,61 @@ impl RunIndex {
         }
         std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
     }
-
-    /// Flags and products over the whole window, in the order of `blocked_products`.
-    fn rebuild(&mut self, live: &LiveWindow) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2() {
-            // SAFETY: the CPU has AVX2 and POPCNT (checked by `avx2`).
-            unsafe { avx2::rebuild(&mut self.chunks, live) };
-            return;
-        }
-        rebuild_chunks(&mut self.chunks, live);
-    }
-
-    /// The window slid by one point (from first point `q0`; it may also have grown by one):
-    /// score the new point, extend $H$, and when a block boundary is crossed move the
-    /// completed block into the ring or make the next block the first piece.
-    fn slide(&mut self, live: &LiveWindow, q0: u64) {
-        let n = live.len();
-        let (p0, p1) = (live.start, live.start + n as u64);
-        let s = Slide {
-            mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
-            completes: (p1 - 1).is_multiple_of(BLOCK),
-            tail_moved: p0 / BLOCK != q0 / BLOCK,
-            bt: p0 / BLOCK,
-            bh: (p1 - 1) / BLOCK,
-            k0: (p0 % BLOCK) as usize,
-        };
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2() {
-            // SAFETY: the CPU has AVX2 and POPCNT (checked by `avx2`).
-            unsafe { avx2::slide(&mut self.chunks, live, &s) };
-            return;
-        }
-        slide_chunks(&mut self.chunks, live, &s);
-    }
 }
 
-/// `Chunk::rebuild` of every chunk.
+/// What a step does to the flags and window products of every chunk.
+enum WindowOp {
+    /// The same window as last time, the same models.
+    Keep,
+    /// The window slid by one point.
+    Slide(Slide),
+    /// Anything else: flags and products over the whole window.
+    Rebuild,
+}
+
+/// `Chunk::rebuild`, through the AVX2 compilation if `wide`.
 #[inline(always)]
-fn rebuild_chunks(chunks: &mut [Chunk], live: &LiveWindow) {
-    for c in chunks {
-        c.rebuild(live);
+fn rebuild_chunk(wide: bool, c: &mut Chunk, live: &LiveWindow) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is `RunIndex::avx2`: the CPU has AVX2 and POPCNT.
+        unsafe { avx2::rebuild(c, live) };
+        return;
     }
+    let _ = wide;
+    c.rebuild(live);
 }
 
-/// `Chunk::slide` of every chunk.
+/// `Chunk::slide`, through the AVX2 compilation if `wide`.
 #[inline(always)]
-fn slide_chunks(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
-    for c in chunks {
-        c.slide(live, s);
+fn slide_chunk(wide: bool, c: &mut Chunk, live: &LiveWindow, s: &Slide) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is `RunIndex::avx2`: the CPU has AVX2 and POPCNT.
+        unsafe { avx2::slide(c, live, s) };
+        return;
     }
+    let _ = wide;
+    c.slide(live, s);
 }
 
-/// The lane loops compiled for AVX2 (4 doubles per instruction instead of SSE2's 2), chosen at
-/// run time. Only the vector width differs: the same IEEE multiplications, additions and
-/// comparisons in the same order (AVX2 without FMA, and Rust never contracts `a * b + c`), so
-/// the results are the same bits as the portable loops and the exhaustive selection's.
+/// The lane loops compiled for AVX2 (4 doubles per instruction instead of SSE2's 2) and
+/// POPCNT, chosen at run time. Only the vector width differs: the same IEEE multiplications,
+/// additions and comparisons in the same order (AVX2 without FMA, and Rust never contracts
+/// `a * b + c`), so the results are the same bits as the portable loops and the exhaustive
+/// selection's.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Chunk, LiveWindow, Slide, rebuild_chunks, slide_chunks};
+    use super::{Chunk, LiveWindow, Slide};
 
     #[target_feature(enable = "avx2,popcnt")]
-    pub(super) fn rebuild(chunks: &mut [Chunk], live: &LiveWindow) {
-        rebuild_chunks(chunks, live);
+    pub(super) fn rebuild(c: &mut Chunk, live: &LiveWindow) {
+        c.rebuild(live);
     }
 
     #[target_feature(enable = "avx2,popcnt")]
-    pub(super) fn slide(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
-        slide_chunks(chunks, live, s);
+    pub(super) fn slide(c: &mut Chunk, live: &LiveWindow, s: &Slide) {
+        c.slide(live, s);
     }
 }
 
@@ -1263,70 +1336,15 @@ pub fn select_runs_indexed(
     if live.len() < params.min_live_points || store.n_runs() == 0 {
         return Ok(SuffStats::zero());
     }
-    let k = params.sigma_bound;
     let (prior_ll, _) = window_log_lik_cached(
         &Local::of(prior),
         live,
-        k,
+        params.sigma_bound,
         usize::MAX,
         &mut index.prior_cache,
     );
     out.prior_log_lik = prior_ll;
-    let recent = store.recent_section();
-    let n = live.len();
-    index.refresh(store, live, weak, recent, params, cache)?;
-    let mut best = f64::NEG_INFINITY;
-    index.accepted.clear();
-    let n_runs = index.n_local.len();
-    out.runs.reserve(n_runs);
-    for (ci, chunk) in index.chunks.iter().enumerate() {
-        let first = ci * LANES;
-        for l in 0..LANES.min(n_runs - first) {
-            let run = first + l;
-            let mut verdict = RunVerdict {
-                run,
-                n_local: index.n_local[run],
-                outside: 0,
-                p_value: 1.0,
-                log_lik: f64::NEG_INFINITY,
-                verdict: Verdict::TooLittleData,
-                weight: 0.0,
-            };
-            if chunk.has & (1 << l) != 0 {
-                let count = chunk.count[l] as usize;
-                let kc = chunk.kc[l];
-                // Where the exhaustive loop stops: at the critical count.
-                let reported = count.min(kc);
-                if reported > 0 {
-                    let memo = &mut index.p_memo[run];
-                    if memo.0 != reported || memo.1 != n {
-                        *memo = (
-                            reported,
-                            n,
-                            cache.binomial_tail(chunk.nu[l], k, reported, n),
-                        );
-                    }
-                    verdict.p_value = memo.2;
-                }
-                verdict.outside = reported;
-                if count >= kc {
-                    verdict.log_lik = f64::NAN;
-                    verdict.verdict = Verdict::FailedBinomial;
-                } else {
-                    let ll = chunk.log_lik(l, live);
-                    verdict.log_lik = ll;
-                    verdict.verdict = if ll < prior_ll || ll.is_nan() {
-                        Verdict::LessLikelyThanPrior
-                    } else {
-                        best = best.max(ll);
-                        index.accepted.push(run);
-                        Verdict::Accepted
-                    };
-                }
-            }
-            out.runs.push(verdict);
-        }
-    }
+    let best = index.step(store, live, weak, params, cache, prior_ll, out)?;
     let mut stats = SuffStats::zero();
     if best > f64::NEG_INFINITY {
         index.refresh_upcoming(store, upcoming);
@@ -1511,8 +1529,10 @@ mod index_tests {
 
     /// The index gives the exhaustive selection bit for bit: over many steps of live runs in
     /// several conditions against stores of up to 60 runs in four conditions, with gross
-    /// spikes, points without vertex, model calls after 0, 1 or several new points, run
-    /// restarts, a growing store, and windows of every length up to `n_recent`.
+    /// spikes, points without vertex, whole runs without vertices (live and past: the
+    /// `Section::Whole` paths), model calls after 0, 1 or several new points, run restarts, a
+    /// growing store, a store whose runs are replaced by fewer (import), and windows of every
+    /// length up to `n_recent`.
     #[test]
     fn indexed_selection_equals_exhaustive() {
         let weak = WeakPrior::new(
@@ -1534,6 +1554,7 @@ mod index_tests {
         let gains = [1.0, 1.3, 0.7, 1.05];
         let mut compared = [0usize; 4];
         let mut paths = [0usize; 4];
+        let mut whole = 0usize;
         for (seed, n_recent) in [(1u64, 30usize), (2, 12), (3, 64), (4, 30)] {
             let mut rng = StdRng::seed_from_u64(seed);
             let params = SelectionParams {
@@ -1553,10 +1574,19 @@ mod index_tests {
             let mut live = LiveWindow::default();
             let (mut a, mut b) = (AxisSelection::default(), AxisSelection::default());
             for run in 0..60usize {
+                if run == 45 && seed % 2 == 0 {
+                    // The stored runs replaced by fewer of them: the index must start over.
+                    let mut e = store.export();
+                    e.runs.truncate(17);
+                    store.import(&e).unwrap();
+                }
                 store.start_run();
                 let gain = gains[run % gains.len()];
                 let len = 80 + (run * 37) % 200;
                 let spikes = run % 3 == 0;
+                // Some runs without any vertex: past runs whose candidate experience is the
+                // whole run, and live windows whose recent section is the whole run.
+                let no_vertices = run % 11 == 5;
                 // 3 to 9 points per vertex, so that new vertices (refits) fall on every
                 // position relative to the blocks of the window products.
                 let per_vertex = 3 + run % 7;
@@ -1565,14 +1595,21 @@ mod index_tests {
                     // 0, 1 or several new points between model calls.
                     let d = [1usize, 1, 1, 0, 2, 5][rng.random_range(0..6)];
                     for _ in 0..d {
-                        store
-                            .push(point(&mut rng, k, per_vertex, gain, spikes))
-                            .unwrap();
+                        let mut p = point(&mut rng, k, per_vertex, gain, spikes);
+                        if no_vertices {
+                            p.vertex = None;
+                        }
+                        store.push(p).unwrap();
                         k += 1;
                     }
                     live.fill(&store);
                     let v = (k / per_vertex) as u32;
-                    let upcoming = Section::Vertices(v, v + 9);
+                    let upcoming = if no_vertices {
+                        Section::Whole
+                    } else {
+                        Section::Vertices(v, v + 9)
+                    };
+                    whole += usize::from(store.recent_section() == Section::Whole);
                     let sa = select_runs(
                         &store, &live, &prior, &weak, upcoming, &params, &mut c1, &mut a,
                     )
@@ -1600,5 +1637,6 @@ mod index_tests {
         // products (also across block boundaries) many times, so each path was compared.
         assert!(compared.iter().all(|&c| c > 1000), "{compared:?}");
         assert!(paths.iter().all(|&c| c > 200), "{paths:?}");
+        assert!(whole > 200, "{whole} steps with a whole-run recent section");
     }
 }
