@@ -593,11 +593,15 @@ struct Tested {
 impl Tested {
     fn new(m: Local, k: f64, cache: &mut DofCache) -> Self {
         let log_const = cache.log_const(m.nu);
-        Self::with_log_const(m, k, log_const)
+        Self {
+            c: Self::log_density_const(log_const, m.s2),
+            ..Self::without_const(m, k)
+        }
     }
 
-    /// As [`Tested::new`] with `log_const` = [`DofCache::log_const`]`(m.nu)` given.
-    fn with_log_const(m: Local, k: f64, log_const: f64) -> Self {
+    /// As [`Tested::new`] with `c` left NaN: the index computes it only for runs whose
+    /// log-likelihood it needs (those that pass the binomial test).
+    fn without_const(m: Local, k: f64) -> Self {
         let (s2, nu) = (m.s2, m.nu);
         // The same expressions as `window_log_lik_cached`, so every number is bit-identical.
         let band = if nu > 2.0 {
@@ -609,8 +613,14 @@ impl Tested {
             m,
             band,
             inv_nu_s2: 1.0 / (nu * s2),
-            c: log_const - 0.5 * s2.ln(),
+            c: f64::NAN,
         }
+    }
+
+    /// `c` from [`DofCache::log_const`]`(ν)` and $s^2$.
+    #[inline(always)]
+    fn log_density_const(log_const: f64, s2: f64) -> f64 {
+        log_const - 0.5 * s2.ln()
     }
 
     /// The constants `point_factors` needs.
@@ -769,7 +779,10 @@ struct Chunk {
     has: u32,
     /// Per run: $\nu$ of its local model.
     nu: Lanes,
-    /// Per run: `Tested::c`, the log-density constant of its local model.
+    /// Per run: $s^2$ of its local model.
+    s2: Lanes,
+    /// Per run: `Tested::c`, the log-density constant of its local model (NaN until its
+    /// log-likelihood is first needed: a run that fails the binomial test needs none).
     c: Lanes,
     /// Per run: critical count $k^*$ for the window length `RunIndex::kc_for`.
     kc: [usize; LANES],
@@ -795,6 +808,7 @@ impl Chunk {
         pm: [[0.0; LANES]; 7],
         has: 0,
         nu: [0.0; LANES],
+        s2: [0.0; LANES],
         c: [0.0; LANES],
         kc: [usize::MAX; LANES],
         flags: [0; LANES],
@@ -1150,13 +1164,11 @@ impl RunIndex {
                             Some(m) => m,
                             None => Local::of(&weak.nig().posterior(local)?),
                         };
-                        if m.nu.to_bits() != last_const.0.to_bits() {
-                            last_const = (m.nu, cache.log_const(m.nu));
-                        }
-                        let t = Tested::with_log_const(m, k, last_const.1);
+                        let t = Tested::without_const(m, k);
                         chunk.has |= 1 << l;
                         chunk.nu[l] = t.m.nu;
-                        chunk.c[l] = t.c;
+                        chunk.s2[l] = t.m.s2;
+                        chunk.c[l] = f64::NAN;
                         t.point_model()
                     } else {
                         [0.0; 7]
@@ -1220,6 +1232,13 @@ impl RunIndex {
                         verdict.log_lik = f64::NAN;
                         verdict.verdict = Verdict::FailedBinomial;
                     } else {
+                        if chunk.c[l].is_nan() {
+                            let nu = chunk.nu[l];
+                            if nu.to_bits() != last_const.0.to_bits() {
+                                last_const = (nu, cache.log_const(nu));
+                            }
+                            chunk.c[l] = Tested::log_density_const(last_const.1, chunk.s2[l]);
+                        }
                         let ll = chunk.log_lik(l, live);
                         verdict.log_lik = ll;
                         verdict.verdict = if ll < prior_ll || ll.is_nan() {
