@@ -133,6 +133,9 @@ pub struct LiveWindow {
     y: Vec<f64>,
     /// Quadratic features $(x_0^2, 2x_0x_1, x_1^2)$, so $\mathbf x^TV\mathbf x$ is a dot product.
     quad: Vec<[f64; 3]>,
+    /// Per point $(x_0, x_1, y, x_0^2, 2x_0x_1, x_1^2)$ together: what the index's lane loops
+    /// read of a point, one load (and bounds check) instead of four.
+    packed: Vec<[f64; 6]>,
 }
 
 impl LiveWindow {
@@ -142,12 +145,15 @@ impl LiveWindow {
         self.x1.clear();
         self.y.clear();
         self.quad.clear();
+        self.packed.clear();
         for p in store.recent() {
             let (a, b) = (p.x[0], p.x[1]);
+            let f = [a * a, 2.0 * a * b, b * b];
             self.x0.push(a);
             self.x1.push(b);
             self.y.push(p.y);
-            self.quad.push([a * a, 2.0 * a * b, b * b]);
+            self.quad.push(f);
+            self.packed.push([a, b, p.y, f[0], f[1], f[2]]);
         }
         self.start = store.live_stamp().1 - self.y.len() as u64;
     }
@@ -824,7 +830,8 @@ impl Chunk {
     /// expressions, so the same bits).
     #[inline(always)]
     fn point(&self, live: &LiveWindow, j: usize) -> (Pair, [u64; LANES]) {
-        let (a, b, y, f) = (live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        let [a, b, y, f0, f1, f2] = live.packed[j];
+        let f = [f0, f1, f2];
         let [w0, w1, v00, v01, v11, band, inv] = &self.pm;
         let mut p = [[0.0; LANES]; 2];
         let mut out = [0u64; LANES];
