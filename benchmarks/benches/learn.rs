@@ -49,8 +49,40 @@
 //! idle figures: `fastslow_model_both_axes` 7.1 / 34 / 247 µs / 3.00 ms → 4.5 / 15 / 155 µs /
 //! 1.73 ms at 10 / 100 / 1,000 / 10,000 runs. What remains per step is about two logarithms
 //! and one exponential per passing run (the reported log-likelihood and weight of each) and,
-//! after each new vertex, the refit and a 30-point pass per run under the new local models. `fastslow_observe_model_both_axes` is the streaming step
-//! (observe, then model) the closed loop runs; `fastslow_model_both_axes` re-queries one state.
+//! after each new vertex, the refit and a 30-point pass per run under the new local models.
+//!
+//! Since 2026-12-18 (issue #12, item 4: `eval` at 10,000 runs) a step of the index is one pass
+//! over the runs, 8 at a time (refit, rebuild or slide, then the verdicts, while the chunk is in
+//! cache); each run's $\nu$, critical count and excursion count live in its chunk (popcount
+//! where the flags change), and the log-density constant (one logarithm) is computed only for
+//! runs whose likelihood is needed. Still bit for bit the exhaustive selection (randomised
+//! test, both lane compilations, now also with runs and live windows without vertices and an
+//! import). Instructions per step (`step_cost`, callgrind, 300 steps), before → after:
+//!
+//! | past runs | observe + model (closed-loop step) | model, same state again |
+//! |---|---|---|
+//! | 10 | 23.7 k → 23.1 k | 17.1 k → 17.5 k |
+//! | 100 | 115 k → 98 k | 73 k → 63 k |
+//! | 1,000 | 1.04 M → 0.85 M | 0.64 M → 0.52 M |
+//! | 10,000 | 10.3 M → 8.4 M | 6.24 M → 5.05 M |
+//!
+//! Criterion medians, old (`73f9faf`) and new binaries alternated twice (load 1.3–2.9):
+//! `fastslow_model_both_axes` 1.43–1.44 / 6.3 / 53–55 µs / 0.57–0.64 ms → 1.46–1.92 / 5.4–5.6 /
+//! 47–49 µs / **0.47 ms** at 10 / 100 / 1,000 / 10,000 runs; `fastslow_observe_model_both_axes`
+//! 2.4–2.5 / 11.5–11.7 / 101–114 µs / 1.26–1.60 ms → 2.1–2.5 / 9.4–9.7 / 86 µs / 1.01–1.07 ms.
+//! `eval` (`crates/learn/examples/eval_scale.rs`, user CPU time): 1,000 runs 6.4 → 5.3 s, 2,000
+//! runs 26.2 → 20.9 s; 300 runs under callgrind 6.60 G → 5.56 G instructions.
+//!
+//! Why no pruning before the exact test: the selection reports every run's verdict (its
+//! excursion count up to $k^*$, p-value and log-likelihood), and in this data about half the
+//! runs are accepted (486 of 999 at 1,000 runs), each of which needs its log-likelihood (two
+//! logarithms of its window products) and its weight (an exponential) at every step. A step is
+//! therefore $\Theta$(runs) whatever the index, and the rejected runs are already the cheap
+//! ones (a popcount and a memoised p-value). What a step costs per run is spread out: the
+//! logarithms and exponentials of the passing runs, the 30-point pass after each refit (the
+//! recent section changes twice per vertex), the refit itself, the verdict records.
+//! `fastslow_observe_model_both_axes` is the streaming step (observe, then model) the closed
+//! loop runs; `fastslow_model_both_axes` re-queries one state.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fastslow_blr::{Nig, SuffStats};
