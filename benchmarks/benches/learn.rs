@@ -71,7 +71,10 @@
 //! 47–49 µs / **0.47 ms** at 10 / 100 / 1,000 / 10,000 runs; `fastslow_observe_model_both_axes`
 //! 2.4–2.5 / 11.5–11.7 / 101–114 µs / 1.26–1.60 ms → 2.1–2.5 / 9.4–9.7 / 86 µs / 1.01–1.07 ms.
 //! `eval` (`crates/learn/examples/eval_scale.rs`, user CPU time): 1,000 runs 6.4 → 5.3 s, 2,000
-//! runs 26.2 → 20.9 s; 300 runs under callgrind 6.60 G → 5.56 G instructions.
+//! runs 26.2 → 20.9 s; 10,000 runs (old and new at the same time, `nice`, load 1.1–2.9)
+//! 671 → 551 s (wall 15.6 → 13.6 min; the new one alone, load 2.8–3.5: 556 s, 11.8 min wall,
+//! 300 MB peak); 300 runs under callgrind 6.60 G → 5.56 G instructions. `eval` stays quadratic
+//! in the run count (each run selects over all earlier ones).
 //!
 //! Why no pruning before the exact test: the selection reports every run's verdict (its
 //! excursion count up to $k^*$, p-value and log-likelihood), and in this data about half the
