@@ -918,7 +918,7 @@ impl Chunk {
         self.prod = p;
     }
 
-    /// The window slid by one point (see `RunIndex::slide` for the arguments).
+    /// The window slid by one point (`RunIndex::step` decides when and builds `s`).
     #[inline(always)]
     fn slide(&mut self, live: &LiveWindow, s: &Slide) {
         let n = live.len();
