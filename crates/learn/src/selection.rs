@@ -133,6 +133,9 @@ pub struct LiveWindow {
     y: Vec<f64>,
     /// Quadratic features $(x_0^2, 2x_0x_1, x_1^2)$, so $\mathbf x^TV\mathbf x$ is a dot product.
     quad: Vec<[f64; 3]>,
+    /// Per point $(x_0, x_1, y, x_0^2, 2x_0x_1, x_1^2)$ together: what the index's lane loops
+    /// read of a point, one load (and bounds check) instead of four.
+    packed: Vec<[f64; 6]>,
 }
 
 impl LiveWindow {
@@ -142,12 +145,15 @@ impl LiveWindow {
         self.x1.clear();
         self.y.clear();
         self.quad.clear();
+        self.packed.clear();
         for p in store.recent() {
             let (a, b) = (p.x[0], p.x[1]);
+            let f = [a * a, 2.0 * a * b, b * b];
             self.x0.push(a);
             self.x1.push(b);
             self.y.push(p.y);
-            self.quad.push([a * a, 2.0 * a * b, b * b]);
+            self.quad.push(f);
+            self.packed.push([a, b, p.y, f[0], f[1], f[2]]);
         }
         self.start = store.live_stamp().1 - self.y.len() as u64;
     }
@@ -439,18 +445,17 @@ fn log_lik_of(t: &Tested, pq: f64, pg: f64, live: &LiveWindow) -> f64 {
         let nu = t.m.nu;
         t.c * live.len() as f64 + 0.5 * nu * pq.ln() - 0.5 * (nu + 1.0) * pg.ln()
     } else {
-        flushed_log_lik(t, live)
+        flushed_log_lik(&t.point_model(), t.c, t.m.nu, live)
     }
 }
 
 /// The same sum when the products overflow: products flushed into their logarithm before
 /// they could overflow.
-fn flushed_log_lik(t: &Tested, live: &LiveWindow) -> f64 {
-    let pm = t.point_model();
+fn flushed_log_lik(pm: &PointModel, c: f64, nu: f64, live: &LiveWindow) -> f64 {
     let (mut prod_q, mut prod_g) = (1.0f64, 1.0f64);
     let (mut ln_q, mut ln_g) = (0.0, 0.0);
     for j in 0..live.len() {
-        let (q, g, _) = point_factors(&pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        let (q, g, _) = point_factors(pm, live.x0[j], live.x1[j], live.y[j], live.quad[j]);
         prod_q *= q;
         prod_g *= g;
         if prod_q > 1e100 {
@@ -464,8 +469,7 @@ fn flushed_log_lik(t: &Tested, live: &LiveWindow) -> f64 {
     }
     ln_q += prod_q.ln();
     ln_g += prod_g.ln();
-    let nu = t.m.nu;
-    t.c * live.len() as f64 + 0.5 * nu * ln_q - 0.5 * (nu + 1.0) * ln_g
+    c * live.len() as f64 + 0.5 * nu * ln_q - 0.5 * (nu + 1.0) * ln_g
 }
 
 /// As [`window_log_lik`]; stops counting as soon as `stop_at` points are beyond the band
@@ -594,6 +598,16 @@ struct Tested {
 
 impl Tested {
     fn new(m: Local, k: f64, cache: &mut DofCache) -> Self {
+        let log_const = cache.log_const(m.nu);
+        Self {
+            c: Self::log_density_const(log_const, m.s2),
+            ..Self::without_const(m, k)
+        }
+    }
+
+    /// As [`Tested::new`] with `c` left NaN: the index computes it only for runs whose
+    /// log-likelihood it needs (those that pass the binomial test).
+    fn without_const(m: Local, k: f64) -> Self {
         let (s2, nu) = (m.s2, m.nu);
         // The same expressions as `window_log_lik_cached`, so every number is bit-identical.
         let band = if nu > 2.0 {
@@ -605,9 +619,16 @@ impl Tested {
             m,
             band,
             inv_nu_s2: 1.0 / (nu * s2),
-            c: cache.log_const(nu) - 0.5 * s2.ln(),
+            c: f64::NAN,
         }
     }
+
+    /// `c` from [`DofCache::log_const`]`(ν)` and $s^2$.
+    #[inline(always)]
+    fn log_density_const(log_const: f64, s2: f64) -> f64 {
+        log_const - 0.5 * s2.ln()
+    }
+
     /// The constants `point_factors` needs.
     fn point_model(&self) -> PointModel {
         let m = &self.m;
@@ -693,23 +714,44 @@ impl VertexMajor {
     /// [`ExperienceStore::section`] of every run, in run order, into `out`.
     fn sections(&self, store: &ExperienceStore, section: Section, out: &mut Vec<SuffStats<2>>) {
         out.clear();
+        out.resize(store.n_runs(), SuffStats::zero());
+        self.sections_of(store, section, 0, out);
+    }
+
+    /// [`ExperienceStore::section`] of runs `first .. first + out.len()` into `out`.
+    fn sections_of(
+        &self,
+        store: &ExperienceStore,
+        section: Section,
+        first: usize,
+        out: &mut [SuffStats<2>],
+    ) {
+        let runs = first..first + out.len();
         match section {
             Section::Vertices(v0, v1) if self.usable && !self.rows.is_empty() => {
                 let last = self.rows.len() - 1;
-                let row = |v: u32| &self.rows[(v as usize).min(last)];
+                let row = |v: u32| &self.rows[(v as usize).min(last)][runs.clone()];
                 let (a, b) = (row(v0), row(v1));
-                let it = a.iter().zip(b).zip(&self.has_vertices).zip(&self.totals);
-                out.extend(it.map(|(((pa, pb), &hv), tot)| {
-                    if !hv {
+                let it = a
+                    .iter()
+                    .zip(b)
+                    .zip(&self.has_vertices[runs.clone()])
+                    .zip(&self.totals[runs.clone()]);
+                for (o, (((pa, pb), &hv), tot)) in out.iter_mut().zip(it) {
+                    *o = if !hv {
                         *tot
                     } else if v0 >= v1 {
                         SuffStats::zero()
                     } else {
                         *pb - *pa
-                    }
-                }));
+                    };
+                }
             }
-            _ => out.extend((0..store.n_runs()).map(|run| store.section(run, section))),
+            _ => {
+                for (o, run) in out.iter_mut().zip(runs) {
+                    *o = store.section(run, section);
+                }
+            }
         }
     }
 }
@@ -739,8 +781,22 @@ type Pair = [Lanes; 2];
 struct Chunk {
     /// The `PointModel` entries (zeros for runs without a model and the padding).
     pm: [Lanes; 7],
+    /// Bit $l$ set iff run $l$ of the chunk has a local model (enough data in the section).
+    has: u32,
+    /// Per run: $\nu$ of its local model.
+    nu: Lanes,
+    /// Per run: $s^2$ of its local model.
+    s2: Lanes,
+    /// Per run: `Tested::c`, the log-density constant of its local model (NaN until its
+    /// log-likelihood is first needed: a run that fails the binomial test needs none).
+    c: Lanes,
+    /// Per run: critical count $k^*$ for the window length `RunIndex::kc_for`.
+    kc: [usize; LANES],
     /// Per run: bit $i$ set iff the $i$-th newest live point is beyond its band.
     flags: [u64; LANES],
+    /// Per run: the number of set `flags` (counted where the flags change, in the lane loops,
+    /// which the x86-64 build compiles with the `popcnt` instruction).
+    count: [u32; LANES],
     /// Row $k$ (of `BLOCK` (8)): the suffix products of the first block from offset $k$ on.
     tail: [Pair; BLOCK as usize],
     /// Row `b % RING`: the products of complete block $b$.
@@ -756,7 +812,13 @@ struct Chunk {
 impl Chunk {
     const EMPTY: Self = Self {
         pm: [[0.0; LANES]; 7],
+        has: 0,
+        nu: [0.0; LANES],
+        s2: [0.0; LANES],
+        c: [0.0; LANES],
+        kc: [usize::MAX; LANES],
         flags: [0; LANES],
+        count: [0; LANES],
         tail: [[[1.0; LANES]; 2]; BLOCK as usize],
         ring: [[[1.0; LANES]; 2]; RING],
         mid: [[1.0; LANES]; 2],
@@ -768,7 +830,8 @@ impl Chunk {
     /// expressions, so the same bits).
     #[inline(always)]
     fn point(&self, live: &LiveWindow, j: usize) -> (Pair, [u64; LANES]) {
-        let (a, b, y, f) = (live.x0[j], live.x1[j], live.y[j], live.quad[j]);
+        let [a, b, y, f0, f1, f2] = live.packed[j];
+        let f = [f0, f1, f2];
         let [w0, w1, v00, v01, v11, band, inv] = &self.pm;
         let mut p = [[0.0; LANES]; 2];
         let mut out = [0u64; LANES];
@@ -781,6 +844,19 @@ impl Chunk {
             out[l] = u64::from(r2 > band[l] * q1);
         }
         (p, out)
+    }
+
+    /// `log_lik_of` of run `l` from its window products (the same expressions, so the same
+    /// bits).
+    #[inline(always)]
+    fn log_lik(&self, l: usize, live: &LiveWindow) -> f64 {
+        let (pq, pg) = (self.prod[0][l], self.prod[1][l]);
+        if pq <= PRODUCT_LIMIT && pg <= PRODUCT_LIMIT {
+            let nu = self.nu[l];
+            self.c[l] * live.len() as f64 + 0.5 * nu * pq.ln() - 0.5 * (nu + 1.0) * pg.ln()
+        } else {
+            flushed_log_lik(&self.pm.map(|v| v[l]), self.c[l], self.nu[l], live)
+        }
     }
 
     /// Flags and products over the whole window, in the order of `blocked_products`.
@@ -819,7 +895,16 @@ impl Chunk {
             }
         }
         self.flags = bits;
+        self.count_flags();
         self.finish(t, mid, head);
+    }
+
+    /// `count` from `flags`.
+    #[inline(always)]
+    fn count_flags(&mut self) {
+        for (c, f) in self.count.iter_mut().zip(&self.flags) {
+            *c = f.count_ones();
+        }
     }
 
     /// Stores $M$, $H$ and the window products $(T\cdot M)\cdot H$.
@@ -833,7 +918,7 @@ impl Chunk {
         self.prod = p;
     }
 
-    /// The window slid by one point (see `RunIndex::slide` for the arguments).
+    /// The window slid by one point (`RunIndex::step` decides when and builds `s`).
     #[inline(always)]
     fn slide(&mut self, live: &LiveWindow, s: &Slide) {
         let n = live.len();
@@ -841,6 +926,7 @@ impl Chunk {
         for (f, o) in self.flags.iter_mut().zip(o) {
             *f = ((*f << 1) | o) & s.mask;
         }
+        self.count_flags();
         let mut head = self.head;
         if s.completes {
             // The previous last block is complete: into the ring; the new point starts H.
@@ -929,7 +1015,10 @@ struct Slide {
 ///   than one point or moved by more, a restart) rebuilds the products over the whole window
 ///   in the same order.
 ///
-/// Memory per past run and actuator: about 650 bytes (400 of them the window products),
+/// A step is one pass over the runs, `LANES` (8) at a time: each chunk is refitted (new
+/// section), rebuilt or slid, and its verdicts are taken while it is in cache.
+///
+/// Memory per past run and actuator: about 600 bytes (340 of them the window products),
 /// plus the vertex-major copy of its prefix sums (64 bytes per vertex).
 #[derive(Debug, Clone, Default)]
 pub struct RunIndex {
@@ -945,12 +1034,9 @@ pub struct RunIndex {
     /// The prior's constants (its $\nu$ changes every step; kept apart so they do not crowd
     /// the local models' entries out of the shared cache).
     prior_cache: DofCache,
-    /// Per run: effective number of its points in the recent section.
+    /// Per run: effective number of its points in the recent section (a run has a local
+    /// model, `Chunk::has`, iff this is at least `min_local_points`).
     n_local: Vec<f64>,
-    /// Per run: its local model (`None`: too little data in the recent section).
-    models: Vec<Option<Tested>>,
-    /// Per run: critical count $k^*$ for the window length `kc_for`.
-    kc: Vec<usize>,
     /// Per run: `(count, n, p-value)` of the last binomial p-value computed for it.
     p_memo: Vec<(usize, usize, f64)>,
     /// The runs' flags, models and window products, `LANES` runs per chunk.
@@ -959,6 +1045,8 @@ pub struct RunIndex {
     upcoming: Vec<SuffStats<2>>,
     /// Scratch: the runs' statistics in the recent or upcoming section.
     locals: Vec<SuffStats<2>>,
+    /// Scratch: the accepted runs of the step, in run order.
+    accepted: Vec<usize>,
     /// The store's prefix sums vertex-major.
     vm: VertexMajor,
     /// How often each path ran: rebuild, slide, slide completing a block, slide moving the
@@ -983,92 +1071,49 @@ impl RunIndex {
         }
     }
 
-    /// Number of runs padded to a multiple of `LANES`.
-    /// Refits every run's local model on the recent section.
-    fn refit(
-        &mut self,
-        store: &ExperienceStore,
-        weak: &WeakPrior,
-        recent: Section,
-        params: &SelectionParams,
-        cache: &mut DofCache,
-    ) -> Result<(), LearnError> {
-        let k = params.sigma_bound;
-        self.models_for = None;
-        self.window_for = None;
-        self.kc_for = usize::MAX;
-        self.n_local.clear();
-        self.models.clear();
-        // Every run's window first, from the vertex-major copy (two sequential rows).
-        self.vm.sync(store);
-        self.vm.sections(store, recent, &mut self.locals);
-        let n_runs = self.locals.len();
-        // Only the models are reset: flags and products are rebuilt before they are read
-        // (`window_for` is cleared), and clearing 3 kB per chunk would cost more than the fits.
-        self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
-        for (run, local) in self.locals.iter().enumerate() {
-            let tested = if local.sum_w >= params.min_local_points {
-                let m = match weak.fit(local) {
-                    Some(m) => m,
-                    None => Local::of(&weak.nig().posterior(local)?),
-                };
-                Some(Tested::new(m, k, cache))
-            } else {
-                None
-            };
-            let pm = tested.map_or([0.0; 7], |t| t.point_model());
-            let c = &mut self.chunks[run / LANES];
-            for (v, x) in c.pm.iter_mut().zip(pm) {
-                v[run % LANES] = x;
-            }
-            self.n_local.push(local.sum_w);
-            self.models.push(tested);
-        }
-        self.kc.clear();
-        self.kc.resize(n_runs, usize::MAX);
-        self.p_memo.clear();
-        self.p_memo
-            .resize(n_runs, (usize::MAX, usize::MAX, f64::NAN));
-        self.models_for = Some((store.generation(), recent));
-        self.upcoming_for = None;
-        Ok(())
-    }
-
-    /// Brings local models, critical counts, flags and window products up to date.
-    fn refresh(
+    /// Brings local models, critical counts, excursion flags and window products up to date and
+    /// appends every run's verdict to `out.runs`, one chunk at a time: each chunk is refitted,
+    /// rebuilt or slid and then read while it is in cache, so a step is one pass over the
+    /// index. The accepted runs are left in `accepted` (in run order); returns the largest
+    /// log-likelihood among them (−∞ if none).
+    #[allow(clippy::too_many_arguments)]
+    fn step(
         &mut self,
         store: &ExperienceStore,
         live: &LiveWindow,
         weak: &WeakPrior,
-        recent: Section,
         params: &SelectionParams,
         cache: &mut DofCache,
-    ) -> Result<(), LearnError> {
+        prior_ll: f64,
+        out: &mut AxisSelection,
+    ) -> Result<f64, LearnError> {
         let n = live.len();
+        let k = params.sigma_bound;
+        let n_runs = store.n_runs();
+        let recent = store.recent_section();
         let key = (store.generation(), recent);
-        if self.models_for != Some(key) || self.models.len() != store.n_runs() {
-            self.refit(store, weak, recent, params, cache)?;
+        let refit = self.models_for != Some(key) || self.n_local.len() != n_runs;
+        if refit {
+            // New local models: everything derived from them is invalid until the pass ends.
+            self.models_for = None;
+            self.window_for = None;
+            self.upcoming_for = None;
+            self.kc_for = usize::MAX;
+            self.vm.sync(store);
+            // Only the models are reset: flags and products are rebuilt below, and clearing
+            // 3 kB per chunk would cost more than the fits.
+            self.chunks.resize(n_runs.div_ceil(LANES), Chunk::EMPTY);
+            self.n_local.clear();
+            self.n_local.resize(n_runs, 0.0);
+            self.p_memo.clear();
+            self.p_memo
+                .resize(n_runs, (usize::MAX, usize::MAX, f64::NAN));
         }
-        if self.kc_for != n {
-            // Runs mostly share ν: one critical count per distinct value in a row.
-            let mut last = (f64::NAN, 0usize);
-            for (kc, m) in self.kc.iter_mut().zip(&self.models) {
-                if let Some(t) = m {
-                    if t.m.nu != last.0 {
-                        last = (
-                            t.m.nu,
-                            cache.critical_count(t.m.nu, params.sigma_bound, n, params.alpha),
-                        );
-                    }
-                    *kc = last.1;
-                }
-            }
-            self.kc_for = n;
-        }
+        let new_kc = self.kc_for != n;
         let serial = store.live_stamp().0;
         let (p0, p1) = (live.start, live.start + n as u64);
-        match self.window_for {
-            Some(w) if w == (serial, p0, p1) => {}
+        let op = match self.window_for {
+            Some(w) if w == (serial, p0, p1) => WindowOp::Keep,
             Some((s, q0, q1))
                 if s == serial
                     && q1 + 1 == p1
@@ -1082,18 +1127,143 @@ impl RunIndex {
                     self.paths[2] += usize::from((p1 - 1).is_multiple_of(BLOCK));
                     self.paths[3] += usize::from(p0 / BLOCK != q0 / BLOCK);
                 }
-                self.slide(live, q0);
+                // The window slid by one point (it may also have grown by one): score the new
+                // point, extend H, and when a block boundary is crossed move the completed
+                // block into the ring or make the next block the first piece.
+                WindowOp::Slide(Slide {
+                    mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
+                    completes: (p1 - 1).is_multiple_of(BLOCK),
+                    tail_moved: p0 / BLOCK != q0 / BLOCK,
+                    bt: p0 / BLOCK,
+                    bh: (p1 - 1) / BLOCK,
+                    k0: (p0 % BLOCK) as usize,
+                })
             }
             _ => {
                 #[cfg(test)]
                 {
                     self.paths[0] += 1;
                 }
-                self.rebuild(live);
+                WindowOp::Rebuild
+            }
+        };
+        #[cfg(target_arch = "x86_64")]
+        let wide = self.avx2();
+        #[cfg(not(target_arch = "x86_64"))]
+        let wide = false;
+        let mut best = f64::NEG_INFINITY;
+        self.accepted.clear();
+        out.runs.reserve(n_runs);
+        // Consecutive runs mostly share ν: the constants of the last one are reused.
+        let mut last_const = (f64::NAN, 0.0);
+        let mut last_kc = (f64::NAN, 0usize);
+        let mut locals = [SuffStats::<2>::zero(); LANES];
+        for (ci, chunk) in self.chunks.iter_mut().enumerate() {
+            let first = ci * LANES;
+            let len = LANES.min(n_runs - first);
+            if refit {
+                let locals = &mut locals[..len];
+                self.vm.sections_of(store, recent, first, locals);
+                chunk.has = 0;
+                for (l, local) in locals.iter().enumerate() {
+                    let pm = if local.sum_w >= params.min_local_points {
+                        let m = match weak.fit(local) {
+                            Some(m) => m,
+                            None => Local::of(&weak.nig().posterior(local)?),
+                        };
+                        let t = Tested::without_const(m, k);
+                        chunk.has |= 1 << l;
+                        chunk.nu[l] = t.m.nu;
+                        chunk.s2[l] = t.m.s2;
+                        chunk.c[l] = f64::NAN;
+                        t.point_model()
+                    } else {
+                        [0.0; 7]
+                    };
+                    for (v, x) in chunk.pm.iter_mut().zip(pm) {
+                        v[l] = x;
+                    }
+                    self.n_local[first + l] = local.sum_w;
+                }
+                for l in len..LANES {
+                    for v in &mut chunk.pm {
+                        v[l] = 0.0;
+                    }
+                }
+            }
+            if new_kc {
+                for l in 0..len {
+                    if chunk.has & (1 << l) != 0 {
+                        let nu = chunk.nu[l];
+                        if nu != last_kc.0 {
+                            last_kc = (nu, cache.critical_count(nu, k, n, params.alpha));
+                        }
+                        chunk.kc[l] = last_kc.1;
+                    }
+                }
+            }
+            match &op {
+                WindowOp::Keep => {}
+                WindowOp::Slide(s) => slide_chunk(wide, chunk, live, s),
+                WindowOp::Rebuild => rebuild_chunk(wide, chunk, live),
+            }
+            for l in 0..len {
+                let run = first + l;
+                let mut verdict = RunVerdict {
+                    run,
+                    n_local: self.n_local[run],
+                    outside: 0,
+                    p_value: 1.0,
+                    log_lik: f64::NEG_INFINITY,
+                    verdict: Verdict::TooLittleData,
+                    weight: 0.0,
+                };
+                if chunk.has & (1 << l) != 0 {
+                    let count = chunk.count[l] as usize;
+                    let kc = chunk.kc[l];
+                    // Where the exhaustive loop stops: at the critical count.
+                    let reported = count.min(kc);
+                    if reported > 0 {
+                        let memo = &mut self.p_memo[run];
+                        if memo.0 != reported || memo.1 != n {
+                            *memo = (
+                                reported,
+                                n,
+                                cache.binomial_tail(chunk.nu[l], k, reported, n),
+                            );
+                        }
+                        verdict.p_value = memo.2;
+                    }
+                    verdict.outside = reported;
+                    if count >= kc {
+                        verdict.log_lik = f64::NAN;
+                        verdict.verdict = Verdict::FailedBinomial;
+                    } else {
+                        if chunk.c[l].is_nan() {
+                            let nu = chunk.nu[l];
+                            if nu.to_bits() != last_const.0.to_bits() {
+                                last_const = (nu, cache.log_const(nu));
+                            }
+                            chunk.c[l] = Tested::log_density_const(last_const.1, chunk.s2[l]);
+                        }
+                        let ll = chunk.log_lik(l, live);
+                        verdict.log_lik = ll;
+                        verdict.verdict = if ll < prior_ll || ll.is_nan() {
+                            Verdict::LessLikelyThanPrior
+                        } else {
+                            best = best.max(ll);
+                            self.accepted.push(run);
+                            Verdict::Accepted
+                        };
+                    }
+                }
+                out.runs.push(verdict);
             }
         }
+        self.models_for = Some(key);
+        self.kc_for = n;
         self.window_for = Some((serial, p0, p1));
-        Ok(())
+        Ok(best)
     }
 
     /// Whether the AVX2 compilation of the lane loops is used: the CPU has it (and, in tests,
@@ -1104,76 +1274,63 @@ impl RunIndex {
         if self.portable_only {
             return false;
         }
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-
-    /// Flags and products over the whole window, in the order of `blocked_products`.
-    fn rebuild(&mut self, live: &LiveWindow) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2() {
-            // SAFETY: the CPU has AVX2 (checked by `avx2`).
-            unsafe { avx2::rebuild(&mut self.chunks, live) };
-            return;
-        }
-        rebuild_chunks(&mut self.chunks, live);
-    }
-
-    /// The window slid by one point (from first point `q0`; it may also have grown by one):
-    /// score the new point, extend $H$, and when a block boundary is crossed move the
-    /// completed block into the ring or make the next block the first piece.
-    fn slide(&mut self, live: &LiveWindow, q0: u64) {
-        let n = live.len();
-        let (p0, p1) = (live.start, live.start + n as u64);
-        let s = Slide {
-            mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
-            completes: (p1 - 1).is_multiple_of(BLOCK),
-            tail_moved: p0 / BLOCK != q0 / BLOCK,
-            bt: p0 / BLOCK,
-            bh: (p1 - 1) / BLOCK,
-            k0: (p0 % BLOCK) as usize,
-        };
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2() {
-            // SAFETY: the CPU has AVX2 (checked by `avx2`).
-            unsafe { avx2::slide(&mut self.chunks, live, &s) };
-            return;
-        }
-        slide_chunks(&mut self.chunks, live, &s);
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
     }
 }
 
-/// `Chunk::rebuild` of every chunk.
+/// What a step does to the flags and window products of every chunk.
+enum WindowOp {
+    /// The same window as last time, the same models.
+    Keep,
+    /// The window slid by one point.
+    Slide(Slide),
+    /// Anything else: flags and products over the whole window.
+    Rebuild,
+}
+
+/// `Chunk::rebuild`, through the AVX2 compilation if `wide`.
 #[inline(always)]
-fn rebuild_chunks(chunks: &mut [Chunk], live: &LiveWindow) {
-    for c in chunks {
-        c.rebuild(live);
+fn rebuild_chunk(wide: bool, c: &mut Chunk, live: &LiveWindow) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is `RunIndex::avx2`: the CPU has AVX2 and POPCNT.
+        unsafe { avx2::rebuild(c, live) };
+        return;
     }
+    let _ = wide;
+    c.rebuild(live);
 }
 
-/// `Chunk::slide` of every chunk.
+/// `Chunk::slide`, through the AVX2 compilation if `wide`.
 #[inline(always)]
-fn slide_chunks(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
-    for c in chunks {
-        c.slide(live, s);
+fn slide_chunk(wide: bool, c: &mut Chunk, live: &LiveWindow, s: &Slide) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is `RunIndex::avx2`: the CPU has AVX2 and POPCNT.
+        unsafe { avx2::slide(c, live, s) };
+        return;
     }
+    let _ = wide;
+    c.slide(live, s);
 }
 
-/// The lane loops compiled for AVX2 (4 doubles per instruction instead of SSE2's 2), chosen at
-/// run time. Only the vector width differs: the same IEEE multiplications, additions and
-/// comparisons in the same order (AVX2 without FMA, and Rust never contracts `a * b + c`), so
-/// the results are the same bits as the portable loops and the exhaustive selection's.
+/// The lane loops compiled for AVX2 (4 doubles per instruction instead of SSE2's 2) and
+/// POPCNT, chosen at run time. Only the vector width differs: the same IEEE multiplications,
+/// additions and comparisons in the same order (AVX2 without FMA, and Rust never contracts
+/// `a * b + c`), so the results are the same bits as the portable loops and the exhaustive
+/// selection's.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Chunk, LiveWindow, Slide, rebuild_chunks, slide_chunks};
+    use super::{Chunk, LiveWindow, Slide};
 
-    #[target_feature(enable = "avx2")]
-    pub(super) fn rebuild(chunks: &mut [Chunk], live: &LiveWindow) {
-        rebuild_chunks(chunks, live);
+    #[target_feature(enable = "avx2,popcnt")]
+    pub(super) fn rebuild(c: &mut Chunk, live: &LiveWindow) {
+        c.rebuild(live);
     }
 
-    #[target_feature(enable = "avx2")]
-    pub(super) fn slide(chunks: &mut [Chunk], live: &LiveWindow, s: &Slide) {
-        slide_chunks(chunks, live, s);
+    #[target_feature(enable = "avx2,popcnt")]
+    pub(super) fn slide(c: &mut Chunk, live: &LiveWindow, s: &Slide) {
+        c.slide(live, s);
     }
 }
 
@@ -1205,70 +1362,22 @@ pub fn select_runs_indexed(
     if live.len() < params.min_live_points || store.n_runs() == 0 {
         return Ok(SuffStats::zero());
     }
-    let k = params.sigma_bound;
     let (prior_ll, _) = window_log_lik_cached(
         &Local::of(prior),
         live,
-        k,
+        params.sigma_bound,
         usize::MAX,
         &mut index.prior_cache,
     );
     out.prior_log_lik = prior_ll;
-    let recent = store.recent_section();
-    let n = live.len();
-    index.refresh(store, live, weak, recent, params, cache)?;
-    let mut best = f64::NEG_INFINITY;
-    for run in 0..index.models.len() {
-        let mut verdict = RunVerdict {
-            run,
-            n_local: index.n_local[run],
-            outside: 0,
-            p_value: 1.0,
-            log_lik: f64::NEG_INFINITY,
-            verdict: Verdict::TooLittleData,
-            weight: 0.0,
-        };
-        if let Some(t) = &index.models[run] {
-            let chunk = &index.chunks[run / LANES];
-            let count = chunk.flags[run % LANES].count_ones() as usize;
-            let kc = index.kc[run];
-            // Where the exhaustive loop stops: at the critical count.
-            let reported = count.min(kc);
-            if reported > 0 {
-                let memo = &mut index.p_memo[run];
-                if memo.0 != reported || memo.1 != n {
-                    *memo = (reported, n, cache.binomial_tail(t.m.nu, k, reported, n));
-                }
-                verdict.p_value = memo.2;
-            }
-            verdict.outside = reported;
-            if count >= kc {
-                verdict.log_lik = f64::NAN;
-                verdict.verdict = Verdict::FailedBinomial;
-            } else {
-                let prod = chunk.prod;
-                let ll = log_lik_of(t, prod[0][run % LANES], prod[1][run % LANES], live);
-                verdict.log_lik = ll;
-                verdict.verdict = if ll < prior_ll || ll.is_nan() {
-                    Verdict::LessLikelyThanPrior
-                } else {
-                    best = best.max(ll);
-                    Verdict::Accepted
-                };
-            }
-        }
-        out.runs.push(verdict);
-    }
+    let best = index.step(store, live, weak, params, cache, prior_ll, out)?;
     let mut stats = SuffStats::zero();
     if best > f64::NEG_INFINITY {
         index.refresh_upcoming(store, upcoming);
-        for r in out
-            .runs
-            .iter_mut()
-            .filter(|r| r.verdict == Verdict::Accepted)
-        {
+        for &run in &index.accepted {
+            let r = &mut out.runs[run];
             r.weight = (r.log_lik - best).exp();
-            let s = index.upcoming[r.run];
+            let s = index.upcoming[run];
             out.fit_points += r.weight * s.sum_w;
             stats += s.scaled(r.weight);
         }
@@ -1446,8 +1555,10 @@ mod index_tests {
 
     /// The index gives the exhaustive selection bit for bit: over many steps of live runs in
     /// several conditions against stores of up to 60 runs in four conditions, with gross
-    /// spikes, points without vertex, model calls after 0, 1 or several new points, run
-    /// restarts, a growing store, and windows of every length up to `n_recent`.
+    /// spikes, points without vertex, whole runs without vertices (live and past: the
+    /// `Section::Whole` paths), model calls after 0, 1 or several new points, run restarts, a
+    /// growing store, a store whose runs are replaced by fewer (import), and windows of every
+    /// length up to `n_recent`.
     #[test]
     fn indexed_selection_equals_exhaustive() {
         let weak = WeakPrior::new(
@@ -1469,6 +1580,7 @@ mod index_tests {
         let gains = [1.0, 1.3, 0.7, 1.05];
         let mut compared = [0usize; 4];
         let mut paths = [0usize; 4];
+        let mut whole = 0usize;
         for (seed, n_recent) in [(1u64, 30usize), (2, 12), (3, 64), (4, 30)] {
             let mut rng = StdRng::seed_from_u64(seed);
             let params = SelectionParams {
@@ -1488,10 +1600,19 @@ mod index_tests {
             let mut live = LiveWindow::default();
             let (mut a, mut b) = (AxisSelection::default(), AxisSelection::default());
             for run in 0..60usize {
+                if run == 45 && seed % 2 == 0 {
+                    // The stored runs replaced by fewer of them: the index must start over.
+                    let mut e = store.export();
+                    e.runs.truncate(17);
+                    store.import(&e).unwrap();
+                }
                 store.start_run();
                 let gain = gains[run % gains.len()];
                 let len = 80 + (run * 37) % 200;
                 let spikes = run % 3 == 0;
+                // Some runs without any vertex: past runs whose candidate experience is the
+                // whole run, and live windows whose recent section is the whole run.
+                let no_vertices = run % 11 == 5;
                 // 3 to 9 points per vertex, so that new vertices (refits) fall on every
                 // position relative to the blocks of the window products.
                 let per_vertex = 3 + run % 7;
@@ -1500,14 +1621,21 @@ mod index_tests {
                     // 0, 1 or several new points between model calls.
                     let d = [1usize, 1, 1, 0, 2, 5][rng.random_range(0..6)];
                     for _ in 0..d {
-                        store
-                            .push(point(&mut rng, k, per_vertex, gain, spikes))
-                            .unwrap();
+                        let mut p = point(&mut rng, k, per_vertex, gain, spikes);
+                        if no_vertices {
+                            p.vertex = None;
+                        }
+                        store.push(p).unwrap();
                         k += 1;
                     }
                     live.fill(&store);
                     let v = (k / per_vertex) as u32;
-                    let upcoming = Section::Vertices(v, v + 9);
+                    let upcoming = if no_vertices {
+                        Section::Whole
+                    } else {
+                        Section::Vertices(v, v + 9)
+                    };
+                    whole += usize::from(store.recent_section() == Section::Whole);
                     let sa = select_runs(
                         &store, &live, &prior, &weak, upcoming, &params, &mut c1, &mut a,
                     )
@@ -1535,5 +1663,6 @@ mod index_tests {
         // products (also across block boundaries) many times, so each path was compared.
         assert!(compared.iter().all(|&c| c > 1000), "{compared:?}");
         assert!(paths.iter().all(|&c| c > 200), "{paths:?}");
+        assert!(whole > 200, "{whole} steps with a whole-run recent section");
     }
 }
