@@ -59,7 +59,7 @@
 //! $O(N (n_x + n_u)^3)$ per iteration, linear in the horizon.
 //!
 //! The stage matrices $A_k, B_k, Q_k, S_k, R_k, C_k, D_k, C^s_k, D^s_k$ are read over their
-//! nonzeros (reloaded at every solve, [`crate::block_csr`]): the MPC's $A_k$ has 11 of 81
+//! nonzeros (reloaded at every solve, `block_csr.rs`): the MPC's $A_k$ has 11 of 81
 //! entries, $B_k$ 6 of 27, its constraint rows 1 to 3 of 12, so $P_{k+1}A_k$,
 //! $A_k^T P_{k+1} A_k$ and the residuals cost a fraction of their dense form.
 //!
