@@ -20,28 +20,14 @@
 //! with iterative refinement).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
+use fastslow_dynamics::RobotModel;
 use fastslow_mpc::{MpcConfig, MpcController};
 use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
-use nalgebra::{Matrix2, Vector2};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 fn static_model() -> RobotModel {
-    let p = DriveParams::NOMINAL;
-    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
-    RobotModel {
-        v: ActuatorModel {
-            w: first_order_weights(p.v_gain, p.v_tau),
-            w_cov: small,
-            noise_var: p.sigma_v * p.sigma_v,
-        },
-        omega: ActuatorModel {
-            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
-            w_cov: small,
-            noise_var: p.sigma_omega * p.sigma_omega,
-        },
-    }
+    DriveParams::NOMINAL.first_order_model(2.0, 1e-3)
 }
 
 fn bench_mpc(c: &mut Criterion) {

@@ -1,6 +1,9 @@
 //! Per-stage long-term models (`horizon_models = "per-stage"`, `ActuatorLearner::stage_models`):
 //! each stage's fit uses the past runs' data at the vertices that stage visits.
 
+mod common;
+
+use common::Noise;
 use fastslow_dynamics::RobotModel;
 use fastslow_learn::config::zoh_weights;
 use fastslow_learn::{
@@ -8,23 +11,6 @@ use fastslow_learn::{
     ModelQuery, StageQuery, learner_by_name,
 };
 use nalgebra::Vector2;
-
-/// Deterministic standard-normal draws (LCG + Box-Muller).
-struct Noise(u64);
-
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (a, b) = (self.uniform(), self.uniform());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    }
-}
 
 /// `n` samples of both actuators, two per vertex from `vertex0`; yaw gain `gain(vertex)`,
 /// τ = 0.3 s; the speed actuator is the static prior's nominal one.

@@ -1,29 +1,15 @@
 //! The named long-term options of [`fastslow_learn::variants`] change the model the intended way
 //! on constructed cases, and their defaults change nothing.
 
+mod common;
+
+use common::Noise;
 use fastslow_learn::config::zoh_weights;
 use fastslow_learn::{
     ActuatorLearner, ActuatorSample, Axis, BlrKind, BlrLearner, LearnerConfig, ModelQuery,
     SelectionThreshold, Verdict,
 };
 use nalgebra::Vector2;
-
-/// Deterministic standard-normal draws (LCG + Box-Muller): the cases do not depend on `rand`.
-struct Noise(u64);
-
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (a, b) = (self.uniform(), self.uniform());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    }
-}
 
 /// Feeds `n` yaw samples of a first-order actuator (gain from `gain(vertex)`, τ = 0.3 s) under
 /// an exciting command, two samples per vertex from `vertex0`, rate noise of std `sd`.

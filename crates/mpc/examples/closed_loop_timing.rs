@@ -10,10 +10,9 @@
 
 use std::time::Instant;
 
-use fastslow_dynamics::{ActuatorModel, RobotModel, State, first_order_weights};
+use fastslow_dynamics::State;
 use fastslow_mpc::{MpcConfig, MpcController};
 use fastslow_sim::{Course, Disturbance, DriveParams, Plant, PlantConfig};
-use nalgebra::{Matrix2, Vector2};
 
 fn pct(v: &[f64], p: f64) -> f64 {
     let mut v = v.to_vec();
@@ -35,20 +34,7 @@ fn line(what: &str, v: &[f64]) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let p = DriveParams::NOMINAL;
-    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
-    let model = RobotModel {
-        v: ActuatorModel {
-            w: first_order_weights(p.v_gain, p.v_tau),
-            w_cov: small,
-            noise_var: p.sigma_v * p.sigma_v,
-        },
-        omega: ActuatorModel {
-            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
-            w_cov: small,
-            noise_var: p.sigma_omega * p.sigma_omega,
-        },
-    };
+    let model = DriveParams::NOMINAL.first_order_model(2.0, 1e-3);
     let backend = std::env::args().nth(1).unwrap_or_else(|| "osqp".into());
     let runs: usize = std::env::args()
         .nth(2)

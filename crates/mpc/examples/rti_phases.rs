@@ -11,10 +11,9 @@
 
 use std::hint::black_box;
 
-use fastslow_dynamics::{ActuatorModel, RobotModel, State, first_order_weights};
+use fastslow_dynamics::{RobotModel, State};
 use fastslow_mpc::{ControlSummary, MpcConfig, MpcController};
 use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
-use nalgebra::{Matrix2, Vector2};
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -35,20 +34,7 @@ fn rti_feedback_phase(mpc: &mut MpcController, s: &State, model: &RobotModel) ->
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let p = DriveParams::NOMINAL;
-    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
-    let model = RobotModel {
-        v: ActuatorModel {
-            w: first_order_weights(p.v_gain, p.v_tau),
-            w_cov: small,
-            noise_var: p.sigma_v * p.sigma_v,
-        },
-        omega: ActuatorModel {
-            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
-            w_cov: small,
-            noise_var: p.sigma_omega * p.sigma_omega,
-        },
-    };
+    let model = DriveParams::NOMINAL.first_order_model(2.0, 1e-3);
     let backend = std::env::args().nth(1).unwrap_or_else(|| "osqp".into());
     let steps: usize = std::env::args()
         .nth(2)

@@ -3,10 +3,8 @@
 //!
 //! `cargo run --release -p fastslow-mpc --example step_profile [osqp|clarabel|riccati] [eps] [steps]`
 
-use fastslow_dynamics::{ActuatorModel, RobotModel, first_order_weights};
 use fastslow_mpc::{MpcConfig, MpcController, StepTiming};
 use fastslow_sim::{Course, DriveParams, Plant, PlantConfig};
-use nalgebra::{Matrix2, Vector2};
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -17,20 +15,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let p = DriveParams::NOMINAL;
-    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
-    let model = RobotModel {
-        v: ActuatorModel {
-            w: first_order_weights(p.v_gain, p.v_tau),
-            w_cov: small,
-            noise_var: p.sigma_v * p.sigma_v,
-        },
-        omega: ActuatorModel {
-            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
-            w_cov: small,
-            noise_var: p.sigma_omega * p.sigma_omega,
-        },
-    };
+    let model = DriveParams::NOMINAL.first_order_model(2.0, 1e-3);
     let course = Course::circle();
     let only: Option<String> = std::env::args().nth(1);
     for backend in ["osqp", "clarabel", "riccati"] {

@@ -4,8 +4,8 @@
 use std::fmt;
 use std::str::FromStr;
 
-use fastslow_dynamics::{ActuatorModel, ActuatorWeights, DT, RobotModel};
-use nalgebra::Vector2;
+use fastslow_dynamics::{ActuatorModel, ActuatorWeights, DT, RobotModel, first_order_weights};
+use nalgebra::{Matrix2, Vector2};
 
 use crate::error::SimError;
 
@@ -314,6 +314,26 @@ impl DriveParams {
         ActuatorWeights {
             v: zoh(self.v_gain, self.v_tau),
             omega: zoh(self.omega_gain_at(v) * steer, self.omega_tau),
+        }
+    }
+
+    /// This plant as the continuous first-order lags of eq. (31) ($K$, $\tau$ of each
+    /// actuator, the yaw gain at speed `v`), each weight vector with covariance `weight_var`·I,
+    /// and the unscaled process-noise variances $\sigma_v^2$, $\sigma_\omega^2$: the "static"
+    /// model of the controller's examples, tests and benches (`weight_var` = 1e-3 there).
+    pub fn first_order_model(&self, v: f64, weight_var: f64) -> RobotModel {
+        let w_cov = Matrix2::from_diagonal(&Vector2::new(weight_var, weight_var));
+        RobotModel {
+            v: ActuatorModel {
+                w: first_order_weights(self.v_gain, self.v_tau),
+                w_cov,
+                noise_var: self.sigma_v * self.sigma_v,
+            },
+            omega: ActuatorModel {
+                w: first_order_weights(self.omega_gain_at(v), self.omega_tau),
+                w_cov,
+                noise_var: self.sigma_omega * self.sigma_omega,
+            },
         }
     }
 

@@ -3,10 +3,9 @@
 
 #![allow(dead_code)]
 
-use fastslow_dynamics::{ActuatorModel, Input, RobotModel, State, first_order_weights};
+use fastslow_dynamics::{Input, RobotModel, State};
 use fastslow_mpc::ClosedLoopPlant;
 use fastslow_sim::{DriveParams, Plant};
-use nalgebra::{Matrix2, Vector2};
 
 /// The simulated Grizzly, recording the true lateral error after each step.
 pub struct SimPlant {
@@ -52,20 +51,7 @@ impl ClosedLoopPlant for SimPlant {
 /// ($K$, $\tau$ from [`DriveParams::NOMINAL`]), with a small weight covariance and the sim's
 /// process-noise variance at 2 m/s.
 pub fn static_model() -> RobotModel {
-    let p = DriveParams::NOMINAL;
-    let small = Matrix2::from_diagonal(&Vector2::new(1e-3, 1e-3));
-    RobotModel {
-        v: ActuatorModel {
-            w: first_order_weights(p.v_gain, p.v_tau),
-            w_cov: small,
-            noise_var: p.sigma_v * p.sigma_v,
-        },
-        omega: ActuatorModel {
-            w: first_order_weights(p.omega_gain_at(2.0), p.omega_tau),
-            w_cov: small,
-            noise_var: p.sigma_omega * p.sigma_omega,
-        },
-    }
+    DriveParams::NOMINAL.first_order_model(2.0, 1e-3)
 }
 
 pub fn rms(x: &[f64]) -> f64 {
