@@ -22,14 +22,13 @@ pub(crate) fn check(buffer: &Buffer<u8>) -> Result<(), String> {
     for (g, group) in meta.row_groups.iter().enumerate() {
         let rows = group.num_rows();
         for column in group.parquet_columns() {
-            let name = column
-                .descriptor()
-                .path_in_schema
-                .iter()
-                .map(|p| p.as_str())
-                .collect::<Vec<_>>()
-                .join(".");
             let corrupt = |what: String| {
+                let path = &column.descriptor().path_in_schema;
+                let name = path
+                    .iter()
+                    .map(|p| p.as_str())
+                    .collect::<Vec<_>>()
+                    .join(".");
                 format!("the file is corrupt (row group {g}, column `{name}`: {what})")
             };
             let range = column.byte_range();
@@ -51,7 +50,8 @@ pub(crate) fn check(buffer: &Buffer<u8>) -> Result<(), String> {
                 let page = page.map_err(|e| corrupt(crate::raw::first_line(&e.to_string())))?;
                 if let CompressedPage::Data(data) = page {
                     let n = data.num_values();
-                    if n > rows - seen.min(rows) {
+                    // `seen <= rows` holds: every page is checked before it is counted.
+                    if n > rows - seen {
                         return Err(corrupt(
                             // `n` is the header's `i32` sign-extended: `as i32` shows what the file says.
                             format!("a page of {} values after {seen} of {rows} rows", n as i32),
