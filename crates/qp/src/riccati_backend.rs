@@ -117,6 +117,19 @@
 //! moves the problem so that the previous solution stands for the new guess) is for ADMM,
 //! where the iterate is the state of the method; this backend warm-starts itself.
 //!
+//! # Real-time iteration
+//! In the MPC's stage-wise form the measured initial state enters only stage 0's `b_vec`
+//! ($n_{x,0} = 0$, $A_0 x_0$ folded into $b_0$). A warm or guessed start does not read it: the
+//! starting point is the guess, the slacks $t = \max(G z - h, \cdot)$ and the multipliers are
+//! the guess's and the last solve's, and the first factorisation depends only on them and the
+//! stage matrices. So [`QpBackend::prepare_ocp`] validates and loads the problem, sets up the
+//! start and factorises there before the measurement; [`QpBackend::solve_ocp_prepared`] checks
+//! and reads only the new $b_0$ (which moves the dynamics residual of stage 0 and the primal
+//! tolerance's scale) and iterates, the first iteration without its factorisation. That is the
+//! full solve's sequence of operations on the same numbers, so the answer is the full solve's,
+//! bit for bit (tested). A cold start's Newton solve reads the dynamics residual: without a
+//! warm start nothing is prepared and the prepared solve is a full one.
+//!
 //! # Allocation
 //! Everything is sized at the first solve of a given shape (stage dimensions and which bounds
 //! are finite) and kept in a workspace; later solves of the same shape allocate nothing in
@@ -1347,6 +1360,28 @@ impl Workspace {
         }
     }
 
+    /// The scales of the primal and dual tolerances (see the module docs, "Termination"):
+    /// $\max(\|e\|_\infty, \|h\|_\infty, 1)$, with `b_vec` read from stage `b_from` on, and
+    /// $\max(\|f\|_\infty, 1)$. (A preparation leaves out stage 0's `b_vec`, which the
+    /// prepared solve adds; a max does not depend on the order.)
+    fn scales(&self, ocp: &OcpQp, b_from: usize) -> (f64, f64) {
+        let mut scale_p = 1.0_f64;
+        let mut scale_d = 1.0_f64;
+        for (k, (w, st)) in self.stages.iter().zip(&ocp.stages).enumerate() {
+            if k >= b_from {
+                scale_p = scale_p.max(norm_inf(&st.b_vec));
+            }
+            for &h in &w.h {
+                scale_p = scale_p.max(h.abs());
+            }
+            scale_d = scale_d
+                .max(norm_inf(&st.q_vec))
+                .max(norm_inf(&st.r_vec))
+                .max(norm_inf(&st.z_lin));
+        }
+        (scale_p, scale_d)
+    }
+
     /// Largest step in $[0, 1]$ keeping $t$ and $\lambda$ non-negative.
     fn max_step(&self) -> f64 {
         let mut a = 1.0_f64;
@@ -1571,6 +1606,20 @@ impl Workspace {
     }
 }
 
+/// A solve set up by [`QpBackend::prepare_ocp`] up to what the measured initial state
+/// changes (see the module docs, "Real-time iteration").
+#[derive(Debug, Clone, Copy)]
+struct Prepared {
+    /// The workspace holds the factorisation at the starting point.
+    factorised: bool,
+    /// The tolerance scales without stage 0's `b_vec` (see [`Workspace::scales`]).
+    scale_p: f64,
+    scale_d: f64,
+    /// The warm start the preparation used held duals: a solve that refuses its `b_vec`
+    /// puts the warm start back, so that the next solve starts as it would have.
+    dual_warm: bool,
+}
+
 /// The Riccati interior-point backend. See the [module docs](self).
 #[derive(Debug)]
 pub struct RiccatiBackend {
@@ -1583,6 +1632,9 @@ pub struct RiccatiBackend {
     has_guess: bool,
     /// The workspace holds the duals of the solve `guess` came from.
     dual_warm: bool,
+    /// What [`QpBackend::prepare_ocp`] left for the next [`QpBackend::solve_ocp_prepared`]
+    /// (`None` when nothing was prepared, or since overwritten).
+    prepared: Option<Prepared>,
     /// Run the stage kernels with run-time dimensions only (see [`crate::dims`]): for the
     /// tests comparing them with the fixed-dimension ones.
     #[cfg(test)]
@@ -1604,6 +1656,7 @@ impl RiccatiBackend {
             guess: Vec::new(),
             has_guess: false,
             dual_warm: false,
+            prepared: None,
             #[cfg(test)]
             force_generic_kernels: false,
         })
@@ -1626,8 +1679,20 @@ impl RiccatiBackend {
     /// [`QpError::Dimension`]/[`QpError::Data`] from [`OcpQp::validate`]. A solve that runs
     /// returns `Ok` and sets `out.status`.
     pub fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
+        self.undo_preparation();
         ocp.validate()?;
         let start = Instant::now();
+        let cold_failed = self.set_up(ocp);
+        let ws = self.ws.as_ref().expect("workspace set up above");
+        let (scale_p, scale_d) = ws.scales(ocp, 0);
+        self.iterate(ocp, out, start, cold_failed, false, scale_p, scale_d);
+        Ok(())
+    }
+
+    /// Everything before the first residuals of a solve: the workspace (rebuilt when the
+    /// shape changed), the blocks and bounds loaded, the starting point (warm, guessed or
+    /// cold). Returns whether the cold start failed.
+    fn set_up(&mut self, ocp: &OcpQp) -> bool {
         let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
         if rebuild {
             self.ws = Some(Workspace::new(ocp));
@@ -1642,9 +1707,7 @@ impl RiccatiBackend {
         if let Some(ws) = self.ws.as_mut() {
             ws.generic = self.force_generic_kernels;
         }
-        let (n, m) = (ocp.nvar(), ocp.nrow());
-        out.x.resize(n, 0.0);
-        out.y.resize(m, 0.0);
+        let n = ocp.nvar();
         let ws = self.ws.as_mut().expect("workspace set up above");
         let guess = (self.has_guess && self.guess.len() == n).then_some(&self.guess[..]);
         let dual_floor = (guess.is_some() && self.dual_warm && !rebuild).then_some(WARM_FLOOR);
@@ -1652,20 +1715,45 @@ impl RiccatiBackend {
         ws.initialise(ocp, guess, dual_floor);
         let cold_failed = guess.is_none() && ws.cold_start(ocp).is_err();
         self.has_guess = false;
+        cold_failed
+    }
 
-        let s = &self.settings;
-        let mut scale_p = 1.0_f64;
-        let mut scale_d = 1.0_f64;
-        for (w, st) in ws.stages.iter().zip(&ocp.stages) {
-            scale_p = scale_p.max(norm_inf(&st.b_vec));
-            for &h in &w.h {
-                scale_p = scale_p.max(h.abs());
-            }
-            scale_d = scale_d
-                .max(norm_inf(&st.q_vec))
-                .max(norm_inf(&st.r_vec))
-                .max(norm_inf(&st.z_lin));
+    /// Drops an unused preparation and puts back the warm start it took: the workspace still
+    /// holds that start's point and duals (the preparation only floored the duals, which the
+    /// next start repeats), so the next solve starts as it would have without it.
+    fn undo_preparation(&mut self) {
+        if let Some(prep) = self.prepared.take() {
+            self.has_guess = true;
+            self.dual_warm = prep.dual_warm;
         }
+    }
+
+    /// Does the next solve start from a guess (warm or primal)? Such a start does not depend
+    /// on stage 0's `b_vec` (see the module docs, "Real-time iteration"); a cold start does.
+    fn starts_from_guess(&self, ocp: &OcpQp) -> bool {
+        self.has_guess && self.guess.len() == ocp.nvar()
+    }
+
+    /// The interior-point iterations from the set-up point into `out`, and the warm start of
+    /// the next solve. `factorised`: the workspace already holds the factorisation at the
+    /// starting point (from [`QpBackend::prepare_ocp`]), so the first iteration skips it.
+    // The arguments are the solve's state as `solve_ocp_into` and `solve_ocp_prepared` set it up.
+    #[allow(clippy::too_many_arguments)]
+    fn iterate(
+        &mut self,
+        ocp: &OcpQp,
+        out: &mut QpSolution,
+        start: Instant,
+        cold_failed: bool,
+        mut factorised: bool,
+        scale_p: f64,
+        scale_d: f64,
+    ) {
+        let (n, m) = (ocp.nvar(), ocp.nrow());
+        out.x.resize(n, 0.0);
+        out.y.resize(m, 0.0);
+        let ws = self.ws.as_mut().expect("workspace set up before iterating");
+        let s = &self.settings;
         let tol_p = s.eps_abs + s.eps_rel * scale_p;
         let tol_d = s.eps_abs + s.eps_rel * scale_d;
 
@@ -1706,7 +1794,7 @@ impl RiccatiBackend {
             iterations += 1;
             // Near the solution the barrier weights reach 1e15 and the recursion can lose
             // definiteness to rounding: the current iterate is then as good as it gets.
-            if ws.factorise(ocp).is_err() {
+            if !std::mem::take(&mut factorised) && ws.factorise(ocp).is_err() {
                 status = if almost {
                     QpStatus::AlmostSolved
                 } else {
@@ -1804,7 +1892,6 @@ impl RiccatiBackend {
             self.has_guess = true;
             self.dual_warm = true;
         }
-        Ok(())
     }
 }
 
@@ -1846,7 +1933,88 @@ impl QpBackend for RiccatiBackend {
         }
     }
 
+    /// Sets up the next solve as far as it does not depend on stage 0's `b_vec` (see the
+    /// module docs, "Real-time iteration"): validates `ocp`, loads it, starts from the warm
+    /// start and factorises there. Without a warm start (or guess) there is nothing to set up
+    /// ahead: the cold start's Newton solve reads the dynamics residual, so
+    /// [`QpBackend::solve_ocp_prepared`] then solves in full.
+    fn prepare_ocp(&mut self, ocp: &OcpQp) -> Result<(), QpError> {
+        self.undo_preparation();
+        ocp.validate()?;
+        if !self.starts_from_guess(ocp) {
+            return Ok(());
+        }
+        let dual_warm = self.dual_warm;
+        // With a guess the start cannot fail: only the cold start factorises.
+        let cold_failed = self.set_up(ocp);
+        debug_assert!(!cold_failed);
+        let ws = self.ws.as_mut().expect("workspace set up above");
+        // A failed factorisation is repeated by the solve (which then reports it as a full
+        // solve would): only a successful one is kept.
+        let factorised = ws.factorise(ocp).is_ok();
+        let (scale_p, scale_d) = ws.scales(ocp, 1);
+        self.prepared = Some(Prepared {
+            factorised,
+            scale_p,
+            scale_d,
+            dual_warm,
+        });
+        Ok(())
+    }
+
+    /// Solves `ocp`, the problem of the last [`QpBackend::prepare_ocp`] with at most stage 0's
+    /// `b_vec` changed, from the prepared set-up: only that `b_vec` is checked (length,
+    /// finite) and read. The result is the full solve's, bit for bit (tested). Without a
+    /// preparation (none, a cold start, or since overwritten), or when `ocp`'s shape is not the
+    /// prepared one, it is [`QpBackend::solve_ocp`]. A time limit counts from this call.
+    fn solve_ocp_prepared(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        let Some(prep) = self.prepared else {
+            return self.solve_ocp(ocp);
+        };
+        if !self.ws.as_ref().is_some_and(|w| w.fits(ocp)) {
+            // Not the prepared problem: solved in full (from the warm start put back).
+            return self.solve_ocp(ocp);
+        }
+        let b0 = &ocp.stages[0].b_vec;
+        let nx1 = ocp.stages.get(1).map_or(0, |s| s.nx);
+        if b0.len() != nx1 {
+            // (`fits` checked this already; kept so that a change there cannot make it a panic.)
+            self.undo_preparation();
+            return Err(QpError::Dimension(format!(
+                "stage 0: b_vec has length {}, expected {nx1} (the prepared problem's)",
+                b0.len()
+            )));
+        }
+        if let Some(i) = b0.iter().position(|v| !v.is_finite()) {
+            // The warm start stays the next start, as after a full solve's refusal.
+            let err = QpError::Data(format!("stage 0: b_vec[{i}] = {} is not finite", b0[i]));
+            self.undo_preparation();
+            return Err(err);
+        }
+        self.prepared = None;
+        let start = Instant::now();
+        let scale_p = prep.scale_p.max(norm_inf(b0));
+        let mut out = QpSolution {
+            status: QpStatus::NumericalError,
+            x: Vec::new(),
+            y: Vec::new(),
+            objective: f64::NAN,
+            iterations: 0,
+        };
+        self.iterate(
+            ocp,
+            &mut out,
+            start,
+            false,
+            prep.factorised,
+            scale_p,
+            prep.scale_d,
+        );
+        Ok(out)
+    }
+
     fn reset_warm_start(&mut self) {
+        self.prepared = None;
         self.has_guess = false;
         self.dual_warm = false;
         self.guess.clear();

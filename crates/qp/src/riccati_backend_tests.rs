@@ -140,3 +140,23 @@ fn fixed_and_generic_kernels_give_the_same_bits_on_mpc_like_ocp() {
     }
     same_bits(&[a, b]);
 }
+
+/// The prepared path is taken (the equality of its answer with the full solve's is tested in
+/// `tests/prepared.rs`): after a warm solve, `prepare_ocp` leaves a factorised set-up that the
+/// prepared solve uses up; without a warm start it prepares nothing.
+#[test]
+fn prepare_ocp_factorises_ahead_only_from_a_warm_start() {
+    use crate::problem::QpBackend;
+    let ocp = mpc_shaped(3, 12);
+    let mut b = RiccatiBackend::new(QpSettings::default()).unwrap();
+    b.prepare_ocp(&ocp).unwrap();
+    assert!(b.prepared.is_none(), "a cold start is not prepared");
+    let cold = b.solve_ocp_prepared(&ocp).unwrap();
+    assert_eq!(cold.status, QpStatus::Solved);
+    b.prepare_ocp(&ocp).unwrap();
+    assert!(b.prepared.is_some_and(|p| p.factorised));
+    let warm = b.solve_ocp_prepared(&ocp).unwrap();
+    assert_eq!(warm.status, QpStatus::Solved);
+    assert!(b.prepared.is_none(), "the set-up is used up");
+    assert!(warm.iterations < cold.iterations);
+}

@@ -169,20 +169,33 @@ fn osqp_prepared_bad_rows_are_errors() {
     );
 }
 
+/// Step `t` of a sequence of stage-wise problems with the shape of `mpc_like_ocp(10)`: the
+/// costs, the dynamics offsets and the initial state move a little from step to step.
+fn ocp_at(base: &fastslow_qp::OcpQp, t: usize) -> fastslow_qp::OcpQp {
+    let mut ocp = base.clone();
+    let s = 0.05 * t as f64;
+    for (k, st) in ocp.stages.iter_mut().enumerate() {
+        for (i, q) in st.q_vec.iter_mut().enumerate() {
+            *q += 0.3 * (s + (k + i) as f64).cos();
+        }
+        for (i, b) in st.b_vec.iter_mut().enumerate() {
+            *b += 0.02 * (10.0 * s + (k + i) as f64).sin();
+        }
+    }
+    ocp
+}
+
 /// The stage-wise preparation (`prepare_ocp`, then `solve_ocp_prepared` with only stage 0's
 /// `b_vec` changed) gives the full `solve_ocp` of the same problem, bit for bit, on the
-/// stage-structured backend, over a warm-started sequence: the contract a backend's own
-/// preparation must keep (riccati uses the defaults today).
+/// stage-structured backend, over a warm-started sequence whose first solve is cold (nothing
+/// prepared) and whose later ones are prepared (factorised before the measurement).
 #[test]
 fn riccati_prepared_ocp_solves_are_full_solves() {
     let base = fastslow_qp::synthetic::mpc_like_ocp(10);
     let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
     let (mut full, mut split) = (make(), make());
-    for t in 0..8 {
-        let mut ocp = base.clone();
-        for (i, b) in ocp.stages[0].b_vec.iter_mut().enumerate() {
-            *b += 0.02 * (0.5 * t as f64 + i as f64).sin();
-        }
+    for t in 0..12 {
+        let ocp = ocp_at(&base, t);
         let mut pred = ocp.clone();
         pred.stages[0].b_vec.iter_mut().for_each(|b| *b += 0.03);
         let a = full.solve_ocp(&ocp).unwrap();
@@ -190,5 +203,75 @@ fn riccati_prepared_ocp_solves_are_full_solves() {
         let b = split.solve_ocp_prepared(&ocp).unwrap();
         assert_eq!(a.status, QpStatus::Solved, "step {t}");
         same(&a, &b, &format!("riccati step {t}"));
+        assert_eq!(full.stats(), split.stats(), "step {t}");
     }
+}
+
+/// A prepared riccati solve refuses a non-finite or mis-sized `b_vec` of stage 0 (the only
+/// data it reads) with an error naming it, and the warm start survives the refusal: the next
+/// prepared solve is the one a backend that never saw the bad problem gives.
+#[test]
+fn riccati_prepared_bad_initial_state_is_an_error() {
+    let base = fastslow_qp::synthetic::mpc_like_ocp(10);
+    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
+    let (mut clean, mut hit) = (make(), make());
+    let q0 = ocp_at(&base, 0);
+    clean.solve_ocp(&q0).unwrap();
+    hit.solve_ocp(&q0).unwrap();
+    let q1 = ocp_at(&base, 1);
+    let mut nan = q1.clone();
+    nan.stages[0].b_vec[2] = f64::NAN;
+    hit.prepare_ocp(&q1).unwrap();
+    match hit.solve_ocp_prepared(&nan) {
+        Err(QpError::Data(msg)) => assert!(msg.contains("b_vec[2]"), "{msg}"),
+        other => panic!("expected a data error, got {other:?}"),
+    }
+    let mut short = q1.clone();
+    short.stages[0].b_vec.pop();
+    hit.prepare_ocp(&q1).unwrap();
+    assert!(matches!(
+        hit.solve_ocp_prepared(&short),
+        Err(QpError::Dimension(_))
+    ));
+    clean.prepare_ocp(&q1).unwrap();
+    hit.prepare_ocp(&q1).unwrap();
+    same(
+        &clean.solve_ocp_prepared(&q1).unwrap(),
+        &hit.solve_ocp_prepared(&q1).unwrap(),
+        "after the refusals",
+    );
+}
+
+/// Without a preparation (none yet, or one undone by `reset_warm_start` or a full solve) a
+/// prepared riccati solve is the full solve.
+#[test]
+fn riccati_solve_ocp_prepared_without_preparation_solves_in_full() {
+    let base = fastslow_qp::synthetic::mpc_like_ocp(10);
+    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
+    let (mut a, mut b) = (make(), make());
+    let (q0, q1) = (ocp_at(&base, 0), ocp_at(&base, 1));
+    same(
+        &a.solve_ocp(&q0).unwrap(),
+        &b.solve_ocp_prepared(&q0).unwrap(),
+        "never prepared",
+    );
+    b.prepare_ocp(&q1).unwrap();
+    b.reset_warm_start();
+    a.reset_warm_start();
+    same(
+        &a.solve_ocp(&q1).unwrap(),
+        &b.solve_ocp_prepared(&q1).unwrap(),
+        "after reset_warm_start",
+    );
+    b.prepare_ocp(&q0).unwrap();
+    same(
+        &a.solve_ocp(&q0).unwrap(),
+        &b.solve_ocp(&q0).unwrap(),
+        "full solve",
+    );
+    same(
+        &a.solve_ocp(&q1).unwrap(),
+        &b.solve_ocp_prepared(&q1).unwrap(),
+        "after a full solve",
+    );
 }
