@@ -273,8 +273,6 @@ struct StageWs {
     lam: Vec<f64>,
     dt: Vec<f64>,
     dlam: Vec<f64>,
-    dt_aff: Vec<f64>,
-    dlam_aff: Vec<f64>,
     rg: Vec<f64>,
     rc: Vec<f64>,
     // Iterate and direction.
@@ -416,8 +414,6 @@ impl StageWs {
             lam: z(nr),
             dt: z(nr),
             dlam: z(nr),
-            dt_aff: z(nr),
-            dlam_aff: z(nr),
             rg: z(nr),
             rc: z(nr),
             x: z(nx),
@@ -618,10 +614,31 @@ fn row_values(
     }
 }
 
+/// $r_{dyn} = A x + B u + b - x_{k+1}$ of one stage into `rdyn`; returns its max norm.
+#[inline(always)]
+fn dynamics_residual(
+    blk: &Blocks,
+    rdyn: &mut [f64],
+    bv: &[f64],
+    xv: &[f64],
+    uv: &[f64],
+    nxv: &[f64],
+) -> f64 {
+    for ((r, &b), &x1) in rdyn.iter_mut().zip(bv).zip(nxv) {
+        *r = b - x1;
+    }
+    blk.a.mul_add(xv, rdyn);
+    blk.b.mul_add(uv, rdyn);
+    norm_inf(rdyn)
+}
+
 /// Running norms of [`Workspace::residuals`].
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone, Copy)]
 struct ResidualNorms {
+    /// $\|r_g\|_\infty$ and $\|r_e\|_\infty$ without stage 0's dynamics residual.
     rp: f64,
+    /// $\|r_e\|_\infty$ of stage 0's dynamics (the part that depends on $b_0$).
+    rp_dyn0: f64,
     rd: f64,
     cmax: f64,
     csum: f64,
@@ -671,15 +688,14 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
         let (npi, nxv) = (&npi[..nx1], &nxv[..nx1]);
         blk.a.mul_t_add(npi, rx);
         blk.b.mul_t_add(npi, ru);
-        // r_dyn = A x + B u + b − x_{k+1}.
-        let rdyn = &mut ws.rdyn[..nx1];
-        let bv = &st.b_vec[..nx1];
-        for i in 0..nx1 {
-            rdyn[i] = bv[i] - nxv[i];
+        let e = dynamics_residual(blk, &mut ws.rdyn[..nx1], &st.b_vec[..nx1], xv, uv, nxv);
+        // Stage 0's is kept apart: it is the one residual the measured initial state moves
+        // (through b_0, see the module docs, "Real-time iteration").
+        if has_pi {
+            acc.rp = acc.rp.max(e);
+        } else {
+            acc.rp_dyn0 = e;
         }
-        blk.a.mul_add(xv, rdyn);
-        blk.b.mul_add(uv, rdyn);
-        acc.rp = acc.rp.max(norm_inf(rdyn));
     }
     general_values(blk, xv, uv, &mut ws.gval, &mut ws.sval);
     let nr = ws.rows.len();
@@ -1202,6 +1218,48 @@ impl Workspace {
     /// Residuals at the iterate. Returns $(\|r_e, r_g\|\_\infty, \|r_d\|\_\infty,
     /// \max t_i\lambda_i, \mu)$.
     fn residuals(&mut self, ocp: &OcpQp) -> (f64, f64, f64, f64) {
+        let acc = self.residual_norms(ocp);
+        self.summary(&acc)
+    }
+
+    /// $(\|r_e, r_g\|_\infty, \|r_d\|_\infty, \max t_i\lambda_i, \mu)$ from the running norms.
+    fn summary(&self, acc: &ResidualNorms) -> (f64, f64, f64, f64) {
+        let mu = if self.nrows > 0 {
+            acc.csum / self.nrows as f64
+        } else {
+            0.0
+        };
+        // A max does not depend on the order, so the split of `rp` gives the same bits.
+        (acc.rp.max(acc.rp_dyn0), acc.rd, acc.cmax, mu)
+    }
+
+    /// [`Workspace::residuals`] after only stage 0's `b_vec` changed since `acc` was taken
+    /// (by [`Workspace::residual_norms`] at the same iterate): only that stage's dynamics
+    /// residual is computed again.
+    fn residuals_with_new_b0(
+        &mut self,
+        ocp: &OcpQp,
+        mut acc: ResidualNorms,
+    ) -> (f64, f64, f64, f64) {
+        let (first, next) = self.stages.split_at_mut(1);
+        let ws = &mut first[0];
+        if let Some(nw) = next.first() {
+            let nx1 = ws.nx1;
+            let (xv, uv) = (&ws.x[..ws.nx], &ws.u[..ws.nu]);
+            acc.rp_dyn0 = dynamics_residual(
+                &ws.blk,
+                &mut ws.rdyn[..nx1],
+                &ocp.stages[0].b_vec[..nx1],
+                xv,
+                uv,
+                &nw.x[..nx1],
+            );
+        }
+        self.summary(&acc)
+    }
+
+    /// The residuals at the iterate (as [`Workspace::residuals`]) and their running norms.
+    fn residual_norms(&mut self, ocp: &OcpQp) -> ResidualNorms {
         let n = self.stages.len();
         let mut acc = ResidualNorms::default();
         for k in 0..n {
@@ -1214,12 +1272,7 @@ impl Workspace {
                 residual_stage(ws, nw, &ocp.stages[k], k > 0, &mut acc)
             );
         }
-        let mu = if self.nrows > 0 {
-            acc.csum / self.nrows as f64
-        } else {
-            0.0
-        };
-        (acc.rp, acc.rd, acc.cmax, mu)
+        acc
     }
 
     /// The matrix part: condensed stage blocks and the backward Riccati recursion.
@@ -1405,8 +1458,9 @@ impl Workspace {
         }
         let mut s = 0.0;
         for ws in &self.stages {
-            for i in 0..ws.rows.len() {
-                s += (ws.t[i] + a * ws.dt[i]) * (ws.lam[i] + a * ws.dlam[i]);
+            let dir = ws.dt.iter().zip(&ws.dlam);
+            for ((&t, &lam), (&dt, &dlam)) in ws.t.iter().zip(&ws.lam).zip(dir) {
+                s += (t + a * dt) * (lam + a * dlam);
             }
         }
         s / self.nrows as f64
@@ -1612,6 +1666,8 @@ impl Workspace {
 struct Prepared {
     /// The workspace holds the factorisation at the starting point.
     factorised: bool,
+    /// The residual norms at the starting point (with the predicted $b_0$).
+    norms: ResidualNorms,
     /// The tolerance scales without stage 0's `b_vec` (see [`Workspace::scales`]).
     scale_p: f64,
     scale_d: f64,
@@ -1685,7 +1741,7 @@ impl RiccatiBackend {
         let cold_failed = self.set_up(ocp);
         let ws = self.ws.as_ref().expect("workspace set up above");
         let (scale_p, scale_d) = ws.scales(ocp, 0);
-        self.iterate(ocp, out, start, cold_failed, false, scale_p, scale_d);
+        self.iterate(ocp, out, start, cold_failed, None, scale_p, scale_d);
         Ok(())
     }
 
@@ -1735,8 +1791,9 @@ impl RiccatiBackend {
     }
 
     /// The interior-point iterations from the set-up point into `out`, and the warm start of
-    /// the next solve. `factorised`: the workspace already holds the factorisation at the
-    /// starting point (from [`QpBackend::prepare_ocp`]), so the first iteration skips it.
+    /// the next solve. `prepared`: from [`QpBackend::prepare_ocp`], whether the workspace
+    /// already holds the factorisation at the starting point (the first iteration then skips
+    /// it) and the residual norms there (of which only stage 0's dynamics part is redone).
     // The arguments are the solve's state as `solve_ocp_into` and `solve_ocp_prepared` set it up.
     #[allow(clippy::too_many_arguments)]
     fn iterate(
@@ -1745,7 +1802,7 @@ impl RiccatiBackend {
         out: &mut QpSolution,
         start: Instant,
         cold_failed: bool,
-        mut factorised: bool,
+        prepared: Option<(bool, ResidualNorms)>,
         scale_p: f64,
         scale_d: f64,
     ) {
@@ -1756,6 +1813,10 @@ impl RiccatiBackend {
         let s = &self.settings;
         let tol_p = s.eps_abs + s.eps_rel * scale_p;
         let tol_d = s.eps_abs + s.eps_rel * scale_d;
+        let (mut factorised, mut prepared_norms) = match prepared {
+            Some((f, norms)) => (f, Some(norms)),
+            None => (false, None),
+        };
 
         let mut status = QpStatus::MaxIterations;
         let mut iterations = 0;
@@ -1763,7 +1824,10 @@ impl RiccatiBackend {
             if cold_failed {
                 break;
             }
-            let (rp, rd, cmax, mu) = ws.residuals(ocp);
+            let (rp, rd, cmax, mu) = match prepared_norms.take() {
+                Some(norms) => ws.residuals_with_new_b0(ocp, norms),
+                None => ws.residuals(ocp),
+            };
             if !(rp.is_finite() && rd.is_finite() && mu.is_finite()) {
                 status = QpStatus::NumericalError;
                 break;
@@ -1804,8 +1868,8 @@ impl RiccatiBackend {
             }
             // Predictor: r_c = t ∘ λ.
             for w in &mut ws.stages {
-                for i in 0..w.rows.len() {
-                    w.rc[i] = w.t[i] * w.lam[i];
+                for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
+                    *rc = t * lam;
                 }
             }
             let tol_lin = 0.1 * tol_p.min(tol_d);
@@ -1818,10 +1882,12 @@ impl RiccatiBackend {
             };
             // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − σ μ.
             for w in &mut ws.stages {
-                for i in 0..w.rows.len() {
-                    w.dt_aff[i] = w.dt[i];
-                    w.dlam_aff[i] = w.dlam[i];
-                    w.rc[i] = w.t[i] * w.lam[i] + w.dt_aff[i] * w.dlam_aff[i] - sigma * mu;
+                // (Δt, Δλ) still hold the predictor's direction.
+                let aff = w.dt.iter().zip(&w.dlam);
+                for (((rc, &t), &lam), (&dt, &dlam)) in
+                    w.rc.iter_mut().zip(&w.t).zip(&w.lam).zip(aff)
+                {
+                    *rc = t * lam + dt * dlam - sigma * mu;
                 }
             }
             let mut a = (STEP_FRACTION * ws.refined_direction(ocp, tol_lin, mu)).min(1.0);
@@ -1831,8 +1897,8 @@ impl RiccatiBackend {
             if ws.mu_after(a) > mu {
                 let sigma = sigma.clamp(0.5, 0.9);
                 for w in &mut ws.stages {
-                    for i in 0..w.rows.len() {
-                        w.rc[i] = w.t[i] * w.lam[i] - sigma * mu;
+                    for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
+                        *rc = t * lam - sigma * mu;
                     }
                 }
                 a = (STEP_FRACTION * ws.refined_direction(ocp, tol_lin, mu)).min(1.0);
@@ -1952,9 +2018,11 @@ impl QpBackend for RiccatiBackend {
         // A failed factorisation is repeated by the solve (which then reports it as a full
         // solve would): only a successful one is kept.
         let factorised = ws.factorise(ocp).is_ok();
+        let norms = ws.residual_norms(ocp);
         let (scale_p, scale_d) = ws.scales(ocp, 1);
         self.prepared = Some(Prepared {
             factorised,
+            norms,
             scale_p,
             scale_d,
             dual_warm,
@@ -2006,7 +2074,7 @@ impl QpBackend for RiccatiBackend {
             &mut out,
             start,
             false,
-            prep.factorised,
+            Some((prep.factorised, prep.norms)),
             scale_p,
             prep.scale_d,
         );
