@@ -730,42 +730,69 @@ fn layout_maps(ocp: &OcpQp, horizon: usize) -> (Vec<usize>, Vec<usize>) {
 }
 
 /// Adds $v$ at $H_{ab}$ (and $H_{ba}$) of stage `st`'s Hessian over $w = [x, u]$, routed to
-/// $Q$, $S$ or $R$.
-#[inline]
-fn add_h(st: &mut OcpStage, a: usize, b: usize, v: f64) {
-    let nx = st.nx;
-    let nu = st.nu;
-    match (a < nx, b < nx) {
+/// $Q$, $S$ or $R$. `NXS` is the stage's state dimension (`st.nx`) and its input dimension is
+/// [`NU`].
+// Always inlined with the state dimension a constant (as `quad_stage`): the indices are
+// constants at every call, so the routing and the offsets resolve at compile time; as calls
+// with a run-time `nx` they were most of the cost of `fill_ocp`.
+#[inline(always)]
+fn add_h<const NXS: usize>(st: &mut OcpStage, a: usize, b: usize, v: f64) {
+    match (a < NXS, b < NXS) {
         (true, true) => {
-            st.q_mat[a * nx + b] += v;
+            st.q_mat[a * NXS + b] += v;
             if a != b {
-                st.q_mat[b * nx + a] += v;
+                st.q_mat[b * NXS + a] += v;
             }
         }
-        (false, true) => st.s_mat[(a - nx) * nx + b] += v,
-        (true, false) => st.s_mat[(b - nx) * nx + a] += v,
+        (false, true) => st.s_mat[(a - NXS) * NXS + b] += v,
+        (true, false) => st.s_mat[(b - NXS) * NXS + a] += v,
         (false, false) => {
-            let (i, j) = (a - nx, b - nx);
-            st.r_mat[i * nu + j] += v;
+            let (i, j) = (a - NXS, b - NXS);
+            st.r_mat[i * NU + j] += v;
             if i != j {
-                st.r_mat[j * nu + i] += v;
+                st.r_mat[j * NU + i] += v;
             }
         }
     }
 }
 
-/// Adds $\tfrac12 w (\mathbf c^T w_{idx} + c_0)^2$ to stage `st` ($w = [x, u]$ local indices).
-#[inline]
-fn quad_stage(st: &mut OcpStage, w: f64, idx: &[usize], coef: &[f64], c0: f64) {
+/// Adds $\tfrac12 w (\mathbf c^T w_{idx} + c_0)^2$ to stage `st` ($w = [x, u]$ local indices,
+/// `NXS` = `st.nx`, see [`add_h`]).
+#[inline(always)]
+fn quad_stage<const NXS: usize>(st: &mut OcpStage, w: f64, idx: &[usize], coef: &[f64], c0: f64) {
+    debug_assert_eq!(st.nx, NXS);
+    debug_assert!(idx.iter().all(|&i| i < NXS) || st.nu == NU);
     for a in 0..idx.len() {
         for b in a..idx.len() {
-            add_h(st, idx[a], idx[b], w * coef[a] * coef[b]);
+            add_h::<NXS>(st, idx[a], idx[b], w * coef[a] * coef[b]);
         }
         let g = w * c0 * coef[a];
-        if idx[a] < st.nx {
+        if idx[a] < NXS {
             st.q_vec[idx[a]] += g;
         } else {
-            st.r_vec[idx[a] - st.nx] += g;
+            st.r_vec[idx[a] - NXS] += g;
+        }
+    }
+}
+
+/// The input costs of stage `k` (references, rates against $u_{k-1}$, a state from stage 1
+/// on) into its stage `sk` of state dimension `NXS` (0 for stage 0, [`NXA`] after).
+#[inline(always)]
+fn input_cost<const NXS: usize>(
+    sk: &mut OcpStage,
+    w: &crate::config::MpcWeights,
+    sd: &StageData,
+    u_prev: &[f64; NU],
+) {
+    let refs = [sd.v_cmd_ref, sd.omega_cmd_ref, sd.v_ref];
+    let wref = [w.v_cmd, w.omega_cmd, w.progress];
+    let wrate = [w.v_cmd_rate, w.omega_cmd_rate, w.progress_rate];
+    for i in 0..NU {
+        quad_stage::<NXS>(sk, wref[i], &[NXS + i], &[1.0], -refs[i]);
+        if NXS == 0 {
+            quad_stage::<NXS>(sk, wrate[i], &[NXS + i], &[1.0], -u_prev[i]);
+        } else {
+            quad_stage::<NXS>(sk, wrate[i], &[NX + i, NXS + i], &[-1.0, 1.0], 0.0);
         }
     }
 }
@@ -792,12 +819,12 @@ pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
             // ---- cost on s_{k+1}, the state of stage k + 1 ----
             let sj = &mut ocp.stages[k + 1];
             let xyd = [0, 1, 5];
-            quad_stage(sj, w.lag, &xyd, &sd.d_lag, c_lag);
-            quad_stage(sj, w.contouring, &xyd, &sd.d_contouring, c_con);
+            quad_stage::<NXA>(sj, w.lag, &xyd, &sd.d_lag, c_lag);
+            quad_stage::<NXA>(sj, w.contouring, &xyd, &sd.d_contouring, c_con);
             let c_head = -(sd.heading_ref - sd.curvature * zs[5]);
-            quad_stage(sj, w.heading, &[2, 5], &[1.0, -sd.curvature], c_head);
-            quad_stage(sj, w.speed, &[3], &[1.0], -sd.v_ref);
-            quad_stage(sj, w.turn_rate, &[4], &[1.0], -sd.omega_ref);
+            quad_stage::<NXA>(sj, w.heading, &[2, 5], &[1.0, -sd.curvature], c_head);
+            quad_stage::<NXA>(sj, w.speed, &[3], &[1.0], -sd.v_ref);
+            quad_stage::<NXA>(sj, w.turn_rate, &[4], &[1.0], -sd.omega_ref);
             // ---- the contouring soft row on s_{k+1} (rows 11-13) ----
             let nx = sj.nx;
             sj.cs.iter_mut().for_each(|v| *v = 0.0);
@@ -813,16 +840,10 @@ pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
         let sk = &mut ocp.stages[k];
         let nx = sk.nx;
         // ---- cost on u_k: references, rates against u_{k-1} (a state from stage 1 on) ----
-        let refs = [sd.v_cmd_ref, sd.omega_cmd_ref, sd.v_ref];
-        let wref = [w.v_cmd, w.omega_cmd, w.progress];
-        let wrate = [w.v_cmd_rate, w.omega_cmd_rate, w.progress_rate];
-        for i in 0..NU {
-            quad_stage(sk, wref[i], &[nx + i], &[1.0], -refs[i]);
-            if k == 0 {
-                quad_stage(sk, wrate[i], &[nx + i], &[1.0], -lin.u_prev[i]);
-            } else {
-                quad_stage(sk, wrate[i], &[NX + i, nx + i], &[-1.0, 1.0], 0.0);
-            }
+        if k == 0 {
+            input_cost::<0>(sk, w, sd, &lin.u_prev);
+        } else {
+            input_cost::<NXA>(sk, w, sd, &lin.u_prev);
         }
         // ---- dynamics k → k + 1: (31), (18) and the input copies ----
         let mut rhs = dynamics_offset(sd, &lin.z_input[k]);
