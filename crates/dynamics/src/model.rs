@@ -137,6 +137,10 @@ impl RobotModel {
 }
 
 /// One discrete step of eq. (31) without noise.
+// `#[inline]` here and on the Jacobians: they are a few multiplications, called per stage in
+// the controller's linearisation and the propagators, where inlining also lets the sine and
+// cosine of one state be computed once for the step and its Jacobian.
+#[inline]
 pub fn step(s: &State, u: &Input, w: &ActuatorWeights, dt: f64) -> State {
     let (theta, v, omega) = (s[2], s[3], s[4]);
     let v_rate = w.v[0] * u[0] + w.v[1] * v;
@@ -151,6 +155,7 @@ pub fn step(s: &State, u: &Input, w: &ActuatorWeights, dt: f64) -> State {
 }
 
 /// $A_s = \partial s_{k+1} / \partial s_k$ of [`step`].
+#[inline]
 pub fn jacobian_state(
     s: &State,
     _u: &Input,
@@ -171,6 +176,7 @@ pub fn jacobian_state(
 }
 
 /// $B = \partial s_{k+1} / \partial u_k$ of [`step`].
+#[inline]
 pub fn jacobian_input(
     _s: &State,
     _u: &Input,
@@ -184,6 +190,7 @@ pub fn jacobian_input(
 }
 
 /// $A_w = \partial s_{k+1} / \partial [\mathbf w^v; \mathbf w^\omega]$ of [`step`] (eq. (21)).
+#[inline]
 pub fn jacobian_weights(
     s: &State,
     u: &Input,

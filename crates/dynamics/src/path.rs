@@ -64,7 +64,11 @@ const GAUSS_WEIGHTS: [f64; 5] = [
 /// Wrap an angle to $(-\pi, \pi]$.
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * std::f64::consts::PI;
-    let r = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+    let x = a + std::f64::consts::PI;
+    // `x.rem_euclid(two_pi)`, without its `fmod` call in the common case |x| < 2π, where
+    // `fmod` returns x exactly (the same bits: `wrap_angle_matches_rem_euclid`).
+    let m = if x.abs() < two_pi { x } else { x % two_pi };
+    let r = (if m < 0.0 { m + two_pi } else { m }) - std::f64::consts::PI;
     if r <= -std::f64::consts::PI {
         r + two_pi
     } else {
@@ -136,6 +140,13 @@ fn second_derivatives(u: &[f64], y: &[f64]) -> Vec<f64> {
     out
 }
 
+/// $a + b\tau + c\tau^2 + e\tau^3$ in Horner form: one segment's coordinate (one function, so
+/// that the position alone and with its derivatives are the same bits).
+#[inline]
+fn cubic(c: &[f64; 4], tau: f64) -> f64 {
+    c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]))
+}
+
 impl Spline2 {
     fn new(knots: Vec<f64>, pts: &[Vector2<f64>]) -> Self {
         let xs: Vec<f64> = pts.iter().map(|p| p.x).collect();
@@ -169,10 +180,16 @@ impl Spline2 {
         i.saturating_sub(1).min(self.segments() - 1)
     }
 
+    /// $r$ at local parameter `tau` of segment `i`: the first of [`Spline2::eval_local`].
+    fn position_local(&self, i: usize, tau: f64) -> Vector2<f64> {
+        let [cx, cy] = &self.coef[i];
+        Vector2::new(cubic(cx, tau), cubic(cy, tau))
+    }
+
     /// $(r, r\', r\'\')$ at local parameter `tau` of segment `i`.
     fn eval_local(&self, i: usize, tau: f64) -> [Vector2<f64>; 3] {
         let [cx, cy] = &self.coef[i];
-        let p = |c: &[f64; 4]| c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
+        let p = |c: &[f64; 4]| cubic(c, tau);
         let d1 = |c: &[f64; 4]| c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]);
         let d2 = |c: &[f64; 4]| 2.0 * c[2] + 6.0 * tau * c[3];
         [
@@ -561,6 +578,14 @@ pub trait PathGeometry {
     /// for any $d$). [`PathPoint::d`] is `d`.
     fn point_within(&self, d: f64) -> PathPoint;
 
+    /// The reference position alone for $d \in [0, L]$: [`PathPoint::position`] of
+    /// [`PathGeometry::point_within`] (the default). An implementor may compute it without the
+    /// rest (it must be the same value): the progress search ([`ProgressTracker`]) needs only
+    /// positions, dozens per control step.
+    fn position_within(&self, d: f64) -> Vector2<f64> {
+        self.point_within(d).position
+    }
+
     /// The reference at any `d`: inside $[0, L]$ [`PathGeometry::point_within`], beyond the
     /// ends the straight extension along the end tangent ([`PathPoint::extended_to`]: zero
     /// curvature, unit parameter speed), so a horizon that runs past the end of the path stays
@@ -580,6 +605,11 @@ pub trait PathGeometry {
 impl PathGeometry for Path {
     fn length(&self) -> f64 {
         Path::length(self)
+    }
+
+    fn position_within(&self, d: f64) -> Vector2<f64> {
+        let i = self.spline.segment(d);
+        self.spline.position_local(i, d - self.arc[i])
     }
 
     fn point_within(&self, d: f64) -> PathPoint {
@@ -723,7 +753,7 @@ impl ProgressTracker {
 /// a local golden-section refinement around the best scan point.
 fn nearest_in<G: PathGeometry + ?Sized>(path: &G, x: f64, y: f64, lo: f64, hi: f64) -> f64 {
     let dist2 = |d: f64| {
-        let s = path.point_within(d).position;
+        let s = path.position_within(d);
         (s.x - x).powi(2) + (s.y - y).powi(2)
     };
     if hi <= lo {
@@ -1001,6 +1031,54 @@ mod tests {
         assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(0.5) - 0.5).abs() < 1e-15);
         assert!((wrap_angle(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
+    }
+
+    /// The `fmod`-free wrap is `rem_euclid` bit for bit, inside and outside $|a + \pi| < 2\pi$,
+    /// at the boundaries and for non-finite input.
+    #[test]
+    fn wrap_angle_matches_rem_euclid() {
+        let reference = |a: f64| {
+            let r = (a + PI).rem_euclid(2.0 * PI) - PI;
+            if r <= -PI { r + 2.0 * PI } else { r }
+        };
+        let mut cases = vec![
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            3.0 * PI,
+            -3.0 * PI,
+            PI.next_up(),
+            (-PI).next_down(),
+            (-3.0 * PI).next_up(),
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -1e300,
+            f64::MIN_POSITIVE,
+        ];
+        // A dense sweep over ±5 turns (steps that are not multiples of π).
+        cases.extend((-200_000..=200_000).map(|i| i as f64 * 1.570_796_327e-4));
+        for a in cases {
+            assert_eq!(wrap_angle(a).to_bits(), reference(a).to_bits(), "a = {a:e}");
+        }
+        assert!(wrap_angle(f64::NAN).is_nan());
+    }
+
+    /// The position alone is the position of the full reference point, bit for bit.
+    #[test]
+    fn position_within_is_the_point_position() {
+        let path = circle(5.0, 37, 2, true);
+        let l = path.length();
+        for i in 0..=1000 {
+            let d = l * i as f64 / 1000.0;
+            let p = path.position_within(d);
+            let q = PathGeometry::point_within(&path, d).position;
+            assert_eq!(
+                (p.x.to_bits(), p.y.to_bits()),
+                (q.x.to_bits(), q.y.to_bits())
+            );
+        }
     }
 
     /// A straight line: every quantity has a closed form.
