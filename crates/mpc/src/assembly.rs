@@ -347,6 +347,11 @@ impl QpAssembly {
         self.fill_stagewise = on;
     }
 
+    /// Whether [`QpAssembly::update`] fills the stage-wise form ([`QpAssembly::set_stagewise`]).
+    pub fn stagewise(&self) -> bool {
+        self.fill_stagewise
+    }
+
     /// Sparse-layout variable `i` as an index into the stage-wise form's variables
     /// ([`OcpQp::var_offsets`] layout).
     pub fn stagewise_index(&self, i: usize) -> usize {
@@ -439,8 +444,28 @@ impl QpAssembly {
         self.horizon
     }
 
-    /// Overwrites every value of the QP from `lin`, keeping the pattern.
+    /// Overwrites every value of the QP from `lin`, keeping the pattern: the sparse form
+    /// ([`QpAssembly::update_sparse`]) and, when [`QpAssembly::set_stagewise`] is on, the
+    /// stage-wise form ([`QpAssembly::update_stagewise`]).
     pub fn update(&mut self, settings: &AssemblySettings, lin: &Linearisation) {
+        self.update_sparse(settings, lin);
+        if self.fill_stagewise {
+            self.update_stagewise(settings, lin);
+        }
+    }
+
+    /// Overwrites the stage-wise form from `lin` (whether or not [`QpAssembly::set_stagewise`]
+    /// is on), leaving the sparse form as it is: for a stage-structured backend, which solves
+    /// only this form, when the sparse form is written only for the QP that is kept (see
+    /// [`QpAssembly::update_sparse`]).
+    pub fn update_stagewise(&mut self, settings: &AssemblySettings, lin: &Linearisation) {
+        fill_ocp(&mut self.ocp, settings, lin);
+    }
+
+    /// Overwrites every value of the sparse form from `lin`, keeping the pattern (untranslated:
+    /// [`QpAssembly::translate`] after it if needed). Everything but a stage-structured backend
+    /// solves this form; with one, [`QpAssembly::problem`] still shows it.
+    pub fn update_sparse(&mut self, settings: &AssemblySettings, lin: &Linearisation) {
         let pr = &mut self.problem;
         pr.p.nzval.iter_mut().for_each(|v| *v = 0.0);
         pr.a.nzval.iter_mut().for_each(|v| *v = 0.0);
@@ -465,9 +490,6 @@ impl QpAssembly {
         debug_assert_eq!(sink.p_at, self.p_map.len());
         debug_assert_eq!(sink.a_at, self.a_map.len());
         self.initial_shift = None;
-        if self.fill_stagewise {
-            fill_ocp(&mut self.ocp, settings, lin);
-        }
     }
 }
 

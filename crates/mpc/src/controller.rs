@@ -1036,14 +1036,17 @@ impl<P: PathGeometry> MpcController<P> {
             }
 
             let prepared = qp_prepared && it == 0;
+            // A stage-structured backend solves only the stage-wise form: the sparse form (what
+            // `qp()` shows) is then written once, for the last QP of the step, after its solve
+            // (the iterate it is assembled from changes only on acceptance, below).
+            let sparse_later = !prepared && self.qp.stagewise();
             let t = Instant::now();
             if prepared {
                 self.qp.update_initial(&self.ws.lin);
+            } else if sparse_later {
+                self.qp.update_stagewise(&self.settings, &self.ws.lin);
             } else {
-                self.qp.update(&self.settings, &self.ws.lin);
-                if self.shift {
-                    self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
-                }
+                self.assemble_sparse();
             }
             timing.assemble += t.elapsed();
 
@@ -1054,13 +1057,21 @@ impl<P: PathGeometry> MpcController<P> {
                 self.qp.solve_with(self.backend.as_mut())
             };
             timing.solve += t.elapsed();
+            let n_qp = self.qp.problem().n();
+            let usable = |sol: &fastslow_qp::QpSolution| {
+                sol.status.is_usable() && sol.x.len() == n_qp && sol.x.iter().all(|v| v.is_finite())
+            };
+            let last = it + 1 == iterations || !result.as_ref().is_ok_and(usable);
+            if sparse_later && last {
+                let t = Instant::now();
+                self.assemble_sparse();
+                timing.assemble += t.elapsed();
+            }
             match result {
                 Ok(sol) => {
                     self.ws.statuses.push(sol.status);
                     self.ws.iterations.push(sol.iterations);
-                    let finite =
-                        sol.x.len() == self.qp.problem().n() && sol.x.iter().all(|v| v.is_finite());
-                    if sol.status.is_usable() && finite {
+                    if usable(&sol) {
                         accepted = true;
                         slack_used = 0.0;
                         relaxed = self.ws.relaxed;
@@ -1158,6 +1169,15 @@ impl<P: PathGeometry> MpcController<P> {
             model_replaced: false,
             timing,
         })
+    }
+
+    /// Writes the sparse form of the QP from the linearisation (translated by the offset when
+    /// the warm-start shift is on).
+    fn assemble_sparse(&mut self) {
+        self.qp.update_sparse(&self.settings, &self.ws.lin);
+        if self.shift {
+            self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
+        }
     }
 
     /// Rolls the iterate's inputs out from $s_0$, $d_0$ through (31) and (18), stage $k$ with
