@@ -310,6 +310,7 @@ impl Trajectory {
     }
 
     /// Writes entry `k`; checks finiteness so no NaN leaves a propagator.
+    #[inline]
     pub(crate) fn set(
         &mut self,
         k: usize,
@@ -317,9 +318,9 @@ impl Trajectory {
         cov: Matrix5,
         feedback_std: Vector2<f64>,
     ) -> Result<(), PropagateError> {
-        let finite = mean.iter().all(|x| x.is_finite())
-            && cov.iter().all(|x| x.is_finite())
-            && feedback_std.iter().all(|x| x.is_finite());
+        let finite = all_finite(mean.as_slice())
+            & all_finite(cov.as_slice())
+            & all_finite(feedback_std.as_slice());
         if !finite {
             return Err(PropagateError::NonFiniteResult { step: k });
         }
@@ -328,6 +329,13 @@ impl Trajectory {
         self.feedback_std[k] = feedback_std;
         Ok(())
     }
+}
+
+/// True when every entry is finite. Without early exit (unlike `Iterator::all`) it is a few
+/// vector comparisons for the propagators' small fixed-size matrices, checked every step.
+#[inline]
+fn all_finite(xs: &[f64]) -> bool {
+    xs.iter().fold(true, |ok, x| ok & x.is_finite())
 }
 
 /// An uncertainty propagator: the belief over the horizon from the initial belief, the
