@@ -751,50 +751,102 @@ fn layout_maps(ocp: &OcpQp, horizon: usize) -> (Vec<usize>, Vec<usize>) {
     (x_map, y_map)
 }
 
-/// Adds $v$ at $H_{ab}$ (and $H_{ba}$) of stage `st`'s Hessian over $w = [x, u]$, routed to
-/// $Q$, $S$ or $R$. `NXS` is the stage's state dimension (`st.nx`) and its input dimension is
-/// [`NU`].
-// Always inlined with the state dimension a constant (as `quad_stage`): the indices are
-// constants at every call, so the routing and the offsets resolve at compile time; as calls
-// with a run-time `nx` they were most of the cost of `fill_ocp`.
-#[inline(always)]
-fn add_h<const NXS: usize>(st: &mut OcpStage, a: usize, b: usize, v: f64) {
-    match (a < NXS, b < NXS) {
-        (true, true) => {
-            st.q_mat[a * NXS + b] += v;
-            if a != b {
-                st.q_mat[b * NXS + a] += v;
+/// The cost arrays of one stage ($Q$, $S$, $R$, $q$, $r$) as slices of their exact lengths for
+/// a stage of `NXS` states and `NUS` inputs, taken once per stage: with the dimensions
+/// constants, every index of the cost terms below is checked at compile time instead of per
+/// entry (most of the cost of `fill_ocp` when they were indexed through the stage's vectors).
+struct StageCost<'a, const NXS: usize, const NUS: usize> {
+    q_mat: &'a mut [f64],
+    s_mat: &'a mut [f64],
+    r_mat: &'a mut [f64],
+    q_vec: &'a mut [f64],
+    r_vec: &'a mut [f64],
+}
+
+impl<'a, const NXS: usize, const NUS: usize> StageCost<'a, NXS, NUS> {
+    #[inline(always)]
+    fn of(st: &'a mut OcpStage) -> Self {
+        debug_assert_eq!((st.nx, st.nu), (NXS, NUS));
+        Self {
+            q_mat: &mut st.q_mat[..NXS * NXS],
+            s_mat: &mut st.s_mat[..NUS * NXS],
+            r_mat: &mut st.r_mat[..NUS * NUS],
+            q_vec: &mut st.q_vec[..NXS],
+            r_vec: &mut st.r_vec[..NUS],
+        }
+    }
+
+    /// Adds $v$ at $H_{ab}$ (and $H_{ba}$) of the stage's Hessian over $w = [x, u]$, routed to
+    /// $Q$, $S$ or $R$.
+    // Always inlined: the indices are constants at every call, so the routing and the offsets
+    // resolve at compile time.
+    #[inline(always)]
+    fn add_h(&mut self, a: usize, b: usize, v: f64) {
+        match (a < NXS, b < NXS) {
+            (true, true) => {
+                self.q_mat[a * NXS + b] += v;
+                if a != b {
+                    self.q_mat[b * NXS + a] += v;
+                }
+            }
+            (false, true) => self.s_mat[(a - NXS) * NXS + b] += v,
+            (true, false) => self.s_mat[(b - NXS) * NXS + a] += v,
+            (false, false) => {
+                let (i, j) = (a - NXS, b - NXS);
+                self.r_mat[i * NUS + j] += v;
+                if i != j {
+                    self.r_mat[j * NUS + i] += v;
+                }
             }
         }
-        (false, true) => st.s_mat[(a - NXS) * NXS + b] += v,
-        (true, false) => st.s_mat[(b - NXS) * NXS + a] += v,
-        (false, false) => {
-            let (i, j) = (a - NXS, b - NXS);
-            st.r_mat[i * NU + j] += v;
-            if i != j {
-                st.r_mat[j * NU + i] += v;
+    }
+
+    /// Adds $\tfrac12 w (\mathbf c^T w_{idx} + c_0)^2$ ($w = [x, u]$ local indices).
+    #[inline(always)]
+    fn quad(&mut self, w: f64, idx: &[usize], coef: &[f64], c0: f64) {
+        for a in 0..idx.len() {
+            for b in a..idx.len() {
+                self.add_h(idx[a], idx[b], w * coef[a] * coef[b]);
+            }
+            let g = w * c0 * coef[a];
+            if idx[a] < NXS {
+                self.q_vec[idx[a]] += g;
+            } else {
+                self.r_vec[idx[a] - NXS] += g;
             }
         }
+    }
+
+    /// Sets every cost entry to zero.
+    #[inline(always)]
+    fn zero(&mut self) {
+        self.q_mat.fill(0.0);
+        self.s_mat.fill(0.0);
+        self.r_mat.fill(0.0);
+        self.q_vec.fill(0.0);
+        self.r_vec.fill(0.0);
     }
 }
 
-/// Adds $\tfrac12 w (\mathbf c^T w_{idx} + c_0)^2$ to stage `st` ($w = [x, u]$ local indices,
-/// `NXS` = `st.nx`, see [`add_h`]).
+/// The costs on the state $s_{k+1}$ of stage $k + 1$ from stage $k$'s data (19); `c_lag` and
+/// `c_con` are the constant parts of the linearised lag and contouring errors.
 #[inline(always)]
-fn quad_stage<const NXS: usize>(st: &mut OcpStage, w: f64, idx: &[usize], coef: &[f64], c0: f64) {
-    debug_assert_eq!(st.nx, NXS);
-    debug_assert!(idx.iter().all(|&i| i < NXS) || st.nu == NU);
-    for a in 0..idx.len() {
-        for b in a..idx.len() {
-            add_h::<NXS>(st, idx[a], idx[b], w * coef[a] * coef[b]);
-        }
-        let g = w * c0 * coef[a];
-        if idx[a] < NXS {
-            st.q_vec[idx[a]] += g;
-        } else {
-            st.r_vec[idx[a] - NXS] += g;
-        }
-    }
+fn state_cost<const NUS: usize>(
+    sj: &mut OcpStage,
+    w: &crate::config::MpcWeights,
+    sd: &StageData,
+    zs: &[f64; NX],
+    c_lag: f64,
+    c_con: f64,
+) {
+    let mut c = StageCost::<NXA, NUS>::of(sj);
+    let xyd = [0, 1, 5];
+    c.quad(w.lag, &xyd, &sd.d_lag, c_lag);
+    c.quad(w.contouring, &xyd, &sd.d_contouring, c_con);
+    let c_head = -(sd.heading_ref - sd.curvature * zs[5]);
+    c.quad(w.heading, &[2, 5], &[1.0, -sd.curvature], c_head);
+    c.quad(w.speed, &[3], &[1.0], -sd.v_ref);
+    c.quad(w.turn_rate, &[4], &[1.0], -sd.omega_ref);
 }
 
 /// The input costs of stage `k` (references, rates against $u_{k-1}$, a state from stage 1
@@ -806,15 +858,16 @@ fn input_cost<const NXS: usize>(
     sd: &StageData,
     u_prev: &[f64; NU],
 ) {
+    let mut c = StageCost::<NXS, NU>::of(sk);
     let refs = [sd.v_cmd_ref, sd.omega_cmd_ref, sd.v_ref];
     let wref = [w.v_cmd, w.omega_cmd, w.progress];
     let wrate = [w.v_cmd_rate, w.omega_cmd_rate, w.progress_rate];
     for i in 0..NU {
-        quad_stage::<NXS>(sk, wref[i], &[NXS + i], &[1.0], -refs[i]);
+        c.quad(wref[i], &[NXS + i], &[1.0], -refs[i]);
         if NXS == 0 {
-            quad_stage::<NXS>(sk, wrate[i], &[NXS + i], &[1.0], -u_prev[i]);
+            c.quad(wrate[i], &[NXS + i], &[1.0], -u_prev[i]);
         } else {
-            quad_stage::<NXS>(sk, wrate[i], &[NX + i, NXS + i], &[-1.0, 1.0], 0.0);
+            c.quad(wrate[i], &[NX + i, NXS + i], &[-1.0, 1.0], 0.0);
         }
     }
 }
@@ -824,12 +877,12 @@ fn input_cost<const NXS: usize>(
 pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
     let horizon = ocp.len() - 1;
     let w = &st.weights;
-    for s in &mut ocp.stages {
-        s.q_mat.iter_mut().for_each(|v| *v = 0.0);
-        s.s_mat.iter_mut().for_each(|v| *v = 0.0);
-        s.r_mat.iter_mut().for_each(|v| *v = 0.0);
-        s.q_vec.iter_mut().for_each(|v| *v = 0.0);
-        s.r_vec.iter_mut().for_each(|v| *v = 0.0);
+    for (j, s) in ocp.stages.iter_mut().enumerate() {
+        match (j == 0, j == horizon) {
+            (true, _) => StageCost::<0, NU>::of(s).zero(),
+            (false, false) => StageCost::<NXA, NU>::of(s).zero(),
+            (false, true) => StageCost::<NXA, 0>::of(s).zero(),
+        }
     }
     for k in 0..horizon {
         let sd = &lin.stages[k];
@@ -840,14 +893,13 @@ pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
         {
             // ---- cost on s_{k+1}, the state of stage k + 1 ----
             let sj = &mut ocp.stages[k + 1];
-            let xyd = [0, 1, 5];
-            quad_stage::<NXA>(sj, w.lag, &xyd, &sd.d_lag, c_lag);
-            quad_stage::<NXA>(sj, w.contouring, &xyd, &sd.d_contouring, c_con);
-            let c_head = -(sd.heading_ref - sd.curvature * zs[5]);
-            quad_stage::<NXA>(sj, w.heading, &[2, 5], &[1.0, -sd.curvature], c_head);
-            quad_stage::<NXA>(sj, w.speed, &[3], &[1.0], -sd.v_ref);
-            quad_stage::<NXA>(sj, w.turn_rate, &[4], &[1.0], -sd.omega_ref);
+            if k + 1 == horizon {
+                state_cost::<0>(sj, w, sd, zs, c_lag, c_con);
+            } else {
+                state_cost::<NU>(sj, w, sd, zs, c_lag, c_con);
+            }
             // ---- the contouring soft row on s_{k+1} (rows 11-13) ----
+            let xyd = [0, 1, 5];
             let nx = sj.nx;
             sj.cs.iter_mut().for_each(|v| *v = 0.0);
             for (t, &c) in xyd.iter().enumerate() {
@@ -860,7 +912,6 @@ pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
             sj.z_quad[0] = st.slack_quadratic;
         }
         let sk = &mut ocp.stages[k];
-        let nx = sk.nx;
         // ---- cost on u_k: references, rates against u_{k-1} (a state from stage 1 on) ----
         if k == 0 {
             input_cost::<0>(sk, w, sd, &lin.u_prev);
@@ -871,8 +922,9 @@ pub fn fill_ocp(ocp: &mut OcpQp, st: &AssemblySettings, lin: &Linearisation) {
         let mut rhs = dynamics_offset(sd, &lin.z_input[k]);
         if k > 0 {
             let prev = &lin.z_state[k - 1];
+            let a = &mut sk.a[..NXA * NXA];
             for &(j, i) in &A_PATTERN {
-                sk.a[j * nx + i] = sd.a[(j, i)];
+                a[j * NXA + i] = sd.a[(j, i)];
                 rhs[j] -= sd.a[(j, i)] * prev[i];
             }
         }
