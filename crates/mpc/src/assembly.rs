@@ -70,7 +70,8 @@
 //! rewrites exactly those entries for the measured one, and a backend that was given the
 //! predicted problem ([`QpAssembly::prepare_backend`]) is told that only those rows changed
 //! ([`QpAssembly::solve_prepared_with`]; for a stage-structured backend
-//! [`QpBackend::prepare_ocp`] and [`QpBackend::solve_ocp_prepared`], whose defaults do nothing
+//! [`QpBackend::prepare_ocp`] and [`QpBackend::solve_ocp_prepared`]: the riccati backend
+//! validates, loads, warm-starts and factorises in the preparation; the defaults do nothing
 //! and solve in full). The result is the problem `update` would assemble from the measured
 //! state, bit for bit (tested in the controller).
 

@@ -25,8 +25,9 @@
 //!   the covariance along it and tighten; then assemble the whole QP (and translate it for the
 //!   warm start) with $\bar s_0$, $\bar d_0$ in the initial-state rows, and let the backend
 //!   prepare its solve ([`fastslow_qp::QpBackend::prepare`]: OSQP validates, updates its
-//!   matrices, refactorises and warm-starts here). Everything that does not depend on the
-//!   measurement.
+//!   matrices, refactorises and warm-starts here; [`fastslow_qp::QpBackend::prepare_ocp`]:
+//!   riccati validates, loads, warm-starts and factorises at the warm start). Everything that
+//!   does not depend on the measurement.
 //! - [`MpcController::feedback`] (when the measurement $s_0$ arrives): progress $d_0$ and the
 //!   heading branch, fix the initial state — the stage-0 dynamics become
 //!   $s_1 = f(\bar s_0, \bar u_0) + A_0 (s_0 - \bar s_0) + B_0 (u_0 - \bar u_0)$ — which
