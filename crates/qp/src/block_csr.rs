@@ -23,8 +23,13 @@ pub(crate) struct BlockCsr {
     /// products run one loop over the nonzeros, without a per-row loop whose setup costs
     /// more than the row's one or two entries.
     rix: Vec<usize>,
-    /// Number of nonzeros (the first `nnz` slots of `idx`, `val`, `rix`).
+    /// Number of nonzeros (the first `nnz` slots of `idx`, `val`, `rix`, `pos`).
     nnz: usize,
+    /// Position of each entry in the dense row-major block (for the reload of a block whose
+    /// zero pattern did not change).
+    pos: Vec<usize>,
+    /// `idx`, `rix`, `pos` and `ptr` describe the zero pattern of the last load.
+    loaded: bool,
 }
 
 impl BlockCsr {
@@ -38,6 +43,8 @@ impl BlockCsr {
             val: vec![0.0; rows * cols],
             rix: vec![0; rows * cols],
             nnz: 0,
+            pos: vec![0; rows * cols],
+            loaded: false,
         }
     }
 
@@ -53,25 +60,46 @@ impl BlockCsr {
 
     /// [`BlockCsr::load`] with the block's dimensions as [`Dim`]s (which must equal its
     /// own): with [`crate::dims::Fixed`] ones the loops unroll.
+    ///
+    /// A block whose zero pattern is the last load's (the MPC's keep theirs from solve to
+    /// solve) only has its values gathered: the pattern is the same when the block has as many
+    /// nonzeros as before and every entry of the old pattern is nonzero (one counting pass,
+    /// which vectorises, instead of the entry-by-entry compaction). Either way the entries and
+    /// their order are the same, so the products give the same bits.
     #[inline(always)]
     pub(crate) fn load_dims<R: Dim, C: Dim>(&mut self, m: &[f64], r: R, c: C) {
         let (rows, cols) = (r.n(), c.n());
         debug_assert_eq!((rows, cols), (self.rows, self.cols));
+        let m = &m[..rows * cols];
+        if self.loaded {
+            let n = self.nnz;
+            let count: usize = m.iter().map(|&v| usize::from(v != 0.0)).sum();
+            if count == n {
+                let mut all_nonzero = true;
+                for (val, &p) in self.val[..n].iter_mut().zip(&self.pos[..n]) {
+                    let v = m[p];
+                    *val = v;
+                    all_nonzero &= v != 0.0;
+                }
+                if all_nonzero {
+                    return;
+                }
+            }
+        }
+        self.loaded = true;
+        let pos = &mut self.pos[..rows * cols];
         let idx = &mut self.idx[..rows * cols];
         let val = &mut self.val[..rows * cols];
         let rix = &mut self.rix[..rows * cols];
         let mut n = 0;
         if cols > 0 {
-            for (i, (row, end)) in m[..rows * cols]
-                .chunks_exact(cols)
-                .zip(&mut self.ptr[1..])
-                .enumerate()
-            {
+            for (i, (row, end)) in m.chunks_exact(cols).zip(&mut self.ptr[1..]).enumerate() {
                 for (j, &v) in row.iter().enumerate() {
                     // n ≤ (entries seen so far) < rows·cols, so the slot exists.
                     idx[n] = j;
                     val[n] = v;
                     rix[n] = i;
+                    pos[n] = i * cols + j;
                     n += usize::from(v != 0.0);
                 }
                 *end = n;
@@ -151,6 +179,16 @@ mod tests {
         // A dense block keeps every entry.
         c.load(&[1.0; 9]);
         assert_eq!(c.row(2), (&[0, 1, 2][..], &[1.0; 3][..]));
+        // The same pattern with other values (the gathering path), then a value that turns
+        // zero and one that turns nonzero at once (same count, other pattern).
+        c.load(&[2.0; 9]);
+        assert_eq!(c.row(1), (&[0, 1, 2][..], &[2.0; 3][..]));
+        c.load(&[1.0, 2.0, 3.0, 4.0, 0.0, 6.0, 7.0, 8.0, 9.0]);
+        c.load(&[1.0, 2.0, 3.0, 4.0, 5.0, 0.0, 7.0, 8.0, 9.0]);
+        assert_eq!(c.row(1), (&[0, 1][..], &[4.0, 5.0][..]));
+        let mut yy = [0.0; 3];
+        c.mul_add(&x, &mut yy);
+        assert_eq!(yy, [14.0, 14.0, 50.0]);
         let mut e = BlockCsr::new(2, 0);
         e.load(&[]);
         assert_eq!(e.row(1).0.len(), 0);
