@@ -67,6 +67,47 @@ pub(crate) fn upper_solve_t(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
+/// $y \mathrel{+}= a x$ (over the shorter of the two).
+///
+/// Two entries at a time, both computed before either is stored: with the sizes constant the
+/// loops of the Riccati kernels unroll, and a store to $y_i$ followed by a load of $x_{i+1}$
+/// (which, for all the compiler knows, may be the same memory) keeps the unrolled code scalar.
+/// Loaded first, each pair becomes one vector operation. The arithmetic is the entry-wise
+/// $y_i + a x_i$ either way (the same bits).
+#[inline(always)]
+pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    let n = y.len().min(x.len());
+    let (y, x) = (&mut y[..n], &x[..n]);
+    let mut yc = y.chunks_exact_mut(2);
+    let mut xc = x.chunks_exact(2);
+    for (yy, xx) in (&mut yc).zip(&mut xc) {
+        let (s0, s1) = (yy[0] + a * xx[0], yy[1] + a * xx[1]);
+        yy[0] = s0;
+        yy[1] = s1;
+    }
+    for (yy, &xx) in yc.into_remainder().iter_mut().zip(xc.remainder()) {
+        *yy += a * xx;
+    }
+}
+
+/// $y \mathrel{-}= a x$ (over the shorter of the two), as [`axpy`]: the entry-wise
+/// $y_i - a x_i$.
+#[inline(always)]
+pub(crate) fn axmy(y: &mut [f64], a: f64, x: &[f64]) {
+    let n = y.len().min(x.len());
+    let (y, x) = (&mut y[..n], &x[..n]);
+    let mut yc = y.chunks_exact_mut(2);
+    let mut xc = x.chunks_exact(2);
+    for (yy, xx) in (&mut yc).zip(&mut xc) {
+        let (s0, s1) = (yy[0] - a * xx[0], yy[1] - a * xx[1]);
+        yy[0] = s0;
+        yy[1] = s1;
+    }
+    for (yy, &xx) in yc.into_remainder().iter_mut().zip(xc.remainder()) {
+        *yy -= a * xx;
+    }
+}
+
 /// $y \mathrel{+}= M x$ for the `rows × cols` matrix $M$.
 #[inline(always)]
 pub(crate) fn gemv_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
@@ -90,9 +131,7 @@ pub(crate) fn gemv_t_add(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
         if xi == 0.0 {
             continue;
         }
-        for (yj, a) in y.iter_mut().zip(row) {
-            *yj += a * xi;
-        }
+        axpy(y, xi, row);
     }
 }
 
@@ -104,9 +143,7 @@ pub(crate) fn gemv_t_sub(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
     }
     let y = &mut y[..cols];
     for (row, &xi) in m[..rows * cols].chunks_exact(cols).zip(&x[..rows]) {
-        for (yj, a) in y.iter_mut().zip(row) {
-            *yj -= a * xi;
-        }
+        axmy(y, xi, row);
     }
 }
 
@@ -145,5 +182,16 @@ mod tests {
         assert_eq!(y, [5.0, 7.0, 9.0]);
         gemv_t_sub(&a, 2, 3, &[1.0, 1.0], &mut y);
         assert_eq!(y, [0.0; 3]);
+        // Odd and even lengths, and the entry-wise arithmetic (the same bits as the loop).
+        for n in 0..6 {
+            let x: Vec<f64> = (0..n).map(|i| 0.1 + i as f64 / 3.0).collect();
+            let mut y: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
+            let want: Vec<f64> = y.iter().zip(&x).map(|(y, x)| y + 0.7 * x).collect();
+            axpy(&mut y, 0.7, &x);
+            assert_eq!(y, want);
+            let want: Vec<f64> = y.iter().zip(&x).map(|(y, x)| y - 1.3 * x).collect();
+            axmy(&mut y, 1.3, &x);
+            assert_eq!(y, want);
+        }
     }
 }

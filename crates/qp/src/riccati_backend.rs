@@ -148,7 +148,7 @@ use std::time::Instant;
 
 use crate::block_csr::BlockCsr;
 use crate::dense::{
-    cholesky, cholesky_solve, gemv_add, gemv_t_add, gemv_t_sub, lower_solve, norm_inf,
+    axmy, axpy, cholesky, cholesky_solve, gemv_add, gemv_t_add, gemv_t_sub, lower_solve, norm_inf,
     upper_solve_t,
 };
 use crate::dims::{Dim, Dyn, with_dims};
@@ -900,18 +900,18 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         pat.iter_mut().for_each(|v| *v = 0.0);
         pbt.iter_mut().for_each(|v| *v = 0.0);
         for ((&q, &j), &v) in blk.a.entries() {
-            let prow = &pn[q * nx1..(q + 1) * nx1];
-            let out = &mut pat[j * nx1..(j + 1) * nx1];
-            for i in 0..nx1 {
-                out[i] += prow[i] * v;
-            }
+            axpy(
+                &mut pat[j * nx1..(j + 1) * nx1],
+                v,
+                &pn[q * nx1..(q + 1) * nx1],
+            );
         }
         for ((&q, &j), &v) in blk.b.entries() {
-            let prow = &pn[q * nx1..(q + 1) * nx1];
-            let out = &mut pbt[j * nx1..(j + 1) * nx1];
-            for i in 0..nx1 {
-                out[i] += prow[i] * v;
-            }
+            axpy(
+                &mut pbt[j * nx1..(j + 1) * nx1],
+                v,
+                &pn[q * nx1..(q + 1) * nx1],
+            );
         }
         let pa = &mut ws.pa[..nx1 * nx];
         let pb = &mut ws.pb[..nx1 * nu];
@@ -926,23 +926,11 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
         // result gains M_qj times row q of P M.
         for ((&q, &j), &v) in blk.a.entries() {
-            let parow = &pa[q * nx..(q + 1) * nx];
-            let row = &mut p[j * nx..(j + 1) * nx];
-            for c in 0..nx {
-                row[c] += v * parow[c];
-            }
+            axpy(&mut p[j * nx..(j + 1) * nx], v, &pa[q * nx..(q + 1) * nx]);
         }
         for ((&q, &j), &v) in blk.b.entries() {
-            let parow = &pa[q * nx..(q + 1) * nx];
-            let row = &mut se[j * nx..(j + 1) * nx];
-            for c in 0..nx {
-                row[c] += v * parow[c];
-            }
-            let pbrow = &pb[q * nu..(q + 1) * nu];
-            let row = &mut lr[j * nu..(j + 1) * nu];
-            for c in 0..nu {
-                row[c] += v * pbrow[c];
-            }
+            axpy(&mut se[j * nx..(j + 1) * nx], v, &pa[q * nx..(q + 1) * nx]);
+            axpy(&mut lr[j * nu..(j + 1) * nu], v, &pb[q * nu..(q + 1) * nu]);
         }
     }
     for i in 0..nu {
@@ -960,11 +948,7 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
             let wi = &mut rest[..nx];
             wi.copy_from_slice(&se[i * nx..(i + 1) * nx]);
             for m in 0..i {
-                let l = lr[i * nu + m];
-                let wm = &done[m * nx..(m + 1) * nx];
-                for c in 0..nx {
-                    wi[c] -= l * wm[c];
-                }
+                axmy(wi, lr[i * nu + m], &done[m * nx..(m + 1) * nx]);
             }
             let inv = 1.0 / lr[i * nu + i];
             for c in 0..nx {
@@ -972,13 +956,11 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
             }
         }
         for i in 0..nu {
-            let wi = &w[i * nx..(i + 1) * nx];
             // No test for a zero w_a: W = L^{-1} S^e is dense once P is, so the test
             // would only add a branch per entry.
+            let wi = &w[i * nx..(i + 1) * nx];
             for (row, &wa) in p.chunks_exact_mut(nx).zip(wi) {
-                for (o, &wb) in row.iter_mut().zip(wi) {
-                    *o -= wa * wb;
-                }
+                axmy(row, wa, wi);
             }
         }
     }
@@ -1388,10 +1370,18 @@ impl Workspace {
         }
     }
 
+    /// The direction for the current `rc`, without refinement; returns the largest step
+    /// in $[0, 1]$ keeping $t$ and $\lambda$ non-negative.
+    fn plain_direction(&mut self) -> f64 {
+        self.direction();
+        // The forward pass bounded the step stage by stage.
+        self.stages.iter().fold(1.0_f64, |a, w| a.min(w.max_step))
+    }
+
     /// The direction for the current `rc`, refined while its linear residual is above
     /// `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in $[0, 1]$ keeping
-    /// $t$ and $\lambda$ non-negative ([`Workspace::max_step`]).
-    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) -> f64 {
+    /// $t$ and $\lambda$ non-negative ([`Workspace::max_step`]) and whether it refined.
+    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) -> (f64, bool) {
         self.direction();
         // Far from the solution the barrier weights are moderate and the step's own error is
         // far below the residuals it reduces: refine only once μ is small.
@@ -1405,12 +1395,13 @@ impl Workspace {
                 refined = true;
             }
         }
-        if refined {
+        let a = if refined {
             self.max_step()
         } else {
             // The forward pass bounded the step stage by stage.
             self.stages.iter().fold(1.0_f64, |a, w| a.min(w.max_step))
-        }
+        };
+        (a, refined)
     }
 
     /// The scales of the primal and dual tolerances (see the module docs, "Termination"):
@@ -1820,6 +1811,7 @@ impl RiccatiBackend {
 
         let mut status = QpStatus::MaxIterations;
         let mut iterations = 0;
+        let mut refine_predictor = false;
         loop {
             if cold_failed {
                 break;
@@ -1873,7 +1865,15 @@ impl RiccatiBackend {
                 }
             }
             let tol_lin = 0.1 * tol_p.min(tol_d);
-            let a_aff = ws.refined_direction(ocp, tol_lin, mu);
+            // The predictor only sets σ and the corrector's second-order term; its accuracy is
+            // checked (and refined) only once a corrector of this solve needed refinement. On
+            // the MPC's closed loop none ever did, and the check cost 7 % of the step; on
+            // problems solved to 1e-9 the refined predictor saves iterations.
+            let a_aff = if refine_predictor {
+                ws.refined_direction(ocp, tol_lin, mu).0
+            } else {
+                ws.plain_direction()
+            };
             let mu_aff = ws.mu_after(a_aff);
             let sigma = if mu > 0.0 {
                 (mu_aff / mu).clamp(0.0, 1.0).powi(3)
@@ -1890,7 +1890,9 @@ impl RiccatiBackend {
                     *rc = t * lam + dt * dlam - sigma * mu;
                 }
             }
-            let mut a = (STEP_FRACTION * ws.refined_direction(ocp, tol_lin, mu)).min(1.0);
+            let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu);
+            refine_predictor |= refined;
+            let mut a = (STEP_FRACTION * a_max).min(1.0);
             // Safeguard: Mehrotra's second-order term can point the step where complementarity
             // grows (seen from poor starting points: μ cycling by a factor of 10). Then take the
             // plain centred Newton step instead (σ below 1, so that it lowers μ to first order).
@@ -1901,7 +1903,9 @@ impl RiccatiBackend {
                         *rc = t * lam - sigma * mu;
                     }
                 }
-                a = (STEP_FRACTION * ws.refined_direction(ocp, tol_lin, mu)).min(1.0);
+                let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu);
+                refine_predictor |= refined;
+                a = (STEP_FRACTION * a_max).min(1.0);
                 // The centred step still raises μ when its second-order term Δt∘Δλ outweighs
                 // the first-order decrease (−(1 − σ)μ per unit step). Once the residuals are
                 // below μ, μ is all that is left to reduce: shorten the step until it falls.
