@@ -382,7 +382,8 @@ impl OcpQp {
                 for i in 0..n {
                     for j in 0..i {
                         let (a, b) = (m[i * n + j], m[j * n + i]);
-                        if (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs())) {
+                        // (Exactly equal, the usual case, is symmetric: one comparison.)
+                        if a != b && (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs())) {
                             return Err(QpError::Data(format!(
                                 "stage {k}: {name} is not symmetric at ({i}, {j}): {a} vs {b}"
                             )));
