@@ -503,17 +503,29 @@ impl StageWs {
         it.next().is_none()
     }
 
-    /// Refreshes $h$ from the stage's bounds.
+    /// Refreshes $h$ from the stage's bounds (one row kind at a time, as [`StageWs::seg`]).
     fn load_bounds(&mut self, st: &OcpStage) {
-        for (r, h) in self.rows.iter().zip(self.h.iter_mut()) {
-            let (lo, hi) = match r.kind {
-                Kind::X => (st.lbx[r.idx], st.ubx[r.idx]),
-                Kind::U => (st.lbu[r.idx], st.ubu[r.idx]),
-                Kind::G => (st.lg[r.idx], st.ug[r.idx]),
-                Kind::Soft => (st.ls[r.idx], st.us[r.idx]),
-                Kind::Slack => (0.0, f64::INFINITY),
+        let seg = self.seg;
+        let (rows, h) = (&self.rows[..], &mut self.h[..self.rows.len()]);
+        let side = |r: &Row, lo: &[f64], hi: &[f64]| {
+            if r.sign > 0.0 { lo[r.idx] } else { -hi[r.idx] }
+        };
+        for (r, h) in rows[..seg[0]].iter().zip(h.iter_mut()) {
+            *h = side(r, &st.lbx, &st.ubx);
+        }
+        for (r, h) in rows[seg[0]..seg[1]].iter().zip(&mut h[seg[0]..]) {
+            *h = side(r, &st.lbu, &st.ubu);
+        }
+        for (r, h) in rows[seg[1]..seg[2]].iter().zip(&mut h[seg[1]..]) {
+            *h = side(r, &st.lg, &st.ug);
+        }
+        for (r, h) in rows[seg[2]..].iter().zip(&mut h[seg[2]..]) {
+            // A slack's own row is σ ≥ 0.
+            *h = if r.kind == Kind::Soft {
+                side(r, &st.ls, &st.us)
+            } else {
+                0.0
             };
-            *h = if r.sign > 0.0 { lo } else { -hi };
         }
     }
 }
@@ -1149,20 +1161,22 @@ impl Workspace {
             }
             at += ws.nx + ws.nu + ws.ns;
             general_values(&ws.blk, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
+            // The rows' values at the start, into t (then shifted by h and floored).
+            row_values(
+                &ws.rows, ws.seg, &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg, &mut ws.t,
+            );
             if let Some(floor) = dual_floor {
                 // The last solve's duals (still in the workspace), pushed off the boundary.
-                for i in 0..ws.rows.len() {
-                    let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
-                    ws.t[i] = (val - ws.h[i]).max(floor);
-                    ws.lam[i] = ws.lam[i].max(floor);
+                for ((t, &h), lam) in ws.t.iter_mut().zip(&ws.h).zip(ws.lam.iter_mut()) {
+                    *t = (*t - h).max(floor);
+                    *lam = lam.max(floor);
                 }
                 continue;
             }
             ws.pi.iter_mut().for_each(|v| *v = 0.0);
-            for i in 0..ws.rows.len() {
-                let val = row_value(&ws.rows[i], &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg);
-                ws.t[i] = (val - ws.h[i]).max(1.0);
-                ws.lam[i] = 1.0;
+            for ((t, &h), lam) in ws.t.iter_mut().zip(&ws.h).zip(ws.lam.iter_mut()) {
+                *t = (*t - h).max(1.0);
+                *lam = 1.0;
             }
         }
     }
