@@ -67,45 +67,41 @@ pub(crate) fn upper_solve_t(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
-/// $y \mathrel{+}= a x$ (over the shorter of the two).
+/// $y_i \leftarrow f(y_i, x_i)$ over the shorter of the two slices.
 ///
 /// Two entries at a time, both computed before either is stored: with the sizes constant the
 /// loops of the Riccati kernels unroll, and a store to $y_i$ followed by a load of $x_{i+1}$
 /// (which, for all the compiler knows, may be the same memory) keeps the unrolled code scalar.
-/// Loaded first, each pair becomes one vector operation. The arithmetic is the entry-wise
-/// $y_i + a x_i$ either way (the same bits).
+/// Loaded first, each pair becomes one vector operation. The arithmetic is `f` entry by entry
+/// either way (the same bits).
 #[inline(always)]
-pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+fn pairwise(y: &mut [f64], x: &[f64], f: impl Fn(f64, f64) -> f64) {
     let n = y.len().min(x.len());
     let (y, x) = (&mut y[..n], &x[..n]);
     let mut yc = y.chunks_exact_mut(2);
     let mut xc = x.chunks_exact(2);
     for (yy, xx) in (&mut yc).zip(&mut xc) {
-        let (s0, s1) = (yy[0] + a * xx[0], yy[1] + a * xx[1]);
+        let (s0, s1) = (f(yy[0], xx[0]), f(yy[1], xx[1]));
         yy[0] = s0;
         yy[1] = s1;
     }
     for (yy, &xx) in yc.into_remainder().iter_mut().zip(xc.remainder()) {
-        *yy += a * xx;
+        *yy = f(*yy, xx);
     }
 }
 
-/// $y \mathrel{-}= a x$ (over the shorter of the two), as [`axpy`]: the entry-wise
-/// $y_i - a x_i$.
+/// $y \mathrel{+}= a x$ (over the shorter of the two), entry-wise $y_i + a x_i$ (see
+/// [`pairwise`]).
+#[inline(always)]
+pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    pairwise(y, x, |yi, xi| yi + a * xi);
+}
+
+/// $y \mathrel{-}= a x$ (over the shorter of the two), entry-wise $y_i - a x_i$ (see
+/// [`pairwise`]).
 #[inline(always)]
 pub(crate) fn axmy(y: &mut [f64], a: f64, x: &[f64]) {
-    let n = y.len().min(x.len());
-    let (y, x) = (&mut y[..n], &x[..n]);
-    let mut yc = y.chunks_exact_mut(2);
-    let mut xc = x.chunks_exact(2);
-    for (yy, xx) in (&mut yc).zip(&mut xc) {
-        let (s0, s1) = (yy[0] - a * xx[0], yy[1] - a * xx[1]);
-        yy[0] = s0;
-        yy[1] = s1;
-    }
-    for (yy, &xx) in yc.into_remainder().iter_mut().zip(xc.remainder()) {
-        *yy -= a * xx;
-    }
+    pairwise(y, x, |yi, xi| yi - a * xi);
 }
 
 /// $y \mathrel{+}= M x$ for the `rows × cols` matrix $M$.

@@ -1665,6 +1665,17 @@ impl Workspace {
     }
 }
 
+/// An empty solution for a solve to fill (its status until it does: `NumericalError`).
+fn unsolved() -> QpSolution {
+    QpSolution {
+        status: QpStatus::NumericalError,
+        x: Vec::new(),
+        y: Vec::new(),
+        objective: f64::NAN,
+        iterations: 0,
+    }
+}
+
 /// A solve set up by [`QpBackend::prepare_ocp`] up to what the measured initial state
 /// changes (see the module docs, "Real-time iteration").
 #[derive(Debug, Clone, Copy)]
@@ -1993,13 +2004,7 @@ impl QpBackend for RiccatiBackend {
     }
 
     fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
-        let mut out = QpSolution {
-            status: QpStatus::NumericalError,
-            x: Vec::new(),
-            y: Vec::new(),
-            objective: f64::NAN,
-            iterations: 0,
-        };
+        let mut out = unsolved();
         self.solve_ocp_into(ocp, &mut out)?;
         Ok(out)
     }
@@ -2080,13 +2085,7 @@ impl QpBackend for RiccatiBackend {
         self.prepared = None;
         let start = Instant::now();
         let scale_p = prep.scale_p.max(norm_inf(b0));
-        let mut out = QpSolution {
-            status: QpStatus::NumericalError,
-            x: Vec::new(),
-            y: Vec::new(),
-            objective: f64::NAN,
-            iterations: 0,
-        };
+        let mut out = unsolved();
         self.iterate(
             ocp,
             &mut out,
