@@ -1687,8 +1687,9 @@ struct Prepared {
     /// The tolerance scales without stage 0's `b_vec` (see [`Workspace::scales`]).
     scale_p: f64,
     scale_d: f64,
-    /// The warm start the preparation used held duals: a solve that refuses its `b_vec`
-    /// puts the warm start back, so that the next solve starts as it would have.
+    /// The preparation's start took the last solve's duals: undoing it (a refused `b_vec`, an
+    /// unused preparation) puts the warm start back as it was used, so that the next solve
+    /// starts as it would have.
     dual_warm: bool,
 }
 
@@ -1738,6 +1739,8 @@ impl RiccatiBackend {
     /// [`OcpQp::nvar`]); see the module docs on what warm start means here. A guess of the
     /// wrong length is ignored at the solve (cold start).
     pub fn set_initial_guess(&mut self, z: &[f64]) {
+        // The guess replaces the warm start a preparation took (nothing to put back).
+        self.prepared = None;
         self.guess.clear();
         self.guess.extend_from_slice(z);
         self.has_guess = true;
@@ -1754,7 +1757,7 @@ impl RiccatiBackend {
         self.undo_preparation();
         ocp.validate()?;
         let start = Instant::now();
-        let cold_failed = self.set_up(ocp);
+        let (cold_failed, _) = self.set_up(ocp);
         let ws = self.ws.as_ref().expect("workspace set up above");
         let (scale_p, scale_d) = ws.scales(ocp, 0);
         self.iterate(ocp, out, start, cold_failed, None, scale_p, scale_d);
@@ -1763,8 +1766,9 @@ impl RiccatiBackend {
 
     /// Everything before the first residuals of a solve: the workspace (rebuilt when the
     /// shape changed), the blocks and bounds loaded, the starting point (warm, guessed or
-    /// cold). Returns whether the cold start failed.
-    fn set_up(&mut self, ocp: &OcpQp) -> bool {
+    /// cold). Returns whether the cold start failed and whether the start took the last
+    /// solve's duals (a warm start into an unchanged workspace).
+    fn set_up(&mut self, ocp: &OcpQp) -> (bool, bool) {
         let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
         if rebuild {
             self.ws = Some(Workspace::new(ocp));
@@ -1787,12 +1791,14 @@ impl RiccatiBackend {
         ws.initialise(ocp, guess, dual_floor);
         let cold_failed = guess.is_none() && ws.cold_start(ocp).is_err();
         self.has_guess = false;
-        cold_failed
+        (cold_failed, dual_floor.is_some())
     }
 
     /// Drops an unused preparation and puts back the warm start it took: the workspace still
     /// holds that start's point and duals (the preparation only floored the duals, which the
-    /// next start repeats), so the next solve starts as it would have without it.
+    /// next start repeats), so the next solve of the prepared shape starts as it would have
+    /// without it. (A preparation of another shape replaced the workspace, as a solve of that
+    /// shape would have: the old shape's duals are gone either way.)
     fn undo_preparation(&mut self) {
         if let Some(prep) = self.prepared.take() {
             self.has_guess = true;
@@ -2033,9 +2039,8 @@ impl QpBackend for RiccatiBackend {
         if !self.starts_from_guess(ocp) {
             return Ok(());
         }
-        let dual_warm = self.dual_warm;
         // With a guess the start cannot fail: only the cold start factorises.
-        let cold_failed = self.set_up(ocp);
+        let (cold_failed, dual_warm) = self.set_up(ocp);
         debug_assert!(!cold_failed);
         let ws = self.ws.as_mut().expect("workspace set up above");
         // A failed factorisation is repeated by the solve (which then reports it as a full

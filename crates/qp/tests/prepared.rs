@@ -275,3 +275,54 @@ fn riccati_solve_ocp_prepared_without_preparation_solves_in_full() {
         "after a full solve",
     );
 }
+
+/// An unused preparation of another shape (same number of variables, one bound fewer) is
+/// undone as a solve of that shape would have started: its fresh duals are not taken for the
+/// last solve's (a review found the undo restoring the "warm duals" flag of before the
+/// preparation, which floored the fresh duals at 1e-6). And a guess set after a preparation
+/// replaces it.
+#[test]
+fn riccati_unused_preparation_of_another_shape_is_undone_as_a_cold_dual_start() {
+    let base = fastslow_qp::synthetic::mpc_like_ocp(10);
+    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
+    let q0 = ocp_at(&base, 0);
+    let mut q1 = ocp_at(&base, 1);
+    let k = (1..q1.len())
+        .find(|&k| q1.stages[k].ubx.iter().any(|v| v.is_finite()))
+        .expect("a finite state bound to drop");
+    let i = q1.stages[k].ubx.iter().position(|v| v.is_finite()).unwrap();
+    q1.stages[k].ubx[i] = f64::INFINITY;
+    assert_eq!(q0.nvar(), q1.nvar());
+    let (mut plain, mut prepped) = (make(), make());
+    plain.solve_ocp(&q0).unwrap();
+    prepped.solve_ocp(&q0).unwrap();
+    let want = plain.solve_ocp(&q1).unwrap();
+    prepped.prepare_ocp(&q1).unwrap();
+    same(
+        &want,
+        &prepped.solve_ocp(&q1).unwrap(),
+        "prepare, then a full solve",
+    );
+    let (mut plain, mut prepped) = (make(), make());
+    plain.solve_ocp(&q0).unwrap();
+    prepped.solve_ocp(&q0).unwrap();
+    prepped.prepare_ocp(&q1).unwrap();
+    prepped.prepare_ocp(&q1).unwrap();
+    same(
+        &plain.solve_ocp(&q1).unwrap(),
+        &prepped.solve_ocp_prepared(&q1).unwrap(),
+        "prepared twice",
+    );
+    let guess = want.x.clone();
+    let (mut plain, mut prepped) = (make(), make());
+    plain.solve_ocp(&q0).unwrap();
+    prepped.solve_ocp(&q0).unwrap();
+    prepped.prepare_ocp(&q0).unwrap();
+    plain.set_initial_guess(&guess);
+    prepped.set_initial_guess(&guess);
+    same(
+        &plain.solve_ocp(&q0).unwrap(),
+        &prepped.solve_ocp(&q0).unwrap(),
+        "a guess after a preparation",
+    );
+}
