@@ -1396,7 +1396,7 @@ impl Workspace {
     /// `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in $[0, 1]$ keeping
     /// $t$ and $\lambda$ non-negative ([`Workspace::max_step`]) and whether it refined.
     fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) -> (f64, bool) {
-        self.direction();
+        let unrefined = self.plain_direction();
         // Far from the solution the barrier weights are moderate and the step's own error is
         // far below the residuals it reduces: refine only once μ is small.
         let mut refined = false;
@@ -1409,12 +1409,8 @@ impl Workspace {
                 refined = true;
             }
         }
-        let a = if refined {
-            self.max_step()
-        } else {
-            // The forward pass bounded the step stage by stage.
-            self.stages.iter().fold(1.0_f64, |a, w| a.min(w.max_step))
-        };
+        // A refined direction is no longer the one the forward pass bounded.
+        let a = if refined { self.max_step() } else { unrefined };
         (a, refined)
     }
 
@@ -2059,8 +2055,8 @@ impl QpBackend for RiccatiBackend {
     }
 
     /// Solves `ocp`, the problem of the last [`QpBackend::prepare_ocp`] with at most stage 0's
-    /// `b_vec` changed, from the prepared set-up: only that `b_vec` is checked (length,
-    /// finite) and read. The result is the full solve's, bit for bit (tested). Without a
+    /// `b_vec` changed, from the prepared set-up: only the shape and that `b_vec` are checked
+    /// (a mis-sized `b_vec` is another shape, solved in full, which refuses it) and read. The result is the full solve's, bit for bit (tested). Without a
     /// preparation (none, a cold start, or since overwritten), or when `ocp`'s shape is not the
     /// prepared one, it is [`QpBackend::solve_ocp`]. A time limit counts from this call.
     fn solve_ocp_prepared(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
@@ -2071,16 +2067,8 @@ impl QpBackend for RiccatiBackend {
             // Not the prepared problem: solved in full (from the warm start put back).
             return self.solve_ocp(ocp);
         }
+        // `fits` compared stage 0's `b_vec` length with the next stage's state too.
         let b0 = &ocp.stages[0].b_vec;
-        let nx1 = ocp.stages.get(1).map_or(0, |s| s.nx);
-        if b0.len() != nx1 {
-            // (`fits` checked this already; kept so that a change there cannot make it a panic.)
-            self.undo_preparation();
-            return Err(QpError::Dimension(format!(
-                "stage 0: b_vec has length {}, expected {nx1} (the prepared problem's)",
-                b0.len()
-            )));
-        }
         if let Some(i) = b0.iter().position(|v| !v.is_finite()) {
             // The warm start stays the next start, as after a full solve's refusal.
             let err = QpError::Data(format!("stage 0: b_vec[{i}] = {} is not finite", b0[i]));

@@ -2,9 +2,9 @@
 //! kernels with run-time dimensions: the same operations in the same order, so every solve
 //! must give the same bits.
 
-use super::RiccatiBackend;
+use super::{RiccatiBackend, unsolved};
 use crate::ocp::{OcpQp, OcpStage};
-use crate::problem::{QpSettings, QpSolution, QpStatus};
+use crate::problem::{QpSettings, QpStatus};
 use crate::synthetic::mpc_like_ocp;
 
 /// A deterministic pseudo-random number in $[-1, 1)$ (a 64-bit LCG).
@@ -79,23 +79,13 @@ fn mpc_shaped(seed: u64, horizon: usize) -> OcpQp {
     OcpQp { stages }
 }
 
-fn empty() -> QpSolution {
-    QpSolution {
-        status: QpStatus::NumericalError,
-        x: Vec::new(),
-        y: Vec::new(),
-        objective: f64::NAN,
-        iterations: 0,
-    }
-}
-
 /// Solves `problems` in turn (warm-started from each other) with the fixed-dimension and
 /// the run-time-dimension kernels, and compares every solution bit for bit.
 fn same_bits(problems: &[OcpQp]) {
     let mut fixed = RiccatiBackend::new(QpSettings::default()).unwrap();
     let mut generic = RiccatiBackend::new(QpSettings::default()).unwrap();
     generic.force_generic_kernels = true;
-    let (mut a, mut b) = (empty(), empty());
+    let (mut a, mut b) = (unsolved(), unsolved());
     for (i, p) in problems.iter().cycle().take(3 * problems.len()).enumerate() {
         fixed.solve_ocp_into(p, &mut a).unwrap();
         generic.solve_ocp_into(p, &mut b).unwrap();
@@ -115,7 +105,7 @@ fn fixed_and_generic_kernels_give_the_same_bits_on_mpc_shaped_problems() {
     // The draws exercise the inequalities: on each, some input bound is active.
     for p in &problems {
         let mut backend = RiccatiBackend::new(QpSettings::default()).unwrap();
-        let mut sol = empty();
+        let mut sol = unsolved();
         backend.solve_ocp_into(p, &mut sol).unwrap();
         let active = (0..p.len()).any(|k| {
             let (st, o) = (&p.stages[k], p.var_offsets(k));

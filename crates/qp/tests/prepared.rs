@@ -185,6 +185,21 @@ fn ocp_at(base: &fastslow_qp::OcpQp, t: usize) -> fastslow_qp::OcpQp {
     ocp
 }
 
+/// A riccati backend with the tests' tight tolerances.
+fn riccati() -> fastslow_qp::RiccatiBackend {
+    fastslow_qp::RiccatiBackend::new(tight()).unwrap()
+}
+
+/// Two riccati backends that have both solved `q0` (so that the next solve is warm).
+fn warm_riccati_pair(
+    q0: &fastslow_qp::OcpQp,
+) -> (fastslow_qp::RiccatiBackend, fastslow_qp::RiccatiBackend) {
+    let (mut a, mut b) = (riccati(), riccati());
+    a.solve_ocp(q0).unwrap();
+    b.solve_ocp(q0).unwrap();
+    (a, b)
+}
+
 /// The stage-wise preparation (`prepare_ocp`, then `solve_ocp_prepared` with only stage 0's
 /// `b_vec` changed) gives the full `solve_ocp` of the same problem, bit for bit, on the
 /// stage-structured backend, over a warm-started sequence whose first solve is cold (nothing
@@ -192,8 +207,7 @@ fn ocp_at(base: &fastslow_qp::OcpQp, t: usize) -> fastslow_qp::OcpQp {
 #[test]
 fn riccati_prepared_ocp_solves_are_full_solves() {
     let base = fastslow_qp::synthetic::mpc_like_ocp(10);
-    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
-    let (mut full, mut split) = (make(), make());
+    let (mut full, mut split) = (riccati(), riccati());
     for t in 0..12 {
         let ocp = ocp_at(&base, t);
         let mut pred = ocp.clone();
@@ -213,11 +227,7 @@ fn riccati_prepared_ocp_solves_are_full_solves() {
 #[test]
 fn riccati_prepared_bad_initial_state_is_an_error() {
     let base = fastslow_qp::synthetic::mpc_like_ocp(10);
-    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
-    let (mut clean, mut hit) = (make(), make());
-    let q0 = ocp_at(&base, 0);
-    clean.solve_ocp(&q0).unwrap();
-    hit.solve_ocp(&q0).unwrap();
+    let (mut clean, mut hit) = warm_riccati_pair(&ocp_at(&base, 0));
     let q1 = ocp_at(&base, 1);
     let mut nan = q1.clone();
     nan.stages[0].b_vec[2] = f64::NAN;
@@ -247,8 +257,7 @@ fn riccati_prepared_bad_initial_state_is_an_error() {
 #[test]
 fn riccati_solve_ocp_prepared_without_preparation_solves_in_full() {
     let base = fastslow_qp::synthetic::mpc_like_ocp(10);
-    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
-    let (mut a, mut b) = (make(), make());
+    let (mut a, mut b) = (riccati(), riccati());
     let (q0, q1) = (ocp_at(&base, 0), ocp_at(&base, 1));
     same(
         &a.solve_ocp(&q0).unwrap(),
@@ -284,7 +293,6 @@ fn riccati_solve_ocp_prepared_without_preparation_solves_in_full() {
 #[test]
 fn riccati_unused_preparation_of_another_shape_is_undone_as_a_cold_dual_start() {
     let base = fastslow_qp::synthetic::mpc_like_ocp(10);
-    let make = || fastslow_qp::RiccatiBackend::new(tight()).unwrap();
     let q0 = ocp_at(&base, 0);
     let mut q1 = ocp_at(&base, 1);
     let k = (1..q1.len())
@@ -293,9 +301,7 @@ fn riccati_unused_preparation_of_another_shape_is_undone_as_a_cold_dual_start() 
     let i = q1.stages[k].ubx.iter().position(|v| v.is_finite()).unwrap();
     q1.stages[k].ubx[i] = f64::INFINITY;
     assert_eq!(q0.nvar(), q1.nvar());
-    let (mut plain, mut prepped) = (make(), make());
-    plain.solve_ocp(&q0).unwrap();
-    prepped.solve_ocp(&q0).unwrap();
+    let (mut plain, mut prepped) = warm_riccati_pair(&q0);
     let want = plain.solve_ocp(&q1).unwrap();
     prepped.prepare_ocp(&q1).unwrap();
     same(
@@ -303,9 +309,7 @@ fn riccati_unused_preparation_of_another_shape_is_undone_as_a_cold_dual_start() 
         &prepped.solve_ocp(&q1).unwrap(),
         "prepare, then a full solve",
     );
-    let (mut plain, mut prepped) = (make(), make());
-    plain.solve_ocp(&q0).unwrap();
-    prepped.solve_ocp(&q0).unwrap();
+    let (mut plain, mut prepped) = warm_riccati_pair(&q0);
     prepped.prepare_ocp(&q1).unwrap();
     prepped.prepare_ocp(&q1).unwrap();
     same(
@@ -314,9 +318,7 @@ fn riccati_unused_preparation_of_another_shape_is_undone_as_a_cold_dual_start() 
         "prepared twice",
     );
     let guess = want.x.clone();
-    let (mut plain, mut prepped) = (make(), make());
-    plain.solve_ocp(&q0).unwrap();
-    prepped.solve_ocp(&q0).unwrap();
+    let (mut plain, mut prepped) = warm_riccati_pair(&q0);
     prepped.prepare_ocp(&q0).unwrap();
     plain.set_initial_guess(&guess);
     prepped.set_initial_guess(&guess);
