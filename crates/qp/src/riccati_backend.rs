@@ -100,14 +100,27 @@
 //! An interior-point method cannot start *on* the previous solution: its active constraints
 //! have $t = 0$, where the barrier is undefined. With [`QpSettings::warm_start`] on, a solve
 //! of the same shape as the last usable one starts from all of that solve's iterate: the
-//! primal point $z$, the costates $\pi$, the multipliers pushed off zero,
-//! $\lambda \leftarrow \max(\lambda, 10^{-6})$, and the slacks of the new problem's rows at
-//! $z$, $t = \max(G z - h, 10^{-6})$. The complementarity then starts near $10^{-6}$
-//! (the default `eps_abs`) instead of 1, and a neighbouring problem (the next SQP iteration,
-//! the next control step) is solved in 2 iterations instead of 8 in the MPC closed loop
-//! (`step_profile riccati x 100`; floors of $10^{-4}$ and $10^{-5}$ took 3, $10^{-7}$ 2 with
-//! more 3-iteration solves: 731 M, 763 M, 620 M instructions against 586 M at $10^{-6}$),
-//! 2 to 3 instead of 14 on `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy, as
+//! primal point $z$, the costates $\pi$, and per row, with $s = G z - h$ the row's value at
+//! $z$ in the new problem and $f = 10^{-7}$,
+//! $$
+//! \lambda \leftarrow \max\big(\lambda, f / \max(s, 1)\big), \qquad
+//! t \leftarrow \max\big(s, f / \max(\lambda, 1)\big),
+//! $$
+//! so no row starts with $t \lambda$ above $f$ unless it ended the last solve there, and none
+//! with a factor below $f / \max(\cdot, 1)$. The floor is on the product where a factor exceeds
+//! 1: flooring each factor at $10^{-6}$ instead (as before 21 December 2026) started the MPC's
+//! exact-penalty slacks ($\sigma = 0$ with the multiplier at the penalty weight $10^4$) at
+//! $t\lambda = 10^{-2}$, and every warm solve then spent 2 iterations (each at most a factor
+//! 200 with the step fraction 0.995) bringing that one product under `eps_abs`. Now a solve
+//! whose start already meets the tolerances (the third SQP iteration, usually) returns it
+//! after 0 iterations, and the MPC closed loop (`step_profile riccati x 100`) runs 2, 1, 0
+//! iterations in its three SQP iterations instead of 2, 2, 2: 305 M instead of 437 M
+//! instructions per 100 steps (floors of $10^{-6}$ to $10^{-8}$ on the product gave the same
+//! iteration counts within 3 %). The warm start's complementarity is also the first iteration's
+//! $\mu$, which is then below the refinement threshold: the corrector's accuracy check runs in
+//! both iterations of the RTI feedback (about 7 % more instructions there).
+//! On `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy a warm solve takes
+//! 2 to 3 iterations (2.45 on average over 20 solves, either floor) instead of 14 cold, as
 //! HPIPM's warm start does. A guess from [`RiccatiBackend::set_initial_guess`] is primal only:
 //! the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
 //! takes its primal point, slacks and multipliers from one Newton solve of
@@ -172,9 +185,9 @@ const REFINE_STEPS: usize = 3;
 const STEP_FRACTION: f64 = 0.995;
 /// Shortest step the backtracking of the centred step goes down to.
 const MIN_STEP: f64 = 1e-8;
-/// A warm start's slacks and multipliers start at least this far from zero (see the module
-/// docs, "Warm start").
-const WARM_FLOOR: f64 = 1e-6;
+/// A warm start's slacks and multipliers start at least this far from zero, and their
+/// product where one of them exceeds 1 (see the module docs, "Warm start").
+const WARM_FLOOR: f64 = 1e-7;
 
 /// What one inequality row constrains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -1167,9 +1180,13 @@ impl Workspace {
             );
             if let Some(floor) = dual_floor {
                 // The last solve's duals (still in the workspace), pushed off the boundary.
+                // The floors are on the product t λ where a factor exceeds 1 (see the module
+                // docs, "Warm start"): a row far from its bound gets λ = floor / t, a row with
+                // a large multiplier t = floor / λ.
                 for ((t, &h), lam) in ws.t.iter_mut().zip(&ws.h).zip(ws.lam.iter_mut()) {
-                    *t = (*t - h).max(floor);
-                    *lam = lam.max(floor);
+                    let s = *t - h;
+                    *lam = lam.max(floor / s.max(1.0));
+                    *t = s.max(floor / lam.max(1.0));
                 }
                 continue;
             }
