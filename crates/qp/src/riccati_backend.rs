@@ -17,7 +17,8 @@
 //! Each iteration (Mehrotra predictor–corrector) linearises them. Eliminating
 //! $\Delta t = G \Delta z + r_g$ and $\Delta\lambda = -T^{-1}(r_c + \Lambda \Delta t)$ (with
 //! $r_c = t \circ \lambda$ for the predictor and
-//! $r_c = t\circ\lambda + \Delta t^{a}\circ\Delta\lambda^{a} - \sigma\mu$ for the corrector) leaves
+//! $r_c = t\circ\lambda + \Delta t^{a}\circ\Delta\lambda^{a} - \tau$ for the corrector, with the
+//! centring target $\tau$ below) leaves
 //! $$
 //! \begin{bmatrix} H + G^T D G & E^T \\\\ E & 0 \end{bmatrix}
 //! \begin{bmatrix} \Delta z \\\\ \Delta\pi \end{bmatrix}
@@ -76,6 +77,28 @@
 //! below). The residuals are always computed exactly, so this only makes each Newton step
 //! slightly inexact, not the answer.
 //!
+//! # Centring target and step
+//! The corrector aims at $t_i\lambda_i = \tau$ with Mehrotra's $\tau = \sigma\mu$,
+//! $\sigma = (\mu^{a}/\mu)^3$, but not below $\mu_{\min} = 10^{-2}\,\varepsilon_{abs}$ while
+//! $\mu > \mu_{\min}$ (`TARGET_FLOOR`; the test for `Solved` needs no smaller products). The step
+//! is $\alpha = \min(1, 0.995\,\alpha_{\max})$ with $\alpha_{\max}$ the largest step keeping
+//! $t, \lambda \ge 0$ (computed up to $1/0.995$, so that $\alpha = 1$ when the boundary is at
+//! least that far). Near the solution $\sigma\mu$ is tiny (below $10^{-15}$ in the MPC's warm
+//! solves): aiming at it puts the Newton point of every inactive row's $\lambda$ and every
+//! active row's $t$ on the boundary, $\alpha_{\max} \approx 1$, and the fraction to the boundary
+//! cuts each step to 0.995, so that an iteration reduces the residuals only 200-fold. The MPC's
+//! first SQP iteration starts at $10^3$ to $10^4$ times the primal tolerance (the new
+//! measurement), and needed 2 iterations for that alone. Aiming at $\mu_{\min}$ instead leaves
+//! the boundary beyond the full step: $\alpha = 1$, the linear residuals fall to rounding
+//! ($10^{-10}$ of the tolerance) and the products to about $\mu_{\min}$. With the warm start
+//! below the MPC's three SQP iterations take 1, 1, 0 interior-point iterations (`step_profile
+//! riccati x 100`: 305 M → 262 M instructions and 361 → 270 interior-point iterations per
+//! 100 steps) and the RTI feedback 1 instead of 2 (`rti_phases riccati 200`,
+//! feedback only: 183 M → 88 M). Floors of $10^{-3}$ and $3 \cdot 10^{-2}$ of `eps_abs` gave
+//! the same 262 M; without the floor, or at $10^{-1}$, 301 M (there the target exceeds the warm
+//! start's $\mu \approx 8 \cdot 10^{-8}$, and the plain centred step, the safeguard in
+//! `iterate` against a rising $\mu$, replaces almost every corrector).
+//!
 //! # Termination and status
 //! - `Solved` when $\|r_e\|\_\infty, \|r_g\|\_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
 //!   \max(\|e\|\_\infty, \|h\|\_\infty, 1)$,
@@ -117,11 +140,12 @@
 //! iterations in its three SQP iterations instead of 2, 2, 2: 305 M instead of 437 M
 //! instructions per 100 steps (floors of $10^{-6}$ to $10^{-8}$ on the product gave the same
 //! iteration counts within 3 %). The warm start's complementarity is also the first iteration's
-//! $\mu$, which is then below the refinement threshold: the corrector's accuracy check runs in
-//! both iterations of the RTI feedback (about 7 % more instructions there).
-//! On `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy a warm solve takes
-//! 2 to 3 iterations (2.45 on average over 20 solves, either floor) instead of 14 cold, as
-//! HPIPM's warm start does. A guess from [`RiccatiBackend::set_initial_guess`] is primal only:
+//! $\mu$, which is then below the refinement threshold: the corrector's accuracy check runs from
+//! the first iteration on (it cost the RTI feedback, then of 2 iterations, 7 % more
+//! instructions). With the centring target above, the iterations are 1, 1, 0.
+//! On `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy a warm solve takes 1
+//! iteration (2 to 3 without the centring target, either floor) instead of 14 cold, and an
+//! unchanged problem 0 (tested: `warm_solves_of_neighbours_take_one_full_step`). A guess from [`RiccatiBackend::set_initial_guess`] is primal only:
 //! the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
 //! takes its primal point, slacks and multipliers from one Newton solve of
 //! $\min \tfrac12 z^T H z + f^T z + \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's
@@ -183,6 +207,12 @@ const REFINE_BELOW_MU: f64 = 1e-4;
 const REFINE_STEPS: usize = 3;
 /// Fraction of the step to the boundary that is taken.
 const STEP_FRACTION: f64 = 0.995;
+/// The corrector's centring target is at least this times `eps_abs` (see the module docs,
+/// "Centring target").
+const TARGET_FLOOR: f64 = 1e-2;
+/// Largest step bound computed: a boundary this far or farther leaves the full step
+/// ($\text{STEP\_FRACTION} \cdot \text{STEP\_BOUND} = 1$).
+const STEP_BOUND: f64 = 1.0 / STEP_FRACTION;
 /// Shortest step the backtracking of the centred step goes down to.
 const MIN_STEP: f64 = 1e-8;
 /// A warm start's slacks and multipliers start at least this far from zero, and their
@@ -273,8 +303,8 @@ struct StageWs {
     /// then the soft rows): the per-row loops run one kind at a time, without a branch on
     /// the kind.
     seg: [usize; 3],
-    /// Largest step in $[0, 1]$ keeping this stage's $t$, $\lambda$ non-negative, for the
-    /// direction of the last forward pass.
+    /// Largest step in $[0, 1 / 0.995]$ (`STEP_BOUND`) keeping this stage's $t$, $\lambda$
+    /// non-negative, for the direction of the last forward pass.
     max_step: f64,
     /// The stage's matrices over their nonzeros.
     blk: Blocks,
@@ -1095,7 +1125,7 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
     let (dt, dlam) = (&mut ws.dt[..nr], &mut ws.dlam[..nr]);
     row_values(&ws.rows, ws.seg, dx, du, &ws.gval, &ws.sval, &ws.dsg, dt);
     // The stage's bound on the step (as `Workspace::max_step`), while the row is at hand.
-    let mut a = 1.0_f64;
+    let mut a = STEP_BOUND;
     for i in 0..nr {
         dt[i] += rg[i];
         dlam[i] = -(rc[i] + lam[i] * dt[i]) * tinv[i];
@@ -1402,16 +1432,18 @@ impl Workspace {
     }
 
     /// The direction for the current `rc`, without refinement; returns the largest step
-    /// in $[0, 1]$ keeping $t$ and $\lambda$ non-negative.
+    /// in $[0, 1 / 0.995]$ keeping $t$ and $\lambda$ non-negative.
     fn plain_direction(&mut self) -> f64 {
         self.direction();
         // The forward pass bounded the step stage by stage.
-        self.stages.iter().fold(1.0_f64, |a, w| a.min(w.max_step))
+        self.stages
+            .iter()
+            .fold(STEP_BOUND, |a, w| a.min(w.max_step))
     }
 
     /// The direction for the current `rc`, refined while its linear residual is above
-    /// `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in $[0, 1]$ keeping
-    /// $t$ and $\lambda$ non-negative ([`Workspace::max_step`]) and whether it refined.
+    /// `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in $[0, 1 / 0.995]$
+    /// keeping $t$ and $\lambda$ non-negative ([`Workspace::max_step`]) and whether it refined.
     fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) -> (f64, bool) {
         let unrefined = self.plain_direction();
         // Far from the solution the barrier weights are moderate and the step's own error is
@@ -1453,9 +1485,9 @@ impl Workspace {
         (scale_p, scale_d)
     }
 
-    /// Largest step in $[0, 1]$ keeping $t$ and $\lambda$ non-negative.
+    /// Largest step in $[0, 1 / 0.995]$ (`STEP_BOUND`) keeping $t$ and $\lambda$ non-negative.
     fn max_step(&self) -> f64 {
-        let mut a = 1.0_f64;
+        let mut a = STEP_BOUND;
         for ws in &self.stages {
             for i in 0..ws.rows.len() {
                 if ws.dt[i] < 0.0 {
@@ -1918,20 +1950,28 @@ impl RiccatiBackend {
             } else {
                 ws.plain_direction()
             };
-            let mu_aff = ws.mu_after(a_aff);
+            let mu_aff = ws.mu_after(a_aff.min(1.0));
             let sigma = if mu > 0.0 {
                 (mu_aff / mu).clamp(0.0, 1.0).powi(3)
             } else {
                 0.0
             };
-            // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − σ μ.
+            // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − τ with the centring target
+            // τ = max(σ μ, μ_min) while μ is above μ_min = TARGET_FLOOR · eps_abs (see the
+            // module docs, "Centring target").
+            let mu_min = TARGET_FLOOR * s.eps_abs;
+            let target = if mu > mu_min {
+                (sigma * mu).max(mu_min)
+            } else {
+                sigma * mu
+            };
             for w in &mut ws.stages {
                 // (Δt, Δλ) still hold the predictor's direction.
                 let aff = w.dt.iter().zip(&w.dlam);
                 for (((rc, &t), &lam), (&dt, &dlam)) in
                     w.rc.iter_mut().zip(&w.t).zip(&w.lam).zip(aff)
                 {
-                    *rc = t * lam + dt * dlam - sigma * mu;
+                    *rc = t * lam + dt * dlam - target;
                 }
             }
             let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu);
@@ -2073,9 +2113,10 @@ impl QpBackend for RiccatiBackend {
 
     /// Solves `ocp`, the problem of the last [`QpBackend::prepare_ocp`] with at most stage 0's
     /// `b_vec` changed, from the prepared set-up: only the shape and that `b_vec` are checked
-    /// (a mis-sized `b_vec` is another shape, solved in full, which refuses it) and read. The result is the full solve's, bit for bit (tested). Without a
-    /// preparation (none, a cold start, or since overwritten), or when `ocp`'s shape is not the
-    /// prepared one, it is [`QpBackend::solve_ocp`]. A time limit counts from this call.
+    /// (a mis-sized `b_vec` is another shape, solved in full, which refuses it) and read. The
+    /// result is the full solve's, bit for bit (tested). Without a preparation (none, a cold
+    /// start, or since overwritten), or when `ocp`'s shape is not the prepared one, it is
+    /// [`QpBackend::solve_ocp`]. A time limit counts from this call.
     fn solve_ocp_prepared(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
         let Some(prep) = self.prepared else {
             return self.solve_ocp(ocp);

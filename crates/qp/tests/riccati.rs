@@ -535,3 +535,57 @@ fn mpc_like_ocp_is_mpc_like_qp() {
         assert!(df < 1e-6 * (1.0 + reference.objective.abs()), "{df:e}");
     }
 }
+
+/// The warm start and the centring target at work (see the backend's module docs, "Warm start"
+/// and "Centring target and step"): solved again, an unchanged problem is returned after 0
+/// iterations (the warm start already meets the tolerances); a neighbour (the linear cost
+/// moved, as between control steps) is solved with one full Newton step. Both answers agree
+/// with a cold solve at `riccati_tight` to 1e-6 relative. (Before the floor on the products
+/// and the target, each of these warm solves took 2 iterations.)
+#[test]
+fn warm_solves_of_neighbours_take_one_full_step() {
+    let a = fastslow_qp::synthetic::mpc_like_ocp(30);
+    let mut b = a.clone();
+    for st in &mut b.stages {
+        for (i, q) in st.q_vec.iter_mut().enumerate() {
+            *q += 0.05 * (0.7 * i as f64).sin();
+        }
+    }
+    let reference = |ocp: &OcpQp| {
+        let r = RiccatiBackend::new(riccati_tight())
+            .unwrap()
+            .solve_ocp(ocp)
+            .unwrap();
+        assert_eq!(r.status, QpStatus::Solved);
+        r
+    };
+    let (ref_a, ref_b) = (reference(&a), reference(&b));
+    let mut backend = RiccatiBackend::new(QpSettings::default()).unwrap();
+    let first = backend.solve_ocp(&a).unwrap();
+    assert_eq!(first.status, QpStatus::Solved);
+    let again = backend.solve_ocp(&a).unwrap();
+    assert_eq!(again.status, QpStatus::Solved);
+    assert_eq!(again.iterations, 0, "an unchanged problem, warm");
+    assert_eq!(again.x, first.x);
+    let mut counts = Vec::new();
+    for k in 0..6 {
+        let (ocp, reference) = if k % 2 == 0 {
+            (&b, &ref_b)
+        } else {
+            (&a, &ref_a)
+        };
+        let sol = backend.solve_ocp(ocp).unwrap();
+        assert_eq!(sol.status, QpStatus::Solved);
+        counts.push(sol.iterations);
+        let scale = 1.0 + reference.x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let dx = max_abs_diff(&sol.x, &reference.x);
+        assert!(dx <= 1e-6 * scale, "solve {k}: max |x - x_ref| = {dx:e}");
+        let df = (sol.objective - reference.objective).abs();
+        assert!(
+            df <= 1e-6 * (1.0 + reference.objective.abs()),
+            "solve {k}: {df:e}"
+        );
+    }
+    eprintln!("warm iterations between the neighbours: {counts:?}");
+    assert!(counts.iter().all(|&c| c == 1), "{counts:?}");
+}
