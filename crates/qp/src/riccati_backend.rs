@@ -99,6 +99,14 @@
 //! start's $\mu \approx 8 \cdot 10^{-8}$, and the plain centred step, the safeguard in
 //! `iterate` against a rising $\mu$, replaces almost every corrector).
 //!
+//! Once $\mu \le \varepsilon_{abs}$ the predictor is skipped: there $\sigma\mu$ is far below
+//! $\mu_{\min}$, so the target is $\mu_{\min}$ whatever the predictor finds, and its
+//! second-order term $\Delta t^a \circ \Delta\lambda^a$ is not worth a second pass over the
+//! stages; the corrector is then a plain Newton step towards the central point at $\mu_{\min}$.
+//! That costs a few more iterations (286 instead of 270 per 100 steps) and saves a direction in
+//! most (87 predictors in the 286): 262 M → 249 M instructions per 100 steps, RTI feedback
+//! 88 M → 74 M.
+//!
 //! # Termination and status
 //! - `Solved` when $\|r_e\|\_\infty, \|r_g\|\_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
 //!   \max(\|e\|\_\infty, \|h\|\_\infty, 1)$,
@@ -1934,44 +1942,57 @@ impl RiccatiBackend {
                 };
                 break;
             }
-            // Predictor: r_c = t ∘ λ.
-            for w in &mut ws.stages {
-                for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
-                    *rc = t * lam;
-                }
-            }
             let tol_lin = 0.1 * tol_p.min(tol_d);
-            // The predictor only sets σ and the corrector's second-order term; its accuracy is
-            // checked (and refined) only once a corrector of this solve needed refinement. On
-            // the MPC's closed loop none ever did, and the check cost 7 % of the step; on
-            // problems solved to 1e-9 the refined predictor saves iterations.
-            let a_aff = if refine_predictor {
-                ws.refined_direction(ocp, tol_lin, mu).0
-            } else {
-                ws.plain_direction()
-            };
-            let mu_aff = ws.mu_after(a_aff.min(1.0));
-            let sigma = if mu > 0.0 {
-                (mu_aff / mu).clamp(0.0, 1.0).powi(3)
-            } else {
-                0.0
-            };
-            // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − τ with the centring target
-            // τ = max(σ μ, μ_min) while μ is above μ_min = TARGET_FLOOR · eps_abs (see the
-            // module docs, "Centring target").
             let mu_min = TARGET_FLOOR * s.eps_abs;
-            let target = if mu > mu_min {
-                (sigma * mu).max(mu_min)
+            let sigma;
+            // Near the solution (μ ≤ eps_abs) the target is μ_min whatever the predictor says
+            // (σ μ is far below it): a plain Newton step towards it, without the predictor's
+            // second-order term (see the module docs, "Centring target and step").
+            if mu <= s.eps_abs && mu > mu_min {
+                sigma = mu_min / mu;
+                for w in &mut ws.stages {
+                    for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
+                        *rc = t * lam - mu_min;
+                    }
+                }
             } else {
-                sigma * mu
-            };
-            for w in &mut ws.stages {
-                // (Δt, Δλ) still hold the predictor's direction.
-                let aff = w.dt.iter().zip(&w.dlam);
-                for (((rc, &t), &lam), (&dt, &dlam)) in
-                    w.rc.iter_mut().zip(&w.t).zip(&w.lam).zip(aff)
-                {
-                    *rc = t * lam + dt * dlam - target;
+                // Predictor: r_c = t ∘ λ.
+                for w in &mut ws.stages {
+                    for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
+                        *rc = t * lam;
+                    }
+                }
+                // The predictor only sets σ and the corrector's second-order term; its accuracy is
+                // checked (and refined) only once a corrector of this solve needed refinement. On
+                // the MPC's closed loop none ever did, and the check cost 7 % of the step; on
+                // problems solved to 1e-9 the refined predictor saves iterations.
+                let a_aff = if refine_predictor {
+                    ws.refined_direction(ocp, tol_lin, mu).0
+                } else {
+                    ws.plain_direction()
+                };
+                let mu_aff = ws.mu_after(a_aff.min(1.0));
+                sigma = if mu > 0.0 {
+                    (mu_aff / mu).clamp(0.0, 1.0).powi(3)
+                } else {
+                    0.0
+                };
+                // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − τ with the centring target
+                // τ = max(σ μ, μ_min) while μ is above μ_min = TARGET_FLOOR · eps_abs (see the
+                // module docs, "Centring target").
+                let target = if mu > mu_min {
+                    (sigma * mu).max(mu_min)
+                } else {
+                    sigma * mu
+                };
+                for w in &mut ws.stages {
+                    // (Δt, Δλ) still hold the predictor's direction.
+                    let aff = w.dt.iter().zip(&w.dlam);
+                    for (((rc, &t), &lam), (&dt, &dlam)) in
+                        w.rc.iter_mut().zip(&w.t).zip(&w.lam).zip(aff)
+                    {
+                        *rc = t * lam + dt * dlam - target;
+                    }
                 }
             }
             let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu);
