@@ -216,7 +216,7 @@ const REFINE_STEPS: usize = 3;
 /// Fraction of the step to the boundary that is taken.
 const STEP_FRACTION: f64 = 0.995;
 /// The corrector's centring target is at least this times `eps_abs` (see the module docs,
-/// "Centring target").
+/// "Centring target and step").
 const TARGET_FLOOR: f64 = 1e-2;
 /// Largest step bound computed: a boundary this far or farther leaves the full step
 /// ($\text{STEP\_FRACTION} \cdot \text{STEP\_BOUND} = 1$).
@@ -1979,7 +1979,7 @@ impl RiccatiBackend {
                 };
                 // Corrector: r_c = t ∘ λ + Δt^a ∘ Δλ^a − τ with the centring target
                 // τ = max(σ μ, μ_min) while μ is above μ_min = TARGET_FLOOR · eps_abs (see the
-                // module docs, "Centring target").
+                // module docs, "Centring target and step").
                 let target = if mu > mu_min {
                     (sigma * mu).max(mu_min)
                 } else {
