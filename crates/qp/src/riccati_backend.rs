@@ -107,6 +107,22 @@
 //! most (87 predictors in the 286): 262 M → 249 M instructions per 100 steps, RTI feedback
 //! 88 M → 74 M.
 //!
+//! # Iterative refinement
+//! Near the solution the barrier weights span many orders of magnitude and the recursion
+//! loses digits to cancellation, so a direction can miss its own linear system. Once
+//! $\mu \le 10^{-4}$ a direction is checked (its residual in the KKT system, against a tenth
+//! of the tolerances) and refined up to 3 times with the same factorisation, but only after a
+//! step of the solve fell short of its Newton prediction: $r_d$ is linear in the step, so a
+//! step of length $\alpha$ leaves at most $(1 - \alpha)\|r_d\|_\infty + \alpha\|e_d\|_\infty$ with
+//! $e_d$ the direction's own dual residual, and more than that with $\|e_d\|$ at the check's
+//! tolerance shows an inaccurate direction. (The primal residuals fall by $1 - \alpha$
+//! whatever the direction's accuracy: the forward pass and $\Delta t$ satisfy the dynamics and
+//! the rows exactly.) Checking every direction cost the MPC 5 % of its step and the RTI
+//! feedback 17 %, and no direction of its closed loop ever needed refining; on the random
+//! problems of the tests, solved to $10^{-10}$, refinement still runs (448 refinement steps
+//! against 862 with every direction checked) and all agree with clarabel. `step_profile
+//! riccati x 100`: 249 M → 237 M instructions, RTI feedback 74 M → 61 M.
+//!
 //! # Termination and status
 //! - `Solved` when $\|r_e\|\_\infty, \|r_g\|\_\infty \le \varepsilon_{abs} + \varepsilon_{rel}
 //!   \max(\|e\|\_\infty, \|h\|\_\infty, 1)$,
@@ -1449,15 +1465,16 @@ impl Workspace {
             .fold(STEP_BOUND, |a, w| a.min(w.max_step))
     }
 
-    /// The direction for the current `rc`, refined while its linear residual is above
-    /// `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in $[0, 1 / 0.995]$
-    /// keeping $t$ and $\lambda$ non-negative ([`Workspace::max_step`]) and whether it refined.
-    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64) -> (f64, bool) {
+    /// The direction for the current `rc`, with `check`, refined while its linear residual is
+    /// above `tol` (at most [`REFINE_STEPS`] times). Returns the largest step in
+    /// $[0, 1 / 0.995]$ keeping $t$ and $\lambda$ non-negative ([`Workspace::max_step`]) and
+    /// whether it refined.
+    fn refined_direction(&mut self, ocp: &OcpQp, tol: f64, mu: f64, check: bool) -> (f64, bool) {
         let unrefined = self.plain_direction();
         // Far from the solution the barrier weights are moderate and the step's own error is
         // far below the residuals it reduces: refine only once μ is small.
         let mut refined = false;
-        if mu <= REFINE_BELOW_MU {
+        if check && mu <= REFINE_BELOW_MU {
             for _ in 0..REFINE_STEPS {
                 if self.linear_residual(ocp) <= tol {
                     break;
@@ -1896,6 +1913,11 @@ impl RiccatiBackend {
         let mut status = QpStatus::MaxIterations;
         let mut iterations = 0;
         let mut refine_predictor = false;
+        let tol_lin = 0.1 * tol_p.min(tol_d);
+        // Directions are checked for accuracy (and refined) only once a step fell short of
+        // its Newton prediction (see the module docs, "Iterative refinement").
+        let mut check_directions = false;
+        let mut last_step: Option<(f64, f64)> = None;
         loop {
             if cold_failed {
                 break;
@@ -1907,6 +1929,12 @@ impl RiccatiBackend {
             if !(rp.is_finite() && rd.is_finite() && mu.is_finite()) {
                 status = QpStatus::NumericalError;
                 break;
+            }
+            if let Some((a, rd_before)) = last_step.take() {
+                // r_d is linear in the step: a step of length a leaves (1 − a) r_d + a e_d,
+                // e_d the direction's own dual residual. More than the bound below means
+                // ‖e_d‖ > tol_lin: an inaccurate direction.
+                check_directions |= rd > (1.0 - a) * rd_before + a * tol_lin;
             }
             // Complementarity in absolute terms: an active row's slack is then at most
             // eps_abs / λ_i, which is what bounds the solution's error. (Relative to the
@@ -1942,7 +1970,6 @@ impl RiccatiBackend {
                 };
                 break;
             }
-            let tol_lin = 0.1 * tol_p.min(tol_d);
             let mu_min = TARGET_FLOOR * s.eps_abs;
             let sigma;
             // Near the solution (μ ≤ eps_abs) the target is μ_min whatever the predictor says
@@ -1967,7 +1994,7 @@ impl RiccatiBackend {
                 // the MPC's closed loop none ever did, and the check cost 7 % of the step; on
                 // problems solved to 1e-9 the refined predictor saves iterations.
                 let a_aff = if refine_predictor {
-                    ws.refined_direction(ocp, tol_lin, mu).0
+                    ws.refined_direction(ocp, tol_lin, mu, check_directions).0
                 } else {
                     ws.plain_direction()
                 };
@@ -1995,7 +2022,7 @@ impl RiccatiBackend {
                     }
                 }
             }
-            let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu);
+            let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu, check_directions);
             refine_predictor |= refined;
             let mut a = (STEP_FRACTION * a_max).min(1.0);
             // Safeguard: Mehrotra's second-order term can point the step where complementarity
@@ -2008,7 +2035,7 @@ impl RiccatiBackend {
                         *rc = t * lam - sigma * mu;
                     }
                 }
-                let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu);
+                let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu, check_directions);
                 refine_predictor |= refined;
                 a = (STEP_FRACTION * a_max).min(1.0);
                 // The centred step still raises μ when its second-order term Δt∘Δλ outweighs
@@ -2036,6 +2063,7 @@ impl RiccatiBackend {
                     break;
                 }
             }
+            last_step = Some((a, rd));
             if !ws.take_step(a) {
                 status = QpStatus::NumericalError;
                 break;
