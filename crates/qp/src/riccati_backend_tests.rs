@@ -150,3 +150,36 @@ fn prepare_ocp_factorises_ahead_only_from_a_warm_start() {
     assert!(b.prepared.is_none(), "the set-up is used up");
     assert!(warm.iterations < cold.iterations);
 }
+
+/// A stage's workspace fits a stage exactly when the dimensions and the pattern of finite
+/// bounds are its own: every pair of the 256 patterns of a stage with one bound pair of each
+/// kind (state, input, general, soft).
+#[test]
+fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
+    let stage = |pattern: u32| {
+        let mut st = OcpStage::new(1, 1, 1, 1, 1);
+        let side = |bit: u32, value: f64| {
+            if pattern & (1 << bit) != 0 {
+                value
+            } else {
+                value * f64::INFINITY
+            }
+        };
+        st.lbx[0] = side(0, -1.0);
+        st.ubx[0] = side(1, 1.0);
+        st.lbu[0] = side(2, -1.0);
+        st.ubu[0] = side(3, 1.0);
+        st.lg[0] = side(4, -1.0);
+        st.ug[0] = side(5, 1.0);
+        st.ls[0] = side(6, -1.0);
+        st.us[0] = side(7, 1.0);
+        st
+    };
+    for a in 0..256 {
+        let ws = super::StageWs::new(&stage(a), 0);
+        for b in 0..256 {
+            assert_eq!(ws.fits(&stage(b)), a == b, "workspace of {a:08b}, stage {b:08b}");
+        }
+        assert!(!ws.fits(&OcpStage::new(1, 2, 1, 1, 1)));
+    }
+}
