@@ -309,6 +309,23 @@ impl OcpQp {
     ///   NaN bound, a lower bound above its upper bound (or at $+\infty$), a negative slack
     ///   penalty.
     pub fn validate(&self) -> Result<(), QpError> {
+        // The usual case, every stage valid, in one branch-light pass; the checks below,
+        // which say what is wrong, run only when it fails (they accept a superset: an
+        // asymmetry within rounding).
+        let last = self.stages.len().wrapping_sub(1);
+        let certainly_valid = !self.stages.is_empty()
+            && self.stages.iter().enumerate().all(|(k, st)| {
+                let nx1 = if k < last { self.stages[k + 1].nx } else { 0 };
+                stage_certainly_valid(st, nx1)
+            });
+        if certainly_valid {
+            return Ok(());
+        }
+        self.validate_in_detail()
+    }
+
+    /// [`OcpQp::validate`]'s checks one by one, with the error of the first that fails.
+    fn validate_in_detail(&self) -> Result<(), QpError> {
         if self.stages.is_empty() {
             return Err(QpError::Dimension(
                 "an OcpQp needs at least one stage".into(),
@@ -550,6 +567,92 @@ impl OcpQp {
     }
 }
 
+/// Whether the `N × N` row-major `m` equals its transpose.
+fn exactly_symmetric<const N: usize>(m: &[f64]) -> bool {
+    let m = &m[..N * N];
+    let mut same = true;
+    for i in 0..N {
+        for j in 0..i {
+            same &= m[i * N + j] == m[j * N + i];
+        }
+    }
+    same
+}
+
+/// [`exactly_symmetric`] for a run-time `n`.
+fn exactly_symmetric_dyn(m: &[f64], n: usize) -> bool {
+    let mut same = true;
+    for i in 0..n {
+        for j in 0..i {
+            same &= m[i * n + j] == m[j * n + i];
+        }
+    }
+    same
+}
+
+/// Whether `st` (whose next stage has `nx1` states) passes every check of
+/// [`OcpQp::validate`] with an exactly symmetric $Q$ and $R$: all in one pass whose checks are
+/// folded into a few flags (no early exit, no error text), so that it vectorises.
+fn stage_certainly_valid(st: &OcpStage, nx1: usize) -> bool {
+    let (nx, nu, ng, ns) = (st.nx, st.nu, st.ng(), st.ns());
+    let dims = (st.q_mat.len() == nx * nx)
+        & (st.s_mat.len() == nu * nx)
+        & (st.r_mat.len() == nu * nu)
+        & (st.q_vec.len() == nx)
+        & (st.r_vec.len() == nu)
+        & (st.a.len() == nx1 * nx)
+        & (st.b.len() == nx1 * nu)
+        & (st.b_vec.len() == nx1)
+        & (st.lbx.len() == nx)
+        & (st.ubx.len() == nx)
+        & (st.lbu.len() == nu)
+        & (st.ubu.len() == nu)
+        & (st.c.len() == ng * nx)
+        & (st.d.len() == ng * nu)
+        & (st.lg.len() == ng)
+        & (st.ug.len() == ng)
+        & (st.cs.len() == ns * nx)
+        & (st.ds.len() == ns * nu)
+        & (st.ls.len() == ns)
+        & (st.us.len() == ns)
+        & (st.z_lin.len() == ns)
+        & (st.z_quad.len() == ns);
+    if !dims {
+        return false;
+    }
+    let finite = [
+        &st.q_mat, &st.s_mat, &st.r_mat, &st.q_vec, &st.r_vec, &st.a, &st.b, &st.b_vec, &st.c,
+        &st.d, &st.cs, &st.ds, &st.z_lin, &st.z_quad,
+    ]
+    .iter()
+    .all(|v| all_finite(v));
+    let symmetric = |m: &[f64], n: usize| match n {
+        // The MPC's sizes with constant dimensions: the loops unroll and the index checks go.
+        3 => exactly_symmetric::<3>(m),
+        9 => exactly_symmetric::<9>(m),
+        _ => exactly_symmetric_dyn(m, n),
+    };
+    let bounds = |lo: &[f64], hi: &[f64]| {
+        lo.iter().zip(hi).fold(true, |ok, (&l, &u)| {
+            // `l <= u` is false for a NaN on either side.
+            ok & (l <= u) & (l < INFINITE_BOUND) & (u > -INFINITE_BOUND)
+        })
+    };
+    let penalties = st
+        .z_lin
+        .iter()
+        .zip(&st.z_quad)
+        .fold(true, |ok, (&l, &q)| ok & (l >= 0.0) & (q >= 0.0));
+    finite
+        && symmetric(&st.q_mat, nx)
+        && symmetric(&st.r_mat, nu)
+        && bounds(&st.lbx, &st.ubx)
+        && bounds(&st.lbu, &st.ubu)
+        && bounds(&st.lg, &st.ug)
+        && bounds(&st.ls, &st.us)
+        && penalties
+}
+
 /// Are all entries finite? $0 \cdot x$ is $\pm 0$ for a finite $x$ and NaN otherwise, and a NaN
 /// survives the sums: one branch-free pass over four independent sums, which the compiler
 /// vectorises (`validate` runs at every solve, and this is most of its work).
@@ -567,7 +670,59 @@ fn all_finite(v: &[f64]) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::all_finite;
+    use super::{OcpQp, all_finite};
+
+    /// `validate`'s one-pass check and its detailed checks give the same answer (and the same
+    /// error) on valid problems and on each kind of defect, including an asymmetry within
+    /// rounding, which only the detailed checks accept.
+    #[test]
+    fn validate_agrees_with_its_detailed_checks() {
+        let base = crate::synthetic::mpc_like_ocp(4);
+        type Defect = fn(&mut OcpQp);
+        let defects: [(&str, Defect); 14] = [
+            ("none", |_| {}),
+            ("nan in q_mat", |o| o.stages[2].q_mat[3] = f64::NAN),
+            ("inf in a", |o| o.stages[1].a[0] = f64::INFINITY),
+            ("nan in b_vec", |o| o.stages[0].b_vec[1] = f64::NAN),
+            ("nan in z_lin", |o| o.stages[3].z_lin[0] = f64::NAN),
+            ("asymmetric q", |o| {
+                let n = o.stages[2].nx;
+                o.stages[2].q_mat[n] += 0.1;
+            }),
+            ("asymmetric within rounding", |o| {
+                let n = o.stages[2].nx;
+                o.stages[2].q_mat[n] += 1e-15;
+            }),
+            ("crossed bounds", |o| {
+                o.stages[1].lbu[0] = 2.0;
+                o.stages[1].ubu[0] = 1.0;
+            }),
+            ("nan bound", |o| o.stages[1].ubx[0] = f64::NAN),
+            ("lower bound at +inf", |o| {
+                o.stages[1].lbx[0] = f64::INFINITY
+            }),
+            ("upper bound at -inf", |o| {
+                o.stages[1].ubx[0] = f64::NEG_INFINITY
+            }),
+            ("negative penalty", |o| o.stages[2].z_quad[0] = -1.0),
+            ("short r_vec", |o| {
+                o.stages[1].r_vec.pop();
+            }),
+            ("no stages", |o| o.stages.clear()),
+        ];
+        for (what, defect) in defects {
+            let mut ocp = base.clone();
+            defect(&mut ocp);
+            let (fast, detailed) = (ocp.validate(), ocp.validate_in_detail());
+            assert_eq!(
+                format!("{fast:?}"),
+                format!("{detailed:?}"),
+                "{what}: validate and its detailed checks differ"
+            );
+            let expect_ok = matches!(what, "none" | "asymmetric within rounding");
+            assert_eq!(fast.is_ok(), expect_ok, "{what}: {fast:?}");
+        }
+    }
 
     #[test]
     fn all_finite_finds_any_nan_or_infinity() {

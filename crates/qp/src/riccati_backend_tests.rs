@@ -178,7 +178,11 @@ fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
     for a in 0..256 {
         let ws = super::StageWs::new(&stage(a), 0);
         for b in 0..256 {
-            assert_eq!(ws.fits(&stage(b)), a == b, "workspace of {a:08b}, stage {b:08b}");
+            assert_eq!(
+                ws.fits(&stage(b)),
+                a == b,
+                "workspace of {a:08b}, stage {b:08b}"
+            );
         }
         assert!(!ws.fits(&OcpStage::new(1, 2, 1, 1, 1)));
     }
