@@ -242,7 +242,7 @@ pub const MAX_SQP_ITERATIONS: usize = 1_000;
 /// | `propagator` | `"ekf"` | propagator name (`fastslow_propagate::propagator_by_name`) |
 /// | `propagator_seed` | 0 | seed of the Monte Carlo propagator |
 /// | `qp` | [`QpSettings::default`] | backend settings: tolerances $10^{-6}$, 4000 iterations, no time limit, warm start on |
-/// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP only) |
+/// | `warm_start_shift` | true | solve the QP in variables translated so that the backend's warm start (its last solution) stands for the shifted previous plan (OSQP); with a backend that shifts its own warm start in time ([`fastslow_qp::QpCapabilities::time_shift`], riccati), have it shift when the plan does |
 /// | `initial_cov_diag` | zeros | covariance $\Sigma_0$ of the measured state $[x, y, \theta, v, \omega]$ (localisation); zeros reproduce the paper's set-up, in which the first stage is never tightened although the simulated localisation is noisy (issue #10): a non-zero value tightens the first stage's input bounds (26) and, propagated, every contouring bound (24) |
 /// | `input_faults` | `"error"` | what a non-finite measurement or an invalid model does ([`InputFaultPolicy`]) |
 /// | `max_predicted_steps` | 5 | with `input_faults = "fallback"`: consecutive bad measurements bridged by the plan's prediction before a stop (then at most `horizon`; unused and unchecked with `"error"`) |
@@ -291,8 +291,9 @@ pub struct MpcConfig {
     /// QP backend settings (tolerances, iteration and time limits, warm start).
     pub qp: QpSettings,
     /// Translate the QP variables each step so that a warm-started backend (OSQP) starts from
-    /// the shifted previous plan rather than from its unshifted last solution. Ignored by
-    /// backends without warm start.
+    /// the shifted previous plan rather than from its unshifted last solution; a backend that
+    /// shifts its own warm start in time (riccati, `QpCapabilities::time_shift`) is told to when
+    /// the plan is shifted. Ignored by backends without warm start.
     pub warm_start_shift: bool,
     /// Diagonal of the measured state's covariance $[x, y, \theta, v, \omega]$ (default zeros, the
     /// paper's set-up: see the table above).

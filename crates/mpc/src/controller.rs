@@ -399,6 +399,11 @@ pub struct MpcController<P: PathGeometry = Path> {
     cov0: Matrix5,
     ws: Workspace,
     shift: bool,
+    /// The backend moves its own warm start one stage earlier when the plan is shifted
+    /// (`warm_start_shift` with a backend that has [`QpCapabilities::time_shift`]).
+    ///
+    /// [`QpCapabilities::time_shift`]: fastslow_qp::QpCapabilities::time_shift
+    time_shift: bool,
     /// True when the backend was made from `config.backend` (so `reset` can make a fresh one).
     backend_by_name: bool,
     has_plan: bool,
@@ -475,6 +480,7 @@ impl<P: PathGeometry> MpcController<P> {
         let caps = backend.capabilities();
         qp.set_stagewise(caps.stage_structured);
         let shift = config.warm_start_shift && config.qp.warm_start && caps.warm_start;
+        let time_shift = config.warm_start_shift && config.qp.warm_start && caps.time_shift;
         let cov0 = Matrix5::from_diagonal(&nalgebra::Vector5::from_column_slice(
             &config.initial_cov_diag,
         ));
@@ -487,6 +493,7 @@ impl<P: PathGeometry> MpcController<P> {
             cov0,
             ws: Workspace::new(n, qp_n, qp_m, config.sqp_iterations),
             shift,
+            time_shift,
             backend_by_name: false,
             has_plan: false,
             plan_is_current: false,
@@ -697,6 +704,9 @@ impl<P: PathGeometry> MpcController<P> {
             let lin = &mut self.ws.lin;
             lin.z_input.rotate_left(1);
             lin.z_input[n - 1] = lin.z_input[n.saturating_sub(2)];
+            if self.time_shift {
+                self.backend.shift_warm_start();
+            }
             if self.config.rti && predicted.iter().all(|v| v.is_finite()) {
                 lin.s0 = State::new(
                     predicted[0],

@@ -100,6 +100,9 @@ impl QpBackend for Checked {
     fn capabilities(&self) -> QpCapabilities {
         self.riccati.capabilities()
     }
+    fn shift_warm_start(&mut self) {
+        self.riccati.shift_warm_start();
+    }
     fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
         let r = self.riccati.solve_ocp(ocp)?;
         let c = self.clarabel.solve(&ocp.to_qp_problem()?)?;

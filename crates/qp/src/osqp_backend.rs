@@ -302,6 +302,7 @@ impl QpBackend for OsqpBackend {
             reset_warm_start: true,
             stage_structured: false,
             sparse: true,
+            time_shift: false,
         }
     }
 

@@ -282,6 +282,12 @@ pub trait QpBackend: Send {
     /// does nothing, which is right for a backend without warm start.
     fn reset_warm_start(&mut self) {}
 
+    /// The next solve is of the next control step's problem, one stage later in time: a
+    /// backend that warm-starts a stage-structured problem moves its warm start one stage
+    /// earlier (stage $k$ starts from the last solution's stage $k + 1$), as acados shifts its
+    /// initialisation ([`QpCapabilities::time_shift`]). The default does nothing.
+    fn shift_warm_start(&mut self) {}
+
     /// Sets the backend up for `problem` ahead of its solve, when everything but the bounds of
     /// a few rows is known before they are (the preparation phase of a real-time iteration):
     /// a backend may validate the problem, load its matrices and vectors, factorise and
@@ -366,6 +372,9 @@ pub struct QpCapabilities {
     pub stage_structured: bool,
     /// [`QpBackend::solve`] accepts any valid sparse [`QpProblem`].
     pub sparse: bool,
+    /// [`QpBackend::shift_warm_start`] moves the warm start of a stage-structured problem one
+    /// stage earlier.
+    pub time_shift: bool,
 }
 
 /// Counters of a backend's set-up work: evidence for the controller's "allocate once" claim.

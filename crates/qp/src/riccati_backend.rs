@@ -174,9 +174,26 @@
 //! takes its primal point, slacks and multipliers from one Newton solve of
 //! $\min \tfrac12 z^T H z + f^T z + \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's
 //! `coneqp` does. None of this changes the answer (within the tolerances).
-//! [`QpCapabilities::warm_start`] is reported `false`: the MPC's warm-start *shift* (which
-//! moves the problem so that the previous solution stands for the new guess) is for ADMM,
-//! where the iterate is the state of the method; this backend warm-starts itself.
+//! [`QpCapabilities::warm_start`] is reported `false`: the MPC's warm-start *translation*
+//! (which moves the problem so that the previous solution stands for the new guess) is for
+//! ADMM, where the iterate is the state of the method; this backend warm-starts itself, and
+//! shifts its warm start in time itself (below).
+//!
+//! # Shifted warm start
+//! Between control steps the MPC's problem moves one stage along the horizon. After
+//! [`QpBackend::shift_warm_start`] ([`QpCapabilities::time_shift`]), which the controller calls
+//! when it shifts its plan, the next solve starts stage $k$ from the last solution's stage
+//! $k + 1$: state, input, slack and costate where the two stages have them alike, and the
+//! multiplier of every row the two stages share (matched by what it bounds). The last stage
+//! keeps its own values, except its state, which that solve's set-up rolls out through the new
+//! problem's last dynamics, $x_N = A_{N-1} x_{N-1} + B_{N-1} u_{N-1} + b_{N-1}$, so that the
+//! start's dynamics residual is the new measurement's alone (stage 0) and the linearisation
+//! error. (It reads stage $N - 1$'s `b_vec`; with two stages that is stage 0's, which a
+//! prepared solve may still change, so there the last state keeps its old value.) In the MPC
+//! closed loop the unshifted start began the first SQP iteration at about $10^4$ times the
+//! primal tolerance; shifted, `step_profile riccati x 100` takes 227 M → 208 M instructions and
+//! the RTI feedback 61 M → 57 M (the answer is the solver's either way: tested against
+//! clarabel on every SQP iteration of a closed loop, `crates/mpc/tests/riccati.rs`).
 //!
 //! # Real-time iteration
 //! In the MPC's stage-wise form the measured initial state enters only stage 0's `b_vec`
@@ -1163,6 +1180,31 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
     ws.max_step = a;
 }
 
+/// The last stage's state in `guess` (sparse-form layout) from the one before it through
+/// `ocp`'s last dynamics, $x_N = A_{N-1} x_{N-1} + B_{N-1} u_{N-1} + b_{N-1}$ (after a time
+/// shift the state before it is the old last one). Does nothing for fewer than 3 stages: with
+/// two, those dynamics are stage 0's, whose `b_vec` a prepared solve may still change (see the
+/// module docs, "Real-time iteration"), and the last state keeps its old value.
+fn roll_out_last_state(guess: &mut [f64], ocp: &OcpQp) {
+    let len = ocp.stages.len();
+    if len < 3 {
+        return;
+    }
+    let (prev, last) = (&ocp.stages[len - 2], &ocp.stages[len - 1]);
+    let at_last: usize = ocp.stages[..len - 1]
+        .iter()
+        .map(|st| st.nx + st.nu + st.ns())
+        .sum();
+    let at_prev = at_last - (prev.nx + prev.nu + prev.ns());
+    let (head, tail) = guess.split_at_mut(at_last);
+    let x = &head[at_prev..at_prev + prev.nx];
+    let u = &head[at_prev + prev.nx..at_prev + prev.nx + prev.nu];
+    let next = &mut tail[..last.nx];
+    next.copy_from_slice(&prev.b_vec);
+    gemv_add(&prev.a, last.nx, prev.nx, x, next);
+    gemv_add(&prev.b, last.nx, prev.nu, u, next);
+}
+
 /// Why the Riccati factorisation failed.
 #[derive(Debug, Clone, Copy)]
 struct FactorFailed;
@@ -1775,6 +1817,9 @@ pub struct RiccatiBackend {
     has_guess: bool,
     /// The workspace holds the duals of the solve `guess` came from.
     dual_warm: bool,
+    /// [`QpBackend::shift_warm_start`] moved the warm start: the last stage's state is still
+    /// to be rolled out through the next problem's dynamics (in its set-up).
+    roll_out_last: bool,
     /// What [`QpBackend::prepare_ocp`] left for the next [`QpBackend::solve_ocp_prepared`]
     /// (`None` when nothing was prepared, or since overwritten).
     prepared: Option<Prepared>,
@@ -1799,6 +1844,7 @@ impl RiccatiBackend {
             guess: Vec::new(),
             has_guess: false,
             dual_warm: false,
+            roll_out_last: false,
             prepared: None,
             #[cfg(test)]
             force_generic_kernels: false,
@@ -1855,6 +1901,9 @@ impl RiccatiBackend {
         }
         let n = ocp.nvar();
         let ws = self.ws.as_mut().expect("workspace set up above");
+        if std::mem::take(&mut self.roll_out_last) && self.has_guess && self.guess.len() == n {
+            roll_out_last_state(&mut self.guess, ocp);
+        }
         let guess = (self.has_guess && self.guess.len() == n).then_some(&self.guess[..]);
         let dual_floor = (guess.is_some() && self.dual_warm && !rebuild).then_some(WARM_FLOOR);
         self.dual_warm = false;
@@ -2127,6 +2176,7 @@ impl QpBackend for RiccatiBackend {
             reset_warm_start: true,
             stage_structured: true,
             sparse: false,
+            time_shift: true,
         }
     }
 
@@ -2196,6 +2246,55 @@ impl QpBackend for RiccatiBackend {
             prep.scale_d,
         );
         Ok(out)
+    }
+
+    /// Moves the warm start one stage earlier (see the module docs, "Shifted warm start"):
+    /// stage $k$'s state, input, slack, costate and row multipliers from stage $k + 1$ where
+    /// the two stages have them alike; the last stage keeps its own, and its state is rolled
+    /// out through the next problem's last dynamics when that problem is set up. Drops a
+    /// preparation (which started from the unshifted point).
+    fn shift_warm_start(&mut self) {
+        // An unused preparation started from the unshifted point: put that start back first.
+        self.undo_preparation();
+        let Some(ws) = self.ws.as_mut() else {
+            return;
+        };
+        let n: usize = ws.stages.iter().map(|w| w.nx + w.nu + w.ns).sum();
+        if !self.has_guess || self.guess.len() != n {
+            return;
+        }
+        let mut at = 0;
+        for k in 0..ws.stages.len().saturating_sub(1) {
+            let (head, tail) = ws.stages.split_at_mut(k + 1);
+            let (cur, next) = (&mut head[k], &tail[0]);
+            let next_at = at + cur.nx + cur.nu + cur.ns;
+            let g = &mut self.guess;
+            if cur.nx == next.nx {
+                g.copy_within(next_at..next_at + next.nx, at);
+                cur.pi.copy_from_slice(&next.pi);
+            }
+            if cur.nu == next.nu {
+                let from = next_at + next.nx;
+                g.copy_within(from..from + next.nu, at + cur.nx);
+            }
+            if cur.ns == next.ns {
+                let from = next_at + next.nx + next.nu;
+                g.copy_within(from..from + next.ns, at + cur.nx + cur.nu);
+            }
+            // Rows are matched by what they bound (kind, index, side): stage 0 has no state
+            // rows, the last stage no input rows.
+            for (i, r) in cur.rows.iter().enumerate() {
+                if let Some(j) = next
+                    .rows
+                    .iter()
+                    .position(|q| q.kind == r.kind && q.idx == r.idx && q.sign == r.sign)
+                {
+                    cur.lam[i] = next.lam[j];
+                }
+            }
+            at = next_at;
+        }
+        self.roll_out_last = true;
     }
 
     fn reset_warm_start(&mut self) {

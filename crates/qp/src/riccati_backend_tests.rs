@@ -187,3 +187,100 @@ fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
         assert!(!ws.fits(&OcpStage::new(1, 2, 1, 1, 1)));
     }
 }
+
+/// `shift_warm_start` moves the warm start one stage earlier (primal point, costates and the
+/// multipliers of the rows two stages share), rolls the last state out through the next
+/// problem's last dynamics, and does not change the answer of the next solve; it undoes an
+/// unused preparation first, and does nothing without a warm start.
+#[test]
+fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
+    use crate::problem::QpBackend;
+    let horizon = 8;
+    let ocp = mpc_shaped(5, horizon);
+    // Tight, so that the answers of two starts agree to far below the test's 1e-6.
+    let tight = QpSettings {
+        eps_abs: 1e-10,
+        eps_rel: 1e-10,
+        ..QpSettings::default()
+    };
+    let mut b = RiccatiBackend::new(tight).unwrap();
+    b.shift_warm_start(); // nothing to shift yet
+    assert!(!b.has_guess && !b.roll_out_last);
+    let sol = b.solve_ocp(&ocp).unwrap();
+    assert_eq!(sol.status, QpStatus::Solved);
+    // A preparation left unused is put back before the shift (its start only floored the
+    // multipliers, which the next start repeats: those are the ones shifted).
+    b.prepare_ocp(&ocp).unwrap();
+    let old_ws = b.ws.clone().unwrap();
+    b.shift_warm_start();
+    assert!(b.prepared.is_none() && b.has_guess && b.dual_warm && b.roll_out_last);
+    let offsets: Vec<usize> = ocp
+        .stages
+        .iter()
+        .scan(0, |at, st| {
+            let o = *at;
+            *at += st.nx + st.nu + st.ns();
+            Some(o)
+        })
+        .collect();
+    let ws = b.ws.as_ref().unwrap();
+    for k in 0..horizon {
+        let (cur, next) = (&ocp.stages[k], &ocp.stages[k + 1]);
+        let (at, from) = (offsets[k], offsets[k + 1]);
+        if cur.nx == next.nx {
+            assert_eq!(
+                b.guess[at..at + cur.nx],
+                sol.x[from..from + next.nx],
+                "x of {k}"
+            );
+            assert_eq!(ws.stages[k].pi, old_ws.stages[k + 1].pi, "pi of {k}");
+        }
+        if cur.nu == next.nu {
+            let (a, f) = (at + cur.nx, from + next.nx);
+            assert_eq!(b.guess[a..a + cur.nu], sol.x[f..f + next.nu], "u of {k}");
+        }
+        for (i, r) in ws.stages[k].rows.iter().enumerate() {
+            let shared = old_ws.stages[k + 1]
+                .rows
+                .iter()
+                .position(|q| (q.kind, q.idx, q.sign) == (r.kind, r.idx, r.sign));
+            let want = match shared {
+                Some(j) => old_ws.stages[k + 1].lam[j],
+                None => old_ws.stages[k].lam[i],
+            };
+            assert_eq!(ws.stages[k].lam[i], want, "lambda {i} of {k}");
+        }
+    }
+    // The set-up of the next solve rolls the last state out of the (shifted) one before it.
+    let mut rolled = RiccatiBackend::new(tight).unwrap();
+    rolled.solve_ocp(&ocp).unwrap();
+    rolled.shift_warm_start();
+    assert_eq!(rolled.guess, b.guess);
+    rolled.set_up(&ocp);
+    let (prev, last) = (&ocp.stages[horizon - 1], &ocp.stages[horizon]);
+    let (xp, xl) = (offsets[horizon - 1], offsets[horizon]);
+    for i in 0..last.nx {
+        let mut want = prev.b_vec[i];
+        for j in 0..prev.nx {
+            want += prev.a[i * prev.nx + j] * b.guess[xp + j];
+        }
+        for j in 0..prev.nu {
+            want += prev.b[i * prev.nu + j] * b.guess[xp + prev.nx + j];
+        }
+        let got = rolled.guess[xl + i];
+        assert!(
+            (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+            "x_N[{i}]: {got} vs {want}"
+        );
+    }
+    // The shifted start does not change the answer.
+    let again = b.solve_ocp(&ocp).unwrap();
+    assert_eq!(again.status, QpStatus::Solved);
+    let cold = RiccatiBackend::new(tight).unwrap().solve_ocp(&ocp).unwrap();
+    let dx = again
+        .x
+        .iter()
+        .zip(&cold.x)
+        .fold(0.0f64, |m, (a, c)| m.max((a - c).abs()));
+    assert!(dx < 1e-6, "max |x_shifted - x_cold| = {dx:e}");
+}
