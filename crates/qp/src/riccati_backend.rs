@@ -355,6 +355,10 @@ struct StageWs {
     /// $1 / t$ per row (refreshed at every factorisation).
     tinv: Vec<f64>,
     lam: Vec<f64>,
+    /// The last usable solve's multipliers, which a warm start floors into `lam` against its
+    /// own problem's rows (kept apart, so that an undone preparation or a shift leaves them
+    /// as the solve ended).
+    lam_warm: Vec<f64>,
     dt: Vec<f64>,
     dlam: Vec<f64>,
     rg: Vec<f64>,
@@ -496,6 +500,7 @@ impl StageWs {
             t: z(nr),
             tinv: z(nr),
             lam: z(nr),
+            lam_warm: z(nr),
             dt: z(nr),
             dlam: z(nr),
             rg: z(nr),
@@ -1279,9 +1284,10 @@ impl Workspace {
                 // The floors are on the product t λ where a factor exceeds 1 (see the module
                 // docs, "Warm start"): a row far from its bound gets λ = floor / t, a row with
                 // a large multiplier t = floor / λ.
-                for ((t, &h), lam) in ws.t.iter_mut().zip(&ws.h).zip(ws.lam.iter_mut()) {
+                let rows = ws.t.iter_mut().zip(&ws.h).zip(&ws.lam_warm);
+                for (((t, &h), &warm), lam) in rows.zip(ws.lam.iter_mut()) {
                     let s = *t - h;
-                    *lam = lam.max(floor / s.max(1.0));
+                    *lam = warm.max(floor / s.max(1.0));
                     *t = s.max(floor / lam.max(1.0));
                 }
                 continue;
@@ -1803,6 +1809,10 @@ struct Prepared {
     /// unused preparation) puts the warm start back as it was used, so that the next solve
     /// starts as it would have.
     dual_warm: bool,
+    /// The preparation's set-up rolled out the last state of a shifted warm start (see
+    /// [`QpBackend::shift_warm_start`]): undoing it asks for that again, through the dynamics
+    /// of whichever problem is solved next.
+    rolled_out: bool,
 }
 
 /// The Riccati interior-point backend. See the [module docs](self).
@@ -1855,8 +1865,10 @@ impl RiccatiBackend {
     /// [`OcpQp::nvar`]); see the module docs on what warm start means here. A guess of the
     /// wrong length is ignored at the solve (cold start).
     pub fn set_initial_guess(&mut self, z: &[f64]) {
-        // The guess replaces the warm start a preparation took (nothing to put back).
+        // The guess replaces the warm start a preparation took (nothing to put back), and a
+        // shifted one (nothing to roll out).
         self.prepared = None;
+        self.roll_out_last = false;
         self.guess.clear();
         self.guess.extend_from_slice(z);
         self.has_guess = true;
@@ -1914,14 +1926,16 @@ impl RiccatiBackend {
     }
 
     /// Drops an unused preparation and puts back the warm start it took: the workspace still
-    /// holds that start's point and duals (the preparation only floored the duals, which the
-    /// next start repeats), so the next solve of the prepared shape starts as it would have
-    /// without it. (A preparation of another shape replaced the workspace, as a solve of that
+    /// holds that start's point and the last solve's multipliers (`lam_warm`, which the
+    /// preparation floored into `lam` against its own rows; the next start floors them against
+    /// its own), and a roll-out of the last state the preparation did is asked for again, so
+    /// that the next solve of the prepared shape starts as it would have without it. (A preparation of another shape replaced the workspace, as a solve of that
     /// shape would have: the old shape's duals are gone either way.)
     fn undo_preparation(&mut self) {
         if let Some(prep) = self.prepared.take() {
             self.has_guess = true;
             self.dual_warm = prep.dual_warm;
+            self.roll_out_last |= prep.rolled_out;
         }
     }
 
@@ -2143,6 +2157,9 @@ impl RiccatiBackend {
             self.guess.extend_from_slice(&out.x);
             self.has_guess = true;
             self.dual_warm = true;
+            for w in &mut ws.stages {
+                w.lam_warm.copy_from_slice(&w.lam);
+            }
         }
     }
 }
@@ -2192,6 +2209,7 @@ impl QpBackend for RiccatiBackend {
             return Ok(());
         }
         // With a guess the start cannot fail: only the cold start factorises.
+        let rolled_out = self.roll_out_last;
         let (cold_failed, dual_warm) = self.set_up(ocp);
         debug_assert!(!cold_failed);
         let ws = self.ws.as_mut().expect("workspace set up above");
@@ -2206,6 +2224,7 @@ impl QpBackend for RiccatiBackend {
             scale_p,
             scale_d,
             dual_warm,
+            rolled_out,
         });
         Ok(())
     }
@@ -2289,7 +2308,7 @@ impl QpBackend for RiccatiBackend {
                     .iter()
                     .position(|q| q.kind == r.kind && q.idx == r.idx && q.sign == r.sign)
                 {
-                    cur.lam[i] = next.lam[j];
+                    cur.lam_warm[i] = next.lam_warm[j];
                 }
             }
             at = next_at;
@@ -2299,6 +2318,7 @@ impl QpBackend for RiccatiBackend {
 
     fn reset_warm_start(&mut self) {
         self.prepared = None;
+        self.roll_out_last = false;
         self.has_guess = false;
         self.dual_warm = false;
         self.guess.clear();

@@ -208,10 +208,9 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
     assert!(!b.has_guess && !b.roll_out_last);
     let sol = b.solve_ocp(&ocp).unwrap();
     assert_eq!(sol.status, QpStatus::Solved);
-    // A preparation left unused is put back before the shift (its start only floored the
-    // multipliers, which the next start repeats: those are the ones shifted).
-    b.prepare_ocp(&ocp).unwrap();
+    // A preparation left unused is put back before the shift.
     let old_ws = b.ws.clone().unwrap();
+    b.prepare_ocp(&ocp).unwrap();
     b.shift_warm_start();
     assert!(b.prepared.is_none() && b.has_guess && b.dual_warm && b.roll_out_last);
     let offsets: Vec<usize> = ocp
@@ -245,10 +244,10 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
                 .iter()
                 .position(|q| (q.kind, q.idx, q.sign) == (r.kind, r.idx, r.sign));
             let want = match shared {
-                Some(j) => old_ws.stages[k + 1].lam[j],
-                None => old_ws.stages[k].lam[i],
+                Some(j) => old_ws.stages[k + 1].lam_warm[j],
+                None => old_ws.stages[k].lam_warm[i],
             };
-            assert_eq!(ws.stages[k].lam[i], want, "lambda {i} of {k}");
+            assert_eq!(ws.stages[k].lam_warm[i], want, "lambda {i} of {k}");
         }
     }
     // The set-up of the next solve rolls the last state out of the (shifted) one before it.
@@ -283,4 +282,71 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
         .zip(&cold.x)
         .fold(0.0f64, |m, (a, c)| m.max((a - c).abs()));
     assert!(dx < 1e-6, "max |x_shifted - x_cold| = {dx:e}");
+}
+
+/// A guess set after a shift (or a reset of the warm start after it) is not rolled out: the
+/// caller's point is the start. (Found in review.)
+#[test]
+fn a_guess_after_a_shift_is_the_start_as_given() {
+    use crate::problem::QpBackend;
+    let ocp = mpc_shaped(5, 8);
+    let z: Vec<f64> = (0..ocp.nvar()).map(|i| 0.001 * i as f64).collect();
+    for reset in [false, true] {
+        let mut b = RiccatiBackend::new(QpSettings::default()).unwrap();
+        b.solve_ocp(&ocp).unwrap();
+        b.shift_warm_start();
+        if reset {
+            b.reset_warm_start();
+        }
+        b.set_initial_guess(&z);
+        b.set_up(&ocp);
+        assert_eq!(b.guess, z, "reset {reset}");
+    }
+}
+
+/// An unused preparation, undone, leaves the next start as it would have been without it,
+/// also when the next problem's rows differ from the prepared one's (the warm start floors the
+/// multipliers against the rows of the problem it starts), and after a shift the roll-out of
+/// the last state goes through the dynamics of the problem actually solved. (Found in review:
+/// the preparation's floors and roll-out were kept.)
+#[test]
+fn an_undone_preparation_leaves_the_next_start_as_without_it() {
+    use crate::problem::QpBackend;
+    let q0 = mpc_shaped(5, 8);
+    let mut q1 = q0.clone();
+    for st in &mut q1.stages {
+        st.q_vec.iter_mut().for_each(|v| *v += 0.01);
+        st.b_vec.iter_mut().for_each(|v| *v += 0.02);
+    }
+    let mut q2 = q1.clone();
+    for st in &mut q2.stages {
+        st.lbu.iter_mut().for_each(|v| *v -= 1.5);
+        st.ubu.iter_mut().for_each(|v| *v += 1.5);
+        st.b_vec.iter_mut().for_each(|v| *v -= 0.05);
+    }
+    for shift in [false, true] {
+        let (mut plain, mut prepped) = (
+            RiccatiBackend::new(QpSettings::default()).unwrap(),
+            RiccatiBackend::new(QpSettings::default()).unwrap(),
+        );
+        plain.solve_ocp(&q0).unwrap();
+        prepped.solve_ocp(&q0).unwrap();
+        if shift {
+            plain.shift_warm_start();
+            prepped.shift_warm_start();
+        }
+        prepped.prepare_ocp(&q1).unwrap();
+        prepped.undo_preparation();
+        plain.set_up(&q2);
+        prepped.set_up(&q2);
+        assert_eq!(plain.guess, prepped.guess, "shift {shift}: the start point");
+        let (a, b) = (plain.ws.as_ref().unwrap(), prepped.ws.as_ref().unwrap());
+        for (k, (sa, sb)) in a.stages.iter().zip(&b.stages).enumerate() {
+            assert_eq!(
+                sa.lam, sb.lam,
+                "shift {shift}: stage {k}'s starting multipliers"
+            );
+            assert_eq!(sa.t, sb.t, "shift {shift}: stage {k}'s starting slacks");
+        }
+    }
 }
