@@ -5,9 +5,10 @@
 //! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
 //! warm start and the shifted initial guess are exercised as in a real run; the course restarts
 //! when it is finished. `riccati` is the stage-wise interior point (issue #12; target
-//! ≤ 0.15 ms): with its warm start 3 interior-point iterations per SQP iteration; measured at
-//! load 14 (2 cores) about as fast as osqp (2.72 ms vs 2.71 ms; 5.96 vs 2.64 ms before, at
-//! load 6.5); callgrind: 11.8 M instructions per step over the first 100 steps, from 31.2 M.
+//! ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton step
+//! towards a centring target at 1e-2 eps_abs, 1, 1 and 0 interior-point iterations in the three
+//! SQP iterations; callgrind (`step_profile riccati x 100`, the whole program): 2.08 M
+//! instructions per step, from 5.50 M at `4045d10` (README, "Performance").
 //! Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms with osqp, ≤ 5 ms
 //! with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
 //! propagator (19 sigma points per step).
