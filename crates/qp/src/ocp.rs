@@ -335,30 +335,7 @@ impl OcpQp {
         for (k, st) in self.stages.iter().enumerate() {
             let (nx, nu, ng, ns) = (st.nx, st.nu, st.ng(), st.ns());
             let nx1 = if k < last { self.stages[k + 1].nx } else { 0 };
-            let dims: [(&str, usize, usize); 22] = [
-                ("q_mat", st.q_mat.len(), nx * nx),
-                ("s_mat", st.s_mat.len(), nu * nx),
-                ("r_mat", st.r_mat.len(), nu * nu),
-                ("q_vec", st.q_vec.len(), nx),
-                ("r_vec", st.r_vec.len(), nu),
-                ("a", st.a.len(), nx1 * nx),
-                ("b", st.b.len(), nx1 * nu),
-                ("b_vec", st.b_vec.len(), nx1),
-                ("lbx", st.lbx.len(), nx),
-                ("ubx", st.ubx.len(), nx),
-                ("lbu", st.lbu.len(), nu),
-                ("ubu", st.ubu.len(), nu),
-                ("c", st.c.len(), ng * nx),
-                ("d", st.d.len(), ng * nu),
-                ("lg", st.lg.len(), ng),
-                ("ug", st.ug.len(), ng),
-                ("cs", st.cs.len(), ns * nx),
-                ("ds", st.ds.len(), ns * nu),
-                ("ls", st.ls.len(), ns),
-                ("us", st.us.len(), ns),
-                ("z_lin", st.z_lin.len(), ns),
-                ("z_quad", st.z_quad.len(), ns),
-            ];
+            let dims = block_lengths(st, nx1);
             for (name, got, want) in dims {
                 if got != want {
                     return Err(QpError::Dimension(format!(
@@ -367,22 +344,7 @@ impl OcpQp {
                     )));
                 }
             }
-            let finite: [(&str, &[f64]); 14] = [
-                ("q_mat", &st.q_mat),
-                ("s_mat", &st.s_mat),
-                ("r_mat", &st.r_mat),
-                ("q_vec", &st.q_vec),
-                ("r_vec", &st.r_vec),
-                ("a", &st.a),
-                ("b", &st.b),
-                ("b_vec", &st.b_vec),
-                ("c", &st.c),
-                ("d", &st.d),
-                ("cs", &st.cs),
-                ("ds", &st.ds),
-                ("z_lin", &st.z_lin),
-                ("z_quad", &st.z_quad),
-            ];
+            let finite = finite_blocks(st);
             for (name, v) in finite {
                 // The position is looked for only when something is not finite.
                 if all_finite(v) {
@@ -567,19 +529,66 @@ impl OcpQp {
     }
 }
 
-/// Whether the `N × N` row-major `m` equals its transpose.
-fn exactly_symmetric<const N: usize>(m: &[f64]) -> bool {
-    let m = &m[..N * N];
-    let mut same = true;
-    for i in 0..N {
-        for j in 0..i {
-            same &= m[i * N + j] == m[j * N + i];
-        }
-    }
-    same
+/// Each block of `st` (whose next stage has `nx1` states): its name, length and the length
+/// its stage's dimensions give it.
+#[inline(always)]
+fn block_lengths(st: &OcpStage, nx1: usize) -> [(&'static str, usize, usize); 22] {
+    let (nx, nu, ng, ns) = (st.nx, st.nu, st.ng(), st.ns());
+    [
+        ("q_mat", st.q_mat.len(), nx * nx),
+        ("s_mat", st.s_mat.len(), nu * nx),
+        ("r_mat", st.r_mat.len(), nu * nu),
+        ("q_vec", st.q_vec.len(), nx),
+        ("r_vec", st.r_vec.len(), nu),
+        ("a", st.a.len(), nx1 * nx),
+        ("b", st.b.len(), nx1 * nu),
+        ("b_vec", st.b_vec.len(), nx1),
+        ("lbx", st.lbx.len(), nx),
+        ("ubx", st.ubx.len(), nx),
+        ("lbu", st.lbu.len(), nu),
+        ("ubu", st.ubu.len(), nu),
+        ("c", st.c.len(), ng * nx),
+        ("d", st.d.len(), ng * nu),
+        ("lg", st.lg.len(), ng),
+        ("ug", st.ug.len(), ng),
+        ("cs", st.cs.len(), ns * nx),
+        ("ds", st.ds.len(), ns * nu),
+        ("ls", st.ls.len(), ns),
+        ("us", st.us.len(), ns),
+        ("z_lin", st.z_lin.len(), ns),
+        ("z_quad", st.z_quad.len(), ns),
+    ]
 }
 
-/// [`exactly_symmetric`] for a run-time `n`.
+/// The blocks of `st` that must be finite (all but the bounds), with their names.
+#[inline(always)]
+fn finite_blocks(st: &OcpStage) -> [(&'static str, &[f64]); 14] {
+    [
+        ("q_mat", &st.q_mat),
+        ("s_mat", &st.s_mat),
+        ("r_mat", &st.r_mat),
+        ("q_vec", &st.q_vec),
+        ("r_vec", &st.r_vec),
+        ("a", &st.a),
+        ("b", &st.b),
+        ("b_vec", &st.b_vec),
+        ("c", &st.c),
+        ("d", &st.d),
+        ("cs", &st.cs),
+        ("ds", &st.ds),
+        ("z_lin", &st.z_lin),
+        ("z_quad", &st.z_quad),
+    ]
+}
+
+/// Whether the `N × N` row-major `m` equals its transpose ([`exactly_symmetric_dyn`] with a
+/// constant size: the loops unroll and the index checks go).
+fn exactly_symmetric<const N: usize>(m: &[f64]) -> bool {
+    exactly_symmetric_dyn(&m[..N * N], N)
+}
+
+/// Whether the `n × n` row-major `m` equals its transpose.
+#[inline(always)]
 fn exactly_symmetric_dyn(m: &[f64], n: usize) -> bool {
     let mut same = true;
     for i in 0..n {
@@ -594,38 +603,14 @@ fn exactly_symmetric_dyn(m: &[f64], n: usize) -> bool {
 /// [`OcpQp::validate`] with an exactly symmetric $Q$ and $R$: all in one pass whose checks are
 /// folded into a few flags (no early exit, no error text), so that it vectorises.
 fn stage_certainly_valid(st: &OcpStage, nx1: usize) -> bool {
-    let (nx, nu, ng, ns) = (st.nx, st.nu, st.ng(), st.ns());
-    let dims = (st.q_mat.len() == nx * nx)
-        & (st.s_mat.len() == nu * nx)
-        & (st.r_mat.len() == nu * nu)
-        & (st.q_vec.len() == nx)
-        & (st.r_vec.len() == nu)
-        & (st.a.len() == nx1 * nx)
-        & (st.b.len() == nx1 * nu)
-        & (st.b_vec.len() == nx1)
-        & (st.lbx.len() == nx)
-        & (st.ubx.len() == nx)
-        & (st.lbu.len() == nu)
-        & (st.ubu.len() == nu)
-        & (st.c.len() == ng * nx)
-        & (st.d.len() == ng * nu)
-        & (st.lg.len() == ng)
-        & (st.ug.len() == ng)
-        & (st.cs.len() == ns * nx)
-        & (st.ds.len() == ns * nu)
-        & (st.ls.len() == ns)
-        & (st.us.len() == ns)
-        & (st.z_lin.len() == ns)
-        & (st.z_quad.len() == ns);
+    let (nx, nu) = (st.nx, st.nu);
+    let dims = block_lengths(st, nx1)
+        .iter()
+        .fold(true, |ok, &(_, got, want)| ok & (got == want));
     if !dims {
         return false;
     }
-    let finite = [
-        &st.q_mat, &st.s_mat, &st.r_mat, &st.q_vec, &st.r_vec, &st.a, &st.b, &st.b_vec, &st.c,
-        &st.d, &st.cs, &st.ds, &st.z_lin, &st.z_quad,
-    ]
-    .iter()
-    .all(|v| all_finite(v));
+    let finite = finite_blocks(st).iter().all(|(_, v)| all_finite(v));
     let symmetric = |m: &[f64], n: usize| match n {
         // The MPC's sizes with constant dimensions: the loops unroll and the index checks go.
         3 => exactly_symmetric::<3>(m),
