@@ -169,8 +169,8 @@
 //! instructions). With the centring target above, the iterations are 1, 1, 0.
 //! On `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy a warm solve takes 1
 //! iteration (2 to 3 without the centring target, either floor) instead of 14 cold, and an
-//! unchanged problem 0 (tested: `warm_solves_of_neighbours_take_one_full_step`). A guess from [`RiccatiBackend::set_initial_guess`] is primal only:
-//! the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
+//! unchanged problem 0 (tested: `warm_solves_of_neighbours_take_one_full_step`). A guess from
+//! [`RiccatiBackend::set_initial_guess`] is primal only: the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
 //! takes its primal point, slacks and multipliers from one Newton solve of
 //! $\min \tfrac12 z^T H z + f^T z + \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's
 //! `coneqp` does. None of this changes the answer (within the tolerances).
@@ -1196,14 +1196,10 @@ fn roll_out_last_state(guess: &mut [f64], ocp: &OcpQp) {
         return;
     }
     let (prev, last) = (&ocp.stages[len - 2], &ocp.stages[len - 1]);
-    let at_last: usize = ocp.stages[..len - 1]
-        .iter()
-        .map(|st| st.nx + st.nu + st.ns())
-        .sum();
-    let at_prev = at_last - (prev.nx + prev.nu + prev.ns());
-    let (head, tail) = guess.split_at_mut(at_last);
-    let x = &head[at_prev..at_prev + prev.nx];
-    let u = &head[at_prev + prev.nx..at_prev + prev.nx + prev.nu];
+    let (at_prev, at_last) = (ocp.var_offsets(len - 2), ocp.var_offsets(len - 1));
+    let (head, tail) = guess.split_at_mut(at_last.x);
+    let x = &head[at_prev.x..at_prev.u];
+    let u = &head[at_prev.u..at_prev.s];
     let next = &mut tail[..last.nx];
     next.copy_from_slice(&prev.b_vec);
     gemv_add(&prev.a, last.nx, prev.nx, x, next);
@@ -1929,8 +1925,9 @@ impl RiccatiBackend {
     /// holds that start's point and the last solve's multipliers (`lam_warm`, which the
     /// preparation floored into `lam` against its own rows; the next start floors them against
     /// its own), and a roll-out of the last state the preparation did is asked for again, so
-    /// that the next solve of the prepared shape starts as it would have without it. (A preparation of another shape replaced the workspace, as a solve of that
-    /// shape would have: the old shape's duals are gone either way.)
+    /// that the next solve of the prepared shape starts as it would have without it. (A
+    /// preparation of another shape replaced the workspace, as a solve of that shape would
+    /// have: the old shape's duals are gone either way.)
     fn undo_preparation(&mut self) {
         if let Some(prep) = self.prepared.take() {
             self.has_guess = true;
@@ -2052,10 +2049,10 @@ impl RiccatiBackend {
                         *rc = t * lam;
                     }
                 }
-                // The predictor only sets σ and the corrector's second-order term; its accuracy is
-                // checked (and refined) only once a corrector of this solve needed refinement. On
-                // the MPC's closed loop none ever did, and the check cost 7 % of the step; on
-                // problems solved to 1e-9 the refined predictor saves iterations.
+                // The predictor only sets σ and the corrector's second-order term; its accuracy
+                // is checked (and refined) only once a corrector of this solve needed
+                // refinement. On the MPC's closed loop none ever did, and the check cost 7 % of
+                // the step; on problems solved to 1e-9 the refined predictor saves iterations.
                 let a_aff = if refine_predictor {
                     ws.refined_direction(ocp, tol_lin, mu, check_directions).0
                 } else {
@@ -2270,8 +2267,8 @@ impl QpBackend for RiccatiBackend {
     /// Moves the warm start one stage earlier (see the module docs, "Shifted warm start"):
     /// stage $k$'s state, input, slack, costate and row multipliers from stage $k + 1$ where
     /// the two stages have them alike; the last stage keeps its own, and its state is rolled
-    /// out through the next problem's last dynamics when that problem is set up. Drops a
-    /// preparation (which started from the unshifted point).
+    /// out through the next problem's last dynamics when that problem is set up. An unused
+    /// preparation is undone first (it started from the unshifted point).
     fn shift_warm_start(&mut self) {
         // An unused preparation started from the unshifted point: put that start back first.
         self.undo_preparation();

@@ -213,15 +213,7 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
     b.prepare_ocp(&ocp).unwrap();
     b.shift_warm_start();
     assert!(b.prepared.is_none() && b.has_guess && b.dual_warm && b.roll_out_last);
-    let offsets: Vec<usize> = ocp
-        .stages
-        .iter()
-        .scan(0, |at, st| {
-            let o = *at;
-            *at += st.nx + st.nu + st.ns();
-            Some(o)
-        })
-        .collect();
+    let offsets: Vec<usize> = (0..=horizon).map(|k| ocp.var_offsets(k).x).collect();
     let ws = b.ws.as_ref().unwrap();
     for k in 0..horizon {
         let (cur, next) = (&ocp.stages[k], &ocp.stages[k + 1]);
