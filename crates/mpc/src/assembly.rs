@@ -48,7 +48,7 @@
 //! is filled by `walk`, the stage-wise form by [`fill_ocp`] from the same
 //! [`Linearisation`], and a test checks that both describe one problem (same solution). A
 //! solution of the stage-wise form is mapped back onto the sparse layout (variables and row
-//! duals) by [`QpAssembly::solve_with`], so the controller reads one layout.
+//! duals) by [`QpAssembly::solve_into`], so the controller reads one layout.
 //!
 //! # Assembly
 //! One function walks every cost and constraint term and hands each matrix entry to a sink. At
@@ -69,8 +69,8 @@
 //! [`QpAssembly::translate`]) at a predicted initial state, [`QpAssembly::update_initial`]
 //! rewrites exactly those entries for the measured one, and a backend that was given the
 //! predicted problem ([`QpAssembly::prepare_backend`]) is told that only those rows changed
-//! ([`QpAssembly::solve_prepared_with`]; for a stage-structured backend
-//! [`QpBackend::prepare_ocp`] and [`QpBackend::solve_ocp_prepared`]: the riccati backend
+//! ([`QpAssembly::solve_prepared_into`]; for a stage-structured backend
+//! [`QpBackend::prepare_ocp`] and [`QpBackend::solve_ocp_prepared_into`]: the riccati backend
 //! validates, loads, warm-starts and factorises in the preparation; the defaults do nothing
 //! and solve in full). The result is the problem `update` would assemble from the measured
 //! state, bit for bit (tested in the controller).
@@ -285,6 +285,9 @@ pub struct QpAssembly {
     /// $(A o)_i$ of the rows [`INITIAL_ROWS`] from the last [`QpAssembly::translate`] (`None`
     /// when the QP is not translated), for [`QpAssembly::update_initial`].
     initial_shift: Option<[f64; NX]>,
+    /// A stage-structured backend's solution in the stage-wise layout, kept so that a solve
+    /// reuses its vectors ([`QpAssembly::solve_into`]).
+    stage_solution: QpSolution,
 }
 
 impl QpAssembly {
@@ -331,6 +334,7 @@ impl QpAssembly {
             x_map,
             y_map,
             initial_shift: None,
+            stage_solution: QpSolution::unsolved(),
         };
         fill_ocp(&mut assembly.ocp, settings, &lin);
         Ok(assembly)
@@ -359,22 +363,32 @@ impl QpAssembly {
         self.x_map[i]
     }
 
-    /// Solves the current QP with `backend`: the stage-wise form through
-    /// [`QpBackend::solve_ocp`] for a stage-structured backend (the solution mapped back onto the
-    /// sparse layout: `x` in [`iu`]/[`is`]/[`islack`] order, `y` per sparse row), the sparse
-    /// form through [`QpBackend::solve`] otherwise.
+    /// Solves the current QP with `backend` into `out`: the stage-wise form through
+    /// [`QpBackend::solve_ocp_into`] for a stage-structured backend (the solution mapped back
+    /// onto the sparse layout: `x` in [`iu`]/[`is`]/[`islack`] order, `y` per sparse row), the
+    /// sparse form through [`QpBackend::solve`] otherwise. With a backend that solves in place
+    /// (the Riccati backend) this allocates nothing once `out` has held a solution: the
+    /// stage-wise solution goes into a buffer of the assembly's and is copied into `out`'s
+    /// vectors. (A sparse backend's [`QpBackend::solve`] returns an owned solution, which is
+    /// moved into `out`.) On an error `out` is left as it was.
     ///
     /// # Errors
     /// As the backend's solve.
-    pub fn solve_with(&self, backend: &mut dyn QpBackend) -> Result<QpSolution, QpError> {
+    pub fn solve_into(
+        &mut self,
+        backend: &mut dyn QpBackend,
+        out: &mut QpSolution,
+    ) -> Result<(), QpError> {
         if !backend.capabilities().stage_structured {
-            return backend.solve(&self.problem);
+            *out = backend.solve(&self.problem)?;
+            return Ok(());
         }
-        let sol = backend.solve_ocp(&self.ocp)?;
-        Ok(self.to_sparse_layout(sol))
+        backend.solve_ocp_into(&self.ocp, &mut self.stage_solution)?;
+        self.to_sparse_layout(out);
+        Ok(())
     }
 
-    /// Sets `backend` up for the current QP ahead of a [`QpAssembly::solve_prepared_with`]
+    /// Sets `backend` up for the current QP ahead of a [`QpAssembly::solve_prepared_into`]
     /// (see the module docs): [`QpBackend::prepare`] with the sparse form, or
     /// [`QpBackend::prepare_ocp`] with the stage-wise form for a stage-structured backend.
     ///
@@ -387,27 +401,39 @@ impl QpAssembly {
         backend.prepare(&self.problem)
     }
 
-    /// [`QpAssembly::solve_with`] after a [`QpAssembly::prepare_backend`] and a
+    /// [`QpAssembly::solve_into`] after a [`QpAssembly::prepare_backend`] and a
     /// [`QpAssembly::update_initial`]: the sparse form through [`QpBackend::solve_prepared`]
     /// with [`INITIAL_ROWS`] as the changed rows, or the stage-wise form (of which only stage
-    /// 0's `b_vec` changed) through [`QpBackend::solve_ocp_prepared`], mapped back as in
-    /// `solve_with`.
+    /// 0's `b_vec` changed) through [`QpBackend::solve_ocp_prepared_into`], mapped back as in
+    /// `solve_into`.
     ///
     /// # Errors
     /// As the backend's solve.
-    pub fn solve_prepared_with(&self, backend: &mut dyn QpBackend) -> Result<QpSolution, QpError> {
+    pub fn solve_prepared_into(
+        &mut self,
+        backend: &mut dyn QpBackend,
+        out: &mut QpSolution,
+    ) -> Result<(), QpError> {
         if !backend.capabilities().stage_structured {
-            return backend.solve_prepared(&self.problem, INITIAL_ROWS);
+            *out = backend.solve_prepared(&self.problem, INITIAL_ROWS)?;
+            return Ok(());
         }
-        let sol = backend.solve_ocp_prepared(&self.ocp)?;
-        Ok(self.to_sparse_layout(sol))
+        backend.solve_ocp_prepared_into(&self.ocp, &mut self.stage_solution)?;
+        self.to_sparse_layout(out);
+        Ok(())
     }
 
-    /// A solution of the stage-wise form on the sparse layout (variables and row duals).
-    fn to_sparse_layout(&self, sol: QpSolution) -> QpSolution {
-        let x = self.x_map.iter().map(|&j| sol.x[j]).collect();
-        let y = self.y_map.iter().map(|&j| sol.y[j]).collect();
-        QpSolution { x, y, ..sol }
+    /// The stage-wise solution in `stage_solution` on the sparse layout (variables and row
+    /// duals), into `out`'s vectors.
+    fn to_sparse_layout(&self, out: &mut QpSolution) {
+        let sol = &self.stage_solution;
+        out.x.clear();
+        out.x.extend(self.x_map.iter().map(|&j| sol.x[j]));
+        out.y.clear();
+        out.y.extend(self.y_map.iter().map(|&j| sol.y[j]));
+        out.status = sol.status;
+        out.objective = sol.objective;
+        out.iterations = sol.iterations;
     }
 
     /// Rewrites the entries that depend on the measured state (see the module docs) from

@@ -49,8 +49,10 @@
 //! trajectory, the QP translation and warm start, the plan buffers ([`MpcController::plan`],
 //! [`MpcController::plan_inputs`], [`MpcController::plan_progress`]) and the per-iteration
 //! statuses ([`MpcController::statuses`], [`MpcController::iterations`]). `prepare` and
-//! `feedback` allocate nothing of their own (tested with a counting allocator, the QP backend
-//! excluded: the backends' [`fastslow_qp::QpSolution`] owns its vectors); [`MpcController::step`]
+//! `feedback` allocate nothing of their own, and with a backend that solves in place (the
+//! Riccati backend, which writes into the workspace's [`QpSolution`] through
+//! [`QpBackend::solve_ocp_into`]) nothing at all (both tested with a counting allocator; a
+//! sparse backend's [`QpBackend::solve`] returns an owned solution); [`MpcController::step`]
 //! copies the plan into the owned [`ControlOutput`].
 
 use std::time::{Duration, Instant};
@@ -60,7 +62,7 @@ use fastslow_dynamics::{
     path::Path, step as model_step,
 };
 use fastslow_propagate::{Feedback, Matrix5, PropagationInput, Propagator, Trajectory};
-use fastslow_qp::{QpBackend, QpStatus};
+use fastslow_qp::{QpBackend, QpSolution, QpStatus};
 
 use crate::assembly::{
     AssemblySettings, Linearisation, NU, NX, QpAssembly, StageData, is, islack, iu,
@@ -252,6 +254,9 @@ struct Workspace {
     statuses: Vec<QpStatus>,
     /// Solver iterations of each SQP iteration of the last step.
     iterations: Vec<u32>,
+    /// The last QP solution (sparse layout), its vectors reused by every solve
+    /// ([`QpAssembly::solve_into`]).
+    solution: QpSolution,
     /// The plan of the last step: predicted states, commands, progress.
     plan: Vec<State>,
     plan_inputs: Vec<Input>,
@@ -292,6 +297,11 @@ impl Workspace {
             row_scratch: vec![0.0; qp_m],
             statuses: Vec::with_capacity(sqp_iterations),
             iterations: Vec::with_capacity(sqp_iterations),
+            solution: QpSolution {
+                x: Vec::with_capacity(qp_n),
+                y: Vec::with_capacity(qp_m),
+                ..QpSolution::unsolved()
+            },
             plan: vec![State::zeros(); n],
             plan_inputs: vec![Input::zeros(); n],
             plan_progress: vec![0.0; n],
@@ -324,6 +334,9 @@ impl Workspace {
         self.row_scratch.iter_mut().for_each(|v| *v = 0.0);
         self.statuses.clear();
         self.iterations.clear();
+        self.solution.x.clear();
+        self.solution.y.clear();
+        self.solution.status = QpStatus::NumericalError;
         self.plan.iter_mut().for_each(|s| *s = State::zeros());
         self.plan_inputs
             .iter_mut()
@@ -1063,34 +1076,34 @@ impl<P: PathGeometry> MpcController<P> {
 
             let t = Instant::now();
             let result = if prepared {
-                self.qp.solve_prepared_with(self.backend.as_mut())
+                self.qp
+                    .solve_prepared_into(self.backend.as_mut(), &mut self.ws.solution)
             } else {
-                self.qp.solve_with(self.backend.as_mut())
+                self.qp
+                    .solve_into(self.backend.as_mut(), &mut self.ws.solution)
             };
             timing.solve += t.elapsed();
             let n_qp = self.qp.problem().n();
-            let usable = |sol: &fastslow_qp::QpSolution| {
+            let usable = |sol: &QpSolution| {
                 sol.status.is_usable() && sol.x.len() == n_qp && sol.x.iter().all(|v| v.is_finite())
             };
-            let last = it + 1 == iterations || !result.as_ref().is_ok_and(usable);
+            let last = it + 1 == iterations || !(result.is_ok() && usable(&self.ws.solution));
             if sparse_later && last {
                 let t = Instant::now();
                 self.assemble_sparse();
                 timing.assemble += t.elapsed();
             }
             match result {
-                Ok(sol) => {
-                    self.ws.statuses.push(sol.status);
-                    self.ws.iterations.push(sol.iterations);
-                    if usable(&sol) {
+                Ok(()) => {
+                    let ws = &mut self.ws;
+                    let sol = &ws.solution;
+                    ws.statuses.push(sol.status);
+                    ws.iterations.push(sol.iterations);
+                    if usable(sol) {
                         accepted = true;
                         slack_used = 0.0;
-                        relaxed = self.ws.relaxed;
-                        input_bound = [
-                            self.ws.lin.stages[0].v_bound,
-                            self.ws.lin.stages[0].omega_bound,
-                        ];
-                        let ws = &mut self.ws;
+                        relaxed = ws.relaxed;
+                        input_bound = [ws.lin.stages[0].v_bound, ws.lin.stages[0].omega_bound];
                         let o = if self.shift { &ws.offset[..] } else { &[][..] };
                         let z = |i: usize| sol.x[i] + o.get(i).copied().unwrap_or(0.0);
                         for k in 0..n {

@@ -3,10 +3,12 @@
 //! the SQP and the RTI mode. Checked with a counting global allocator (per thread, so the test
 //! harness's threads do not interfere).
 //!
-//! The QP backend is excluded: every backend returns its solution as an owned
-//! [`fastslow_qp::QpSolution`] (two vectors per solve), which the backend trait fixes; the
-//! backend here is OSQP behind a wrapper that pauses the count while it solves. (The OSQP C
-//! library itself allocates nothing per solve once set up.)
+//! With the Riccati backend, which solves in place into the controller's solution
+//! ([`fastslow_qp::QpBackend::solve_ocp_into`]), the whole step is counted, the backend
+//! included. A sparse backend returns its solution as an owned [`fastslow_qp::QpSolution`] (two
+//! vectors per solve, as [`fastslow_qp::QpBackend::solve`] fixes): OSQP is counted behind a
+//! wrapper that pauses the count while it solves. (The OSQP C library itself allocates nothing
+//! per solve once set up.)
 
 mod common;
 
@@ -15,7 +17,9 @@ use std::cell::Cell;
 
 use common::static_model;
 use fastslow_mpc::{MpcConfig, MpcController};
-use fastslow_qp::{OsqpBackend, QpBackend, QpError, QpProblem, QpSolution, QpStats};
+use fastslow_qp::{
+    OsqpBackend, QpBackend, QpError, QpProblem, QpSolution, QpStats, RiccatiBackend,
+};
 use fastslow_sim::{Course, Plant, PlantConfig};
 
 struct Counting;
@@ -128,6 +132,71 @@ fn control_step_does_not_allocate() {
             );
         }
     }
+}
+
+/// The whole control step with the Riccati backend, its solves included, allocates nothing
+/// (after the first steps, which size the workspaces), in the SQP and the RTI mode. The
+/// controller solves stage-wise into its own solution buffer; the counter does see the
+/// backend's solves (`a_solve_into_an_empty_solution_is_counted`).
+#[test]
+fn control_step_with_riccati_does_not_allocate_at_all() {
+    let course = Course::circle();
+    let model = static_model();
+    let stages = vec![model; MpcConfig::default().horizon];
+    for (rti, per_stage) in [(false, false), (true, false), (false, true), (true, true)] {
+        let cfg = MpcConfig {
+            rti,
+            backend: "riccati".into(),
+            ..MpcConfig::default()
+        };
+        let backend = Box::new(RiccatiBackend::new(cfg.qp).unwrap());
+        let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let mut counted = 0;
+        for k in 0..40 {
+            let s = plant.measure();
+            let before = allocations();
+            let out = if per_stage {
+                mpc.prepare(&stages).unwrap();
+                mpc.feedback(&s, &stages).unwrap()
+            } else {
+                mpc.prepare(&model).unwrap();
+                mpc.feedback(&s, &model).unwrap()
+            };
+            let n = allocations() - before;
+            assert!(out.status.is_usable());
+            if k >= 2 {
+                counted += n;
+            }
+            plant.step(out.command).unwrap();
+        }
+        assert_eq!(
+            counted, 0,
+            "riccati, rti {rti}, per-stage {per_stage}: the control step allocated {counted} times"
+        );
+    }
+}
+
+/// The counter sees the Riccati backend's own allocations: a solve into an empty solution
+/// allocates its two vectors (so the test above would see a solve that did not reuse them).
+#[test]
+fn a_solve_into_an_empty_solution_is_counted() {
+    let ocp = fastslow_qp::synthetic::mpc_like_ocp(10);
+    let mut backend = RiccatiBackend::new(fastslow_qp::QpSettings::default()).unwrap();
+    let mut out = QpSolution::unsolved();
+    backend.solve_ocp_into(&ocp, &mut out).unwrap();
+    backend.solve_ocp_into(&ocp, &mut out).unwrap();
+    let before = allocations();
+    backend.solve_ocp_into(&ocp, &mut out).unwrap();
+    assert_eq!(allocations() - before, 0, "a reused solution");
+    let mut empty = QpSolution::unsolved();
+    let before = allocations();
+    backend.solve_ocp_into(&ocp, &mut empty).unwrap();
+    assert!(
+        allocations() - before >= 2,
+        "an empty solution's two vectors"
+    );
+    assert_eq!(empty, out);
 }
 
 /// `step_into` reuses the caller's output: after the first call it allocates nothing either,

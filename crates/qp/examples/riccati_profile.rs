@@ -5,7 +5,7 @@
 //! `cargo run --release -p fastslow-qp --example riccati_profile [solves]`
 
 use fastslow_qp::synthetic::mpc_like_ocp;
-use fastslow_qp::{QpSettings, QpSolution, QpStatus, RiccatiBackend};
+use fastslow_qp::{QpBackend, QpSettings, QpSolution, QpStatus, RiccatiBackend};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let solves: usize = std::env::args()

@@ -197,6 +197,20 @@ pub struct QpSolution {
     pub iterations: u32,
 }
 
+impl QpSolution {
+    /// An empty solution for a solve to fill ([`QpBackend::solve_ocp_into`]): no vectors yet,
+    /// and until a solve fills it the status `NumericalError` and a NaN objective.
+    pub fn unsolved() -> Self {
+        Self {
+            status: QpStatus::NumericalError,
+            x: Vec::new(),
+            y: Vec::new(),
+            objective: f64::NAN,
+            iterations: 0,
+        }
+    }
+}
+
 /// Settings common to all backends.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -354,6 +368,34 @@ pub trait QpBackend: Send {
     /// As [`QpBackend::solve_ocp`].
     fn solve_ocp_prepared(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
         self.solve_ocp(ocp)
+    }
+
+    /// [`QpBackend::solve_ocp`] into the caller's `out`, whose vectors are reused: a backend
+    /// that solves in place (the Riccati backend) allocates nothing once `out` has held a
+    /// solution of this size, so that a control loop keeping one `out` allocates nothing per
+    /// solve. On an error `out` is left as it was. The default moves
+    /// [`QpBackend::solve_ocp`]'s (owned) solution into `out`.
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve_ocp`].
+    fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
+        *out = self.solve_ocp(ocp)?;
+        Ok(())
+    }
+
+    /// [`QpBackend::solve_ocp_prepared`] into `out`, as [`QpBackend::solve_ocp_into`] is to
+    /// [`QpBackend::solve_ocp`]. The default moves [`QpBackend::solve_ocp_prepared`]'s
+    /// solution into `out`.
+    ///
+    /// # Errors
+    /// As [`QpBackend::solve_ocp_prepared`].
+    fn solve_ocp_prepared_into(
+        &mut self,
+        ocp: &OcpQp,
+        out: &mut QpSolution,
+    ) -> Result<(), QpError> {
+        *out = self.solve_ocp_prepared(ocp)?;
+        Ok(())
     }
 }
 

@@ -1779,17 +1779,6 @@ impl Workspace {
     }
 }
 
-/// An empty solution for a solve to fill (its status until it does: `NumericalError`).
-fn unsolved() -> QpSolution {
-    QpSolution {
-        status: QpStatus::NumericalError,
-        x: Vec::new(),
-        y: Vec::new(),
-        objective: f64::NAN,
-        iterations: 0,
-    }
-}
-
 /// A solve set up by [`QpBackend::prepare_ocp`] up to what the measured initial state
 /// changes (see the module docs, "Real-time iteration").
 #[derive(Debug, Clone, Copy)]
@@ -1869,23 +1858,6 @@ impl RiccatiBackend {
         self.guess.extend_from_slice(z);
         self.has_guess = true;
         self.dual_warm = false;
-    }
-
-    /// Solves `ocp` into `out`, reusing `out`'s buffers: after the first solve of a shape,
-    /// this allocates nothing (when `out` already has the right lengths).
-    ///
-    /// # Errors
-    /// [`QpError::Dimension`]/[`QpError::Data`] from [`OcpQp::validate`]. A solve that runs
-    /// returns `Ok` and sets `out.status`.
-    pub fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
-        self.undo_preparation();
-        ocp.validate()?;
-        let start = Instant::now();
-        let (cold_failed, _) = self.set_up(ocp);
-        let ws = self.ws.as_ref().expect("workspace set up above");
-        let (scale_p, scale_d) = ws.scales(ocp, 0);
-        self.iterate(ocp, out, start, cold_failed, None, scale_p, scale_d);
-        Ok(())
     }
 
     /// Everything before the first residuals of a solve: the workspace (rebuilt when the
@@ -2175,9 +2147,26 @@ impl QpBackend for RiccatiBackend {
     }
 
     fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
-        let mut out = unsolved();
+        let mut out = QpSolution::unsolved();
         self.solve_ocp_into(ocp, &mut out)?;
         Ok(out)
+    }
+
+    /// Solves `ocp` into `out`, reusing `out`'s buffers: after the first solve of a shape,
+    /// this allocates nothing (when `out` already has the right lengths; tested).
+    ///
+    /// # Errors
+    /// [`QpError::Dimension`]/[`QpError::Data`] from [`OcpQp::validate`] (`out` untouched).
+    /// A solve that runs returns `Ok` and sets `out.status`.
+    fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
+        self.undo_preparation();
+        ocp.validate()?;
+        let start = Instant::now();
+        let (cold_failed, _) = self.set_up(ocp);
+        let ws = self.ws.as_ref().expect("workspace set up above");
+        let (scale_p, scale_d) = ws.scales(ocp, 0);
+        self.iterate(ocp, out, start, cold_failed, None, scale_p, scale_d);
+        Ok(())
     }
 
     fn stats(&self) -> QpStats {
@@ -2233,12 +2222,24 @@ impl QpBackend for RiccatiBackend {
     /// start, or since overwritten), or when `ocp`'s shape is not the prepared one, it is
     /// [`QpBackend::solve_ocp`]. A time limit counts from this call.
     fn solve_ocp_prepared(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        let mut out = QpSolution::unsolved();
+        self.solve_ocp_prepared_into(ocp, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`QpBackend::solve_ocp_prepared`] into `out`, reusing its buffers as
+    /// [`QpBackend::solve_ocp_into`] does (`out` untouched on an error).
+    fn solve_ocp_prepared_into(
+        &mut self,
+        ocp: &OcpQp,
+        out: &mut QpSolution,
+    ) -> Result<(), QpError> {
         let Some(prep) = self.prepared else {
-            return self.solve_ocp(ocp);
+            return self.solve_ocp_into(ocp, out);
         };
         if !self.ws.as_ref().is_some_and(|w| w.fits(ocp)) {
             // Not the prepared problem: solved in full (from the warm start put back).
-            return self.solve_ocp(ocp);
+            return self.solve_ocp_into(ocp, out);
         }
         // `fits` compared stage 0's `b_vec` length with the next stage's state too.
         let b0 = &ocp.stages[0].b_vec;
@@ -2251,17 +2252,16 @@ impl QpBackend for RiccatiBackend {
         self.prepared = None;
         let start = Instant::now();
         let scale_p = prep.scale_p.max(norm_inf(b0));
-        let mut out = unsolved();
         self.iterate(
             ocp,
-            &mut out,
+            out,
             start,
             false,
             Some((prep.factorised, prep.norms)),
             scale_p,
             prep.scale_d,
         );
-        Ok(out)
+        Ok(())
     }
 
     /// Moves the warm start one stage earlier (see the module docs, "Shifted warm start"):

@@ -2,9 +2,9 @@
 //! kernels with run-time dimensions: the same operations in the same order, so every solve
 //! must give the same bits.
 
-use super::{RiccatiBackend, unsolved};
+use super::RiccatiBackend;
 use crate::ocp::{OcpQp, OcpStage};
-use crate::problem::{QpSettings, QpStatus};
+use crate::problem::{QpBackend, QpSettings, QpSolution, QpStatus};
 use crate::synthetic::mpc_like_ocp;
 
 /// A deterministic pseudo-random number in $[-1, 1)$ (a 64-bit LCG).
@@ -85,7 +85,7 @@ fn same_bits(problems: &[OcpQp]) {
     let mut fixed = RiccatiBackend::new(QpSettings::default()).unwrap();
     let mut generic = RiccatiBackend::new(QpSettings::default()).unwrap();
     generic.force_generic_kernels = true;
-    let (mut a, mut b) = (unsolved(), unsolved());
+    let (mut a, mut b) = (QpSolution::unsolved(), QpSolution::unsolved());
     for (i, p) in problems.iter().cycle().take(3 * problems.len()).enumerate() {
         fixed.solve_ocp_into(p, &mut a).unwrap();
         generic.solve_ocp_into(p, &mut b).unwrap();
@@ -105,7 +105,7 @@ fn fixed_and_generic_kernels_give_the_same_bits_on_mpc_shaped_problems() {
     // The draws exercise the inequalities: on each, some input bound is active.
     for p in &problems {
         let mut backend = RiccatiBackend::new(QpSettings::default()).unwrap();
-        let mut sol = unsolved();
+        let mut sol = QpSolution::unsolved();
         backend.solve_ocp_into(p, &mut sol).unwrap();
         let active = (0..p.len()).any(|k| {
             let (st, o) = (&p.stages[k], p.var_offsets(k));
@@ -136,7 +136,6 @@ fn fixed_and_generic_kernels_give_the_same_bits_on_mpc_like_ocp() {
 /// prepared solve uses up; without a warm start it prepares nothing.
 #[test]
 fn prepare_ocp_factorises_ahead_only_from_a_warm_start() {
-    use crate::problem::QpBackend;
     let ocp = mpc_shaped(3, 12);
     let mut b = RiccatiBackend::new(QpSettings::default()).unwrap();
     b.prepare_ocp(&ocp).unwrap();
@@ -194,7 +193,6 @@ fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
 /// unused preparation first, and does nothing without a warm start.
 #[test]
 fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
-    use crate::problem::QpBackend;
     let horizon = 8;
     let ocp = mpc_shaped(5, horizon);
     // Tight, so that the answers of two starts agree to far below the test's 1e-6.
@@ -280,7 +278,6 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
 /// caller's point is the start. (Found in review.)
 #[test]
 fn a_guess_after_a_shift_is_the_start_as_given() {
-    use crate::problem::QpBackend;
     let ocp = mpc_shaped(5, 8);
     let z: Vec<f64> = (0..ocp.nvar()).map(|i| 0.001 * i as f64).collect();
     for reset in [false, true] {
@@ -303,7 +300,6 @@ fn a_guess_after_a_shift_is_the_start_as_given() {
 /// the preparation's floors and roll-out were kept.)
 #[test]
 fn an_undone_preparation_leaves_the_next_start_as_without_it() {
-    use crate::problem::QpBackend;
     let q0 = mpc_shaped(5, 8);
     let mut q1 = q0.clone();
     for st in &mut q1.stages {

@@ -8,7 +8,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use common::{OcpDims, random_ocp};
-use fastslow_qp::{QpSettings, QpSolution, QpStatus, RiccatiBackend};
+use fastslow_qp::{QpBackend, QpSettings, QpSolution, QpStatus, RiccatiBackend};
 
 struct Counting;
 
