@@ -203,15 +203,25 @@
 //! stage matrices. So [`QpBackend::prepare_ocp`] validates and loads the problem, sets up the
 //! start and factorises there before the measurement; [`QpBackend::solve_ocp_prepared`] checks
 //! and reads only the new $b_0$ (which moves the dynamics residual of stage 0 and the primal
-//! tolerance's scale) and iterates, the first iteration without its factorisation. That is the
-//! full solve's sequence of operations on the same numbers, so the answer is the full solve's,
-//! bit for bit (tested). A cold start's Newton solve reads the dynamics residual: without a
-//! warm start nothing is prepared and the prepared solve is a full one.
+//! tolerance's scale) and iterates, the first iteration without its factorisation.
+//!
+//! The first direction's backward pass is prepared too, except for stage 0. Its right-hand
+//! side is known before the measurement: $r_c = t \circ \lambda - \tau$ with the target
+//! $\tau$ fixed by the start's $\mu$, and the residuals of every stage. The backward step of
+//! stage $k$ reads only stage $k$'s data and residuals and stage $k + 1$'s results, so stages
+//! $N - 1$ down to 1 never see $b_0$. The feedback then runs only stage 0's backward step (whose
+//! dynamics residual $b_0$ moves) and the forward pass. (The forward pass does carry
+//! $\Delta x_1$, and with it $b_0$, through every stage.) `rti_phases riccati 200`, feedback
+//! phases only: 54.6 M → 46.2 M instructions.
+//!
+//! All of this is the full solve's sequence of operations on the same numbers, so the answer
+//! is the full solve's, bit for bit (tested). A cold start's Newton solve reads the dynamics
+//! residual: without a warm start nothing is prepared and the prepared solve is a full one.
 //!
 //! # Allocation
 //! Everything is sized at the first solve of a given shape (stage dimensions and which bounds
 //! are finite) and kept in a workspace; later solves of the same shape allocate nothing in
-//! [`RiccatiBackend::solve_ocp_into`] (tested with a counting allocator). A change of shape
+//! [`QpBackend::solve_ocp_into`] (tested with a counting allocator). A change of shape
 //! rebuilds the workspace and counts as a rebuild in [`QpStats`].
 //!
 //! # Sparse input
@@ -1220,6 +1230,11 @@ struct Workspace {
     /// Run every stage kernel with run-time dimensions (see [`crate::dims`]); only the
     /// tests that compare the two instantiations set it.
     generic: bool,
+    /// The backward pass of stages $1, \dots, N-1$ for the next direction is done (by a
+    /// preparation, see the module docs, "Real-time iteration"): the next
+    /// [`Workspace::direction`] does only stage 0's and the forward pass. Cleared by every
+    /// set-up and factorisation and by that direction.
+    backward_ready: bool,
 }
 
 impl Workspace {
@@ -1237,6 +1252,7 @@ impl Workspace {
             lp0: vec![0.0; nx0 * nx0],
             nrows,
             generic: false,
+            backward_ready: false,
         }
     }
 
@@ -1247,6 +1263,7 @@ impl Workspace {
 
     /// Starts from the primal point in `w` (slacks and multipliers as for a cold start).
     fn initialise(&mut self, ocp: &OcpQp, guess: Option<&[f64]>, dual_floor: Option<f64>) {
+        self.backward_ready = false;
         let mut at = 0;
         let generic = self.generic;
         for (ws, st) in self.stages.iter_mut().zip(&ocp.stages) {
@@ -1388,6 +1405,7 @@ impl Workspace {
 
     /// The matrix part: condensed stage blocks and the backward Riccati recursion.
     fn factorise(&mut self, ocp: &OcpQp) -> Result<(), FactorFailed> {
+        self.backward_ready = false;
         let n = self.stages.len();
         for k in (0..n).rev() {
             let (cur, next) = self.stages.split_at_mut(k + 1);
@@ -1412,16 +1430,17 @@ impl Workspace {
         Ok(())
     }
 
-    /// The vector part: the direction for the current `rc` (stored per row).
+    /// The vector part: the direction for the current `rc` (stored per row). After a
+    /// preparation's [`Workspace::backward_above_stage_0`] only stage 0's backward step is
+    /// left.
     fn direction(&mut self) {
         let n = self.stages.len();
-        // Backward: reduced gradients and the Riccati vectors.
-        for k in (0..n).rev() {
-            let (cur, next) = self.stages.split_at_mut(k + 1);
-            let ws = &mut cur[k];
-            let nw = next.first().map(|nw| (&nw.p[..], &nw.pv[..]));
-            with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), backward_stage(ws, nw));
-        }
+        let upto = if std::mem::take(&mut self.backward_ready) {
+            1
+        } else {
+            n
+        };
+        self.backward(0..upto);
         // Forward.
         {
             let ws = &mut self.stages[0];
@@ -1438,6 +1457,36 @@ impl Workspace {
             let ws = &mut cur[k];
             let nw = next.first_mut();
             with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), forward_stage(ws, nw));
+        }
+    }
+
+    /// The backward pass (reduced gradients and the Riccati vectors) of `stages`, the last
+    /// first.
+    fn backward(&mut self, stages: std::ops::Range<usize>) {
+        for k in stages.rev() {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            let ws = &mut cur[k];
+            let nw = next.first().map(|nw| (&nw.p[..], &nw.pv[..]));
+            with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), backward_stage(ws, nw));
+        }
+    }
+
+    /// The backward pass of stages $N - 1$ down to 1 for the first direction of a prepared
+    /// solve, whose `rc` it sets as [`RiccatiBackend::iterate`] will (see the module docs,
+    /// "Real-time iteration"): none of it reads stage 0's `b_vec`.
+    fn backward_above_stage_0(&mut self, target: f64) {
+        self.set_complementarity_rhs(target);
+        self.backward(1..self.stages.len());
+        self.backward_ready = true;
+    }
+
+    /// $r_c = t \circ \lambda - \tau$ per row: the right-hand side of a direction towards the
+    /// centring target $\tau$ (0 for the predictor).
+    fn set_complementarity_rhs(&mut self, target: f64) {
+        for w in &mut self.stages {
+            for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
+                *rc = t * lam - target;
+            }
         }
     }
 
@@ -1800,6 +1849,15 @@ struct Prepared {
     rolled_out: bool,
 }
 
+/// The centring target of an iteration's first direction at complementarity `mu`: near the
+/// solution ($\mu_{\min} < \mu \le \varepsilon_{abs}$) $\mu_{\min}$, for a plain Newton step
+/// without predictor (see the module docs, "Centring target and step"); otherwise `None`, and
+/// the first direction is the predictor's (target 0).
+fn plain_newton_target(mu: f64, eps_abs: f64) -> Option<f64> {
+    let mu_min = TARGET_FLOOR * eps_abs;
+    (mu <= eps_abs && mu > mu_min).then_some(mu_min)
+}
+
 /// The Riccati interior-point backend. See the [module docs](self).
 #[derive(Debug)]
 pub struct RiccatiBackend {
@@ -2007,20 +2065,12 @@ impl RiccatiBackend {
             // Near the solution (μ ≤ eps_abs) the target is μ_min whatever the predictor says
             // (σ μ is far below it): a plain Newton step towards it, without the predictor's
             // second-order term (see the module docs, "Centring target and step").
-            if mu <= s.eps_abs && mu > mu_min {
-                sigma = mu_min / mu;
-                for w in &mut ws.stages {
-                    for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
-                        *rc = t * lam - mu_min;
-                    }
-                }
+            if let Some(target) = plain_newton_target(mu, s.eps_abs) {
+                sigma = target / mu;
+                ws.set_complementarity_rhs(target);
             } else {
                 // Predictor: r_c = t ∘ λ.
-                for w in &mut ws.stages {
-                    for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
-                        *rc = t * lam;
-                    }
-                }
+                ws.set_complementarity_rhs(0.0);
                 // The predictor only sets σ and the corrector's second-order term; its accuracy
                 // is checked (and refined) only once a corrector of this solve needed
                 // refinement. On the MPC's closed loop none ever did, and the check cost 7 % of
@@ -2062,11 +2112,7 @@ impl RiccatiBackend {
             // plain centred Newton step instead (σ below 1, so that it lowers μ to first order).
             if ws.mu_after(a) > mu {
                 let sigma = sigma.clamp(0.5, 0.9);
-                for w in &mut ws.stages {
-                    for ((rc, &t), &lam) in w.rc.iter_mut().zip(&w.t).zip(&w.lam) {
-                        *rc = t * lam - sigma * mu;
-                    }
-                }
+                ws.set_complementarity_rhs(sigma * mu);
                 let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu, check_directions);
                 refine_predictor |= refined;
                 a = (STEP_FRACTION * a_max).min(1.0);
@@ -2101,6 +2147,9 @@ impl RiccatiBackend {
                 break;
             }
         }
+        // A prepared backward pass that no direction used (a start that was already the
+        // solution) belongs to this solve only.
+        ws.backward_ready = false;
         if cold_failed {
             status = QpStatus::NumericalError;
         }
@@ -2203,6 +2252,15 @@ impl QpBackend for RiccatiBackend {
         // solve would): only a successful one is kept.
         let factorised = ws.factorise(ocp).is_ok();
         let norms = ws.residual_norms(ocp);
+        if factorised {
+            // The first direction's backward pass above stage 0 reads neither stage 0's
+            // `b_vec` nor anything the measurement changes: done here (see the module docs,
+            // "Real-time iteration").
+            let (_, _, _, mu) = ws.summary(&norms);
+            ws.backward_above_stage_0(
+                plain_newton_target(mu, self.settings.eps_abs).unwrap_or(0.0),
+            );
+        }
         let (scale_p, scale_d) = ws.scales(ocp, 1);
         self.prepared = Some(Prepared {
             factorised,

@@ -150,6 +150,53 @@ fn prepare_ocp_factorises_ahead_only_from_a_warm_start() {
     assert!(warm.iterations < cold.iterations);
 }
 
+/// A preparation does the first direction's backward pass above stage 0, and the prepared solve
+/// of a new measurement (a changed stage-0 `b_vec`, so that it iterates) uses it and gives the
+/// full solve's bits; a prepared solve that needs no iteration leaves it unused, and it does not
+/// carry over into the next solve.
+#[test]
+fn a_prepared_solve_uses_the_backward_pass_done_ahead_and_gives_the_full_solves_bits() {
+    let ocp = mpc_shaped(5, 12);
+    let mut measured = ocp.clone();
+    for v in measured.stages[0].b_vec.iter_mut() {
+        *v += 0.05;
+    }
+    let mut full = RiccatiBackend::new(QpSettings::default()).unwrap();
+    let mut prepped = RiccatiBackend::new(QpSettings::default()).unwrap();
+    for b in [&mut full, &mut prepped] {
+        b.solve_ocp(&ocp).unwrap();
+        b.solve_ocp(&ocp).unwrap();
+    }
+    let want = full.solve_ocp(&measured).unwrap();
+    prepped.prepare_ocp(&ocp).unwrap();
+    assert!(
+        prepped.ws.as_ref().unwrap().backward_ready,
+        "prepared ahead"
+    );
+    let got = prepped.solve_ocp_prepared(&measured).unwrap();
+    assert!(!prepped.ws.as_ref().unwrap().backward_ready, "used up");
+    assert!(
+        got.iterations >= 1,
+        "the new measurement needs an iteration"
+    );
+    assert_eq!(got.status, QpStatus::Solved);
+    assert_eq!(
+        (got.iterations, got.objective.to_bits()),
+        (want.iterations, want.objective.to_bits())
+    );
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&got.x), bits(&want.x));
+    assert_eq!(bits(&got.y), bits(&want.y));
+    // The same problem again: its warm start is the solution, 0 iterations, nothing used.
+    prepped.prepare_ocp(&measured).unwrap();
+    let again = prepped.solve_ocp_prepared(&measured).unwrap();
+    assert_eq!(again.iterations, 0);
+    assert!(
+        !prepped.ws.as_ref().unwrap().backward_ready,
+        "not carried over"
+    );
+}
+
 /// A stage's workspace fits a stage exactly when the dimensions and the pattern of finite
 /// bounds are its own: every pair of the 256 patterns of a stage with one bound pair of each
 /// kind (state, input, general, soft).
