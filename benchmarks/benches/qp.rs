@@ -18,7 +18,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fastslow_qp::synthetic::{mpc_like_ocp, mpc_like_qp};
 use fastslow_qp::{
-    ClarabelBackend, OcpQp, OsqpBackend, QpBackend, QpProblem, QpSettings, QpSolution, QpStatus,
+    ClarabelBackend, OcpQp, OsqpBackend, QpBackend, QpProblem, QpSettings, QpSolution,
     RiccatiBackend,
 };
 use std::hint::black_box;
@@ -130,13 +130,7 @@ fn bench_three(c: &mut Criterion) {
         });
         // Riccati into a caller-lent solution: the solve itself allocates nothing.
         let mut b = RiccatiBackend::new(settings).unwrap();
-        let mut out = QpSolution {
-            status: QpStatus::NumericalError,
-            x: Vec::new(),
-            y: Vec::new(),
-            objective: 0.0,
-            iterations: 0,
-        };
+        let mut out = QpSolution::unsolved();
         g.bench_with_input(BenchmarkId::new("riccati", horizon), &ocps, |bch, p| {
             bch.iter(|| {
                 turn ^= 1;

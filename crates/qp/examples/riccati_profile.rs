@@ -5,7 +5,7 @@
 //! `cargo run --release -p fastslow-qp --example riccati_profile [solves]`
 
 use fastslow_qp::synthetic::mpc_like_ocp;
-use fastslow_qp::{QpBackend, QpSettings, QpSolution, QpStatus, RiccatiBackend};
+use fastslow_qp::{QpBackend, QpSettings, QpSolution, RiccatiBackend};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let solves: usize = std::env::args()
@@ -21,13 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let problems = [a, b];
     let mut backend = RiccatiBackend::new(QpSettings::default())?;
-    let mut out = QpSolution {
-        status: QpStatus::NumericalError,
-        x: Vec::new(),
-        y: Vec::new(),
-        objective: 0.0,
-        iterations: 0,
-    };
+    let mut out = QpSolution::unsolved();
     let mut iterations = 0;
     for i in 0..solves {
         backend.solve_ocp_into(&problems[i % 2], &mut out)?;

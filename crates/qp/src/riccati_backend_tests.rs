@@ -195,6 +195,25 @@ fn a_prepared_solve_uses_the_backward_pass_done_ahead_and_gives_the_full_solves_
         !prepped.ws.as_ref().unwrap().backward_ready,
         "not carried over"
     );
+    // A primal guess starts with t λ ≥ 1 ≫ eps_abs: the first direction prepared is the
+    // predictor's (target 0), and again the bits are the full solve's.
+    let guess = vec![0.0; ocp.nvar()];
+    full.set_initial_guess(&guess);
+    prepped.set_initial_guess(&guess);
+    let want = full.solve_ocp(&measured).unwrap();
+    prepped.prepare_ocp(&ocp).unwrap();
+    let ws = prepped.ws.as_ref().unwrap();
+    let (_, _, _, mu) = ws.summary(&prepped.prepared.unwrap().norms);
+    assert!(mu > QpSettings::default().eps_abs, "the predictor's branch");
+    assert!(ws.backward_ready);
+    let got = prepped.solve_ocp_prepared(&measured).unwrap();
+    assert!(got.iterations > 1);
+    assert_eq!(
+        (got.iterations, got.objective.to_bits()),
+        (want.iterations, want.objective.to_bits())
+    );
+    assert_eq!(bits(&got.x), bits(&want.x));
+    assert_eq!(bits(&got.y), bits(&want.y));
 }
 
 /// A stage's workspace fits a stage exactly when the dimensions and the pattern of finite

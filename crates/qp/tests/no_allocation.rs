@@ -57,13 +57,7 @@ fn riccati_solve_does_not_allocate_after_set_up() {
             ..QpSettings::default()
         })
         .unwrap();
-        let mut out = QpSolution {
-            status: QpStatus::NumericalError,
-            x: Vec::new(),
-            y: Vec::new(),
-            objective: 0.0,
-            iterations: 0,
-        };
+        let mut out = QpSolution::unsolved();
         backend.solve_ocp_into(&first, &mut out).unwrap();
         assert_eq!(out.status, QpStatus::Solved);
         let before = allocations();
