@@ -92,12 +92,38 @@ impl QpBackend for Uncounted {
     }
 }
 
-#[test]
-fn control_step_does_not_allocate() {
+/// Allocations of 40 closed-loop control steps (`prepare` + `feedback`, a single model or
+/// per-stage models) after the first two, which size the workspaces.
+fn allocations_of_steps(mpc: &mut MpcController, per_stage: bool) -> usize {
     let course = Course::circle();
     let model = static_model();
     // Per-stage models too: the stage slice is borrowed and copied into the workspace.
     let stages = vec![model; MpcConfig::default().horizon];
+    let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let mut counted = 0;
+    for k in 0..40 {
+        let s = plant.measure();
+        let before = allocations();
+        let out = if per_stage {
+            mpc.prepare(&stages).unwrap();
+            mpc.feedback(&s, &stages).unwrap()
+        } else {
+            mpc.prepare(&model).unwrap();
+            mpc.feedback(&s, &model).unwrap()
+        };
+        let n = allocations() - before;
+        assert!(out.status.is_usable());
+        if k >= 2 {
+            counted += n;
+        }
+        plant.step(out.command).unwrap();
+    }
+    counted
+}
+
+#[test]
+fn control_step_does_not_allocate() {
+    let course = Course::circle();
     for (rti, per_stage) in [(false, false), (true, false), (false, true), (true, true)] {
         for propagator in ["ekf", "sigma-point"] {
             let cfg = MpcConfig {
@@ -107,25 +133,7 @@ fn control_step_does_not_allocate() {
             };
             let backend = Box::new(Uncounted(OsqpBackend::new(cfg.qp).unwrap()));
             let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
-            let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
-            let mut counted = 0;
-            for k in 0..40 {
-                let s = plant.measure();
-                let before = allocations();
-                let out = if per_stage {
-                    mpc.prepare(&stages).unwrap();
-                    mpc.feedback(&s, &stages).unwrap()
-                } else {
-                    mpc.prepare(&model).unwrap();
-                    mpc.feedback(&s, &model).unwrap()
-                };
-                let n = allocations() - before;
-                assert!(out.status.is_usable());
-                if k >= 2 {
-                    counted += n;
-                }
-                plant.step(out.command).unwrap();
-            }
+            let counted = allocations_of_steps(&mut mpc, per_stage);
             assert_eq!(
                 counted, 0,
                 "rti {rti}, per-stage {per_stage}, {propagator}: the control step allocated {counted} times"
@@ -141,8 +149,6 @@ fn control_step_does_not_allocate() {
 #[test]
 fn control_step_with_riccati_does_not_allocate_at_all() {
     let course = Course::circle();
-    let model = static_model();
-    let stages = vec![model; MpcConfig::default().horizon];
     for (rti, per_stage) in [(false, false), (true, false), (false, true), (true, true)] {
         let cfg = MpcConfig {
             rti,
@@ -151,25 +157,7 @@ fn control_step_with_riccati_does_not_allocate_at_all() {
         };
         let backend = Box::new(RiccatiBackend::new(cfg.qp).unwrap());
         let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
-        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
-        let mut counted = 0;
-        for k in 0..40 {
-            let s = plant.measure();
-            let before = allocations();
-            let out = if per_stage {
-                mpc.prepare(&stages).unwrap();
-                mpc.feedback(&s, &stages).unwrap()
-            } else {
-                mpc.prepare(&model).unwrap();
-                mpc.feedback(&s, &model).unwrap()
-            };
-            let n = allocations() - before;
-            assert!(out.status.is_usable());
-            if k >= 2 {
-                counted += n;
-            }
-            plant.step(out.command).unwrap();
-        }
+        let counted = allocations_of_steps(&mut mpc, per_stage);
         assert_eq!(
             counted, 0,
             "riccati, rti {rti}, per-stage {per_stage}: the control step allocated {counted} times"
