@@ -58,8 +58,8 @@ impl BlockCsr {
         self.load_dims(m, Dyn(self.rows), Dyn(self.cols));
     }
 
-    /// [`BlockCsr::load`] with the block's dimensions as [`Dim`]s (which must equal its
-    /// own): with [`crate::dims::Fixed`] ones the loops unroll.
+    /// Reloads from `m` (as `load` does in the tests) with the block's dimensions as
+    /// [`Dim`]s, which must equal its own: with [`crate::dims::Fixed`] ones the loops unroll.
     ///
     /// A block whose zero pattern is the last load's (the MPC's keep theirs from solve to
     /// solve) only has its values gathered: the pattern is the same when the block has as many
