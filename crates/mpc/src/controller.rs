@@ -334,9 +334,11 @@ impl Workspace {
         self.row_scratch.iter_mut().for_each(|v| *v = 0.0);
         self.statuses.clear();
         self.iterations.clear();
-        self.solution.x.clear();
-        self.solution.y.clear();
-        self.solution.status = QpStatus::NumericalError;
+        // As `QpSolution::unsolved`, keeping the vectors' capacity.
+        let sol = &mut self.solution;
+        sol.x.clear();
+        sol.y.clear();
+        (sol.status, sol.objective, sol.iterations) = (QpStatus::NumericalError, f64::NAN, 0);
         self.plan.iter_mut().for_each(|s| *s = State::zeros());
         self.plan_inputs
             .iter_mut()

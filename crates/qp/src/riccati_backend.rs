@@ -170,8 +170,9 @@
 //! On `synthetic::mpc_like_ocp(30)` alternating with a perturbed copy a warm solve takes 1
 //! iteration (2 to 3 without the centring target, either floor) instead of 14 cold, and an
 //! unchanged problem 0 (tested: `warm_solves_of_neighbours_take_one_full_step`). A guess from
-//! [`RiccatiBackend::set_initial_guess`] is primal only: the slacks and multipliers start at $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start
-//! takes its primal point, slacks and multipliers from one Newton solve of
+//! [`RiccatiBackend::set_initial_guess`] is primal only: the slacks and multipliers start at
+//! $t = \max(G z - h, 1)$, $\lambda = 1$. A cold start takes its primal point, slacks and
+//! multipliers from one Newton solve of
 //! $\min \tfrac12 z^T H z + f^T z + \tfrac12\|G z - h\|^2$ s.t. the dynamics, as CVXOPT's
 //! `coneqp` does. None of this changes the answer (within the tolerances).
 //! [`QpCapabilities::warm_start`] is reported `false`: the MPC's warm-start *translation*
@@ -1233,7 +1234,7 @@ struct Workspace {
     /// The backward pass of stages $1, \dots, N-1$ for the next direction is done (by a
     /// preparation, see the module docs, "Real-time iteration"): the next
     /// [`Workspace::direction`] does only stage 0's and the forward pass. Cleared by every
-    /// set-up and factorisation and by that direction.
+    /// set-up and factorisation, by that direction, and at the end of a solve that needed none.
     backward_ready: bool,
 }
 
