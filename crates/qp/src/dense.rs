@@ -143,15 +143,60 @@ pub(crate) fn gemv_t_sub(m: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut
     }
 }
 
-/// Largest absolute entry (0 for an empty slice).
+/// Largest absolute entry (0 for an empty slice; NaN entries are skipped, as `f64::max`
+/// skips them).
 #[inline(always)]
 pub(crate) fn norm_inf(v: &[f64]) -> f64 {
-    v.iter().fold(0.0, |a, x| a.max(x.abs()))
+    v.iter().fold(0.0, |a, x| larger(a, x.abs()))
+}
+
+/// The larger of `a` and `b`, or `a` when `b` is NaN: the same number as `a.max(b)` for an `a`
+/// that is not NaN (a running maximum started at a number), in one `maxsd`. `f64::max` also
+/// handles a NaN `a`, which costs a compare and a blend per call and lengthens the dependency
+/// chain of a running maximum to several instructions.
+#[inline(always)]
+pub(crate) fn larger(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
+/// The smaller of `a` and `b`, or `a` when `b` is NaN: as [`larger`], for a running minimum.
+#[inline(always)]
+pub(crate) fn smaller(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `larger`, `smaller` and `norm_inf` give `f64::max`'s and `f64::min`'s numbers for a
+    /// running extremum that starts at a number, NaN entries included (skipped by both).
+    #[test]
+    fn fast_extrema_agree_with_the_standard_ones() {
+        let v = [
+            3.0,
+            -7.5,
+            f64::NAN,
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            -f64::INFINITY,
+            1e-300,
+            -2.0,
+        ];
+        for &a in &v[..2] {
+            for &b in &v {
+                assert_eq!(larger(a, b).to_bits(), a.max(b).to_bits(), "{a} {b}");
+                assert_eq!(smaller(a, b).to_bits(), a.min(b).to_bits(), "{a} {b}");
+            }
+        }
+        for n in 0..=v.len() {
+            let w = &v[..n];
+            let want = w.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+            assert_eq!(norm_inf(w).to_bits(), want.to_bits(), "{w:?}");
+        }
+        assert_eq!(norm_inf(&[f64::NAN, -4.0, 2.0]), 4.0);
+    }
 
     #[test]
     fn cholesky_solves_a_spd_system() {

@@ -237,8 +237,8 @@ use std::time::Instant;
 
 use crate::block_csr::BlockCsr;
 use crate::dense::{
-    axmy, axpy, cholesky, cholesky_solve, gemv_add, gemv_t_add, gemv_t_sub, lower_solve, norm_inf,
-    upper_solve_t,
+    axmy, axpy, cholesky, cholesky_solve, gemv_add, gemv_t_add, gemv_t_sub, larger, lower_solve,
+    norm_inf, smaller, upper_solve_t,
 };
 use crate::dims::{Dim, Dyn, with_dims};
 use crate::ocp::{OcpQp, OcpStage};
@@ -804,7 +804,7 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
         // Stage 0's is kept apart: it is the one residual the measured initial state moves
         // (through b_0, see the module docs, "Real-time iteration").
         if has_pi {
-            acc.rp = acc.rp.max(e);
+            acc.rp = larger(acc.rp, e);
         } else {
             acc.rp_dyn0 = e;
         }
@@ -819,10 +819,10 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
         // −λ for the scatter below (r_d has −G^T λ).
         rc[i] = -lam[i];
         let c = t[i] * lam[i];
-        acc.cmax = acc.cmax.max(c);
+        acc.cmax = larger(acc.cmax, c);
         acc.csum += c;
     }
-    acc.rp = acc.rp.max(norm_inf(rg));
+    acc.rp = larger(acc.rp, norm_inf(rg));
     scatter_rows(
         blk,
         rows,
@@ -834,11 +834,10 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
         &mut ws.cg,
         &mut ws.cs,
     );
-    acc.rd = acc
-        .rd
-        .max(norm_inf(rx))
-        .max(norm_inf(ru))
-        .max(norm_inf(&ws.rsg));
+    acc.rd = larger(
+        larger(larger(acc.rd, norm_inf(rx)), norm_inf(ru)),
+        norm_inf(&ws.rsg),
+    );
 }
 
 /// One stage of [`Workspace::linear_residual`]: `nw` is the next stage's
@@ -1187,10 +1186,10 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
         dt[i] += rg[i];
         dlam[i] = -(rc[i] + lam[i] * dt[i]) * tinv[i];
         if dt[i] < 0.0 {
-            a = a.min(-t[i] / dt[i]);
+            a = smaller(a, -t[i] / dt[i]);
         }
         if dlam[i] < 0.0 {
-            a = a.min(-lam[i] / dlam[i]);
+            a = smaller(a, -lam[i] / dlam[i]);
         }
     }
     ws.max_step = a;
@@ -1591,15 +1590,13 @@ impl Workspace {
         let mut scale_d = 1.0_f64;
         for (k, (w, st)) in self.stages.iter().zip(&ocp.stages).enumerate() {
             if k >= b_from {
-                scale_p = scale_p.max(norm_inf(&st.b_vec));
+                scale_p = larger(scale_p, norm_inf(&st.b_vec));
             }
-            for &h in &w.h {
-                scale_p = scale_p.max(h.abs());
-            }
-            scale_d = scale_d
-                .max(norm_inf(&st.q_vec))
-                .max(norm_inf(&st.r_vec))
-                .max(norm_inf(&st.z_lin));
+            scale_p = larger(scale_p, norm_inf(&w.h));
+            scale_d = larger(
+                larger(larger(scale_d, norm_inf(&st.q_vec)), norm_inf(&st.r_vec)),
+                norm_inf(&st.z_lin),
+            );
         }
         (scale_p, scale_d)
     }
