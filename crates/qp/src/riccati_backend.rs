@@ -257,6 +257,8 @@ const REDUCED: f64 = 1e3;
 const REFINE_BELOW_MU: f64 = 1e-4;
 /// Most refinement steps per Newton solve.
 const REFINE_STEPS: usize = 3;
+/// The exponent field of an `f64`: all set for the infinities and NaN alone.
+const EXPONENT_BITS: u64 = 0x7ff0_0000_0000_0000;
 /// Fraction of the step to the boundary that is taken.
 const STEP_FRACTION: f64 = 0.995;
 /// The corrector's centring target is at least this times `eps_abs` (see the module docs,
@@ -1632,15 +1634,17 @@ impl Workspace {
         s / self.nrows as f64
     }
 
-    /// Takes the step of length `a`; returns whether the new iterate is finite. (As in
-    /// `ocp::all_finite`: $0 \cdot v$ is $\pm 0$ for a finite $v$ and NaN otherwise, and a NaN
-    /// survives the sum, so the check costs one multiply-add per entry in the same pass.)
+    /// Takes the step of length `a`; returns whether the new iterate is finite. (An entry is
+    /// not finite when its exponent bits are all set; their test is or-ed into one integer in
+    /// the same pass. An or has no rounding and a one-cycle latency, where a running sum of
+    /// $0 \cdot v$, as `ocp::all_finite` does, chained a floating-point add per entry: over
+    /// the MPC's 1,400 entries per step that chain, not the arithmetic, set the time.)
     fn take_step(&mut self, a: f64) -> bool {
-        let mut nan = 0.0_f64;
+        let mut not_finite = 0_u64;
         let mut step = |v: &mut [f64], d: &[f64]| {
             for (v, d) in v.iter_mut().zip(d) {
                 *v += a * d;
-                nan += *v * 0.0;
+                not_finite |= u64::from(v.to_bits() & EXPONENT_BITS == EXPONENT_BITS);
             }
         };
         for ws in &mut self.stages {
@@ -1651,7 +1655,7 @@ impl Workspace {
             step(&mut ws.t, &ws.dt);
             step(&mut ws.lam, &ws.dlam);
         }
-        nan == 0.0
+        not_finite == 0
     }
 
     /// Is the dual direction $(\Delta\pi, \Delta\lambda)$ a certificate of primal
@@ -1771,27 +1775,33 @@ impl Workspace {
     /// The objective at the iterate: [`OcpQp::objective`] of the written solution (up to
     /// rounding), over the nonzeros of the cost blocks.
     fn objective(&self, ocp: &OcpQp) -> f64 {
+        // Per stage, one partial sum per kind of term, added into the total once: in one
+        // running sum each of the MPC's 1,200 terms waited for the add before it (about 1 us
+        // per solve, 4 % of the RTI feedback). The terms are the same; the order of the
+        // additions, and so the last bits of the objective, differ.
         let mut f = 0.0;
         for (ws, st) in self.stages.iter().zip(&ocp.stages) {
             let (x, u, blk) = (&ws.x, &ws.u, &ws.blk);
+            let (mut quad_x, mut cross, mut quad_u, mut lin) = (0.0, 0.0, 0.0, 0.0);
             for ((&i, &j), &v) in blk.q.entries() {
-                f += 0.5 * v * x[i] * x[j];
+                quad_x += v * x[i] * x[j];
             }
             for ((&i, &j), &v) in blk.s.entries() {
-                f += v * u[i] * x[j];
+                cross += v * u[i] * x[j];
             }
             for ((&i, &j), &v) in blk.r.entries() {
-                f += 0.5 * v * u[i] * u[j];
+                quad_u += v * u[i] * u[j];
             }
             for (q, xi) in st.q_vec.iter().zip(x) {
-                f += q * xi;
+                lin += q * xi;
             }
             for (r, ui) in st.r_vec.iter().zip(u) {
-                f += r * ui;
+                lin += r * ui;
             }
             for j in 0..ws.ns {
-                f += st.z_lin[j] * ws.sg[j] + 0.5 * st.z_quad[j] * ws.sg[j] * ws.sg[j];
+                lin += st.z_lin[j] * ws.sg[j] + 0.5 * st.z_quad[j] * ws.sg[j] * ws.sg[j];
             }
+            f += 0.5 * (quad_x + quad_u) + cross + lin;
         }
         f
     }

@@ -253,6 +253,45 @@ fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
     }
 }
 
+/// `take_step` tells whether the new iterate is finite: a NaN or infinite entry in any of the
+/// six directions it steps along, or finite entries whose sum overflows, make it say no;
+/// subnormal, zero and the largest finite values do not.
+#[test]
+fn take_step_reports_an_iterate_that_is_not_finite() {
+    let ocp = mpc_shaped(3, 4);
+    let fresh = || {
+        let mut ws = super::Workspace::new(&ocp);
+        ws.initialise(&ocp, None, None);
+        ws
+    };
+    for fine in [0.0, -0.0, 5e-324, -1e-310, f64::MAX, -f64::MAX] {
+        let mut ws = fresh();
+        ws.stages[2].dlam[0] = fine;
+        ws.stages[3].x[1] = fine;
+        assert!(ws.take_step(0.5), "{fine}");
+    }
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for which in 0..6 {
+            let mut ws = fresh();
+            let st = &mut ws.stages[2];
+            let d = [
+                &mut st.dx,
+                &mut st.du,
+                &mut st.dsg,
+                &mut st.dpi,
+                &mut st.dt,
+                &mut st.dlam,
+            ];
+            d.into_iter().nth(which).expect("six directions")[0] = bad;
+            assert!(!ws.take_step(0.5), "{bad} in direction {which}");
+        }
+    }
+    let mut ws = fresh();
+    ws.stages[1].u[2] = f64::MAX;
+    ws.stages[1].du[2] = f64::MAX;
+    assert!(!ws.take_step(1.0), "an overflow of finite entries");
+}
+
 /// `shift_warm_start` moves the warm start one stage earlier (primal point, costates and the
 /// multipliers of the rows two stages share), rolls the last state out through the next
 /// problem's last dynamics, and does not change the answer of the next solve; it undoes an
