@@ -7,10 +7,10 @@
 //! when it is finished. `riccati` is the stage-wise interior point (issue #12; target
 //! ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton step
 //! towards a centring target at 1e-2 eps_abs, 1, 1 and 0 interior-point iterations in the three
-//! SQP iterations; callgrind (`step_profile riccati x 100`, the whole program): 2.07 M
+//! SQP iterations; callgrind (`step_profile riccati x 100`, the whole program): 2.01 M
 //! instructions per step, from 5.50 M at `4045d10` (README, "Performance"). Its RTI feedback
 //! (`mpc_rti_feedback`; the preparation has factorised and run the backward pass above stage 0)
-//! is 0.23 M instructions (`rti_phases riccati 200`).
+//! is 0.22 M instructions (`rti_phases riccati 200`).
 //! Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms with osqp, ≤ 5 ms
 //! with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
 //! propagator (19 sigma points per step).
