@@ -10,38 +10,61 @@ use crate::dims::Dim;
 #[cfg(test)]
 use crate::dims::Dyn;
 
+/// One nonzero of a [`BlockCsr`]: its row, column and value, side by side, so that a product
+/// streams one array (one bounds check and one cache line per four entries) instead of three.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Entry {
+    /// Row index (a block has fewer than $2^{32}$ rows and columns: its dense row-major form,
+    /// which the stage holds, would need 32 GiB for one row or column that long).
+    pub(crate) row: u32,
+    /// Column index.
+    pub(crate) col: u32,
+    pub(crate) val: f64,
+}
+
+impl Entry {
+    /// Row index as `usize`.
+    #[inline(always)]
+    pub(crate) fn i(&self) -> usize {
+        self.row as usize
+    }
+
+    /// Column index as `usize`.
+    #[inline(always)]
+    pub(crate) fn j(&self) -> usize {
+        self.col as usize
+    }
+}
+
 /// A `rows × cols` matrix holding only its nonzero entries, row by row.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BlockCsr {
     rows: usize,
     cols: usize,
-    /// Row `i`'s entries are `idx[ptr[i]..ptr[i + 1]]`, `val[...]`.
+    /// Row `i`'s entries are `entries[ptr[i]..ptr[i + 1]]`.
     ptr: Vec<usize>,
-    idx: Vec<usize>,
-    val: Vec<f64>,
-    /// The row of each entry (the same entries in coordinate form): the whole-block
-    /// products run one loop over the nonzeros, without a per-row loop whose setup costs
-    /// more than the row's one or two entries.
-    rix: Vec<usize>,
-    /// Number of nonzeros (the first `nnz` slots of `idx`, `val`, `rix`, `pos`).
+    /// The nonzeros row by row (the first `nnz` slots): the whole-block products run one loop
+    /// over them, without a per-row loop whose setup costs more than the row's one or two
+    /// entries.
+    entries: Vec<Entry>,
+    /// Number of nonzeros.
     nnz: usize,
     /// Position of each entry in the dense row-major block (for the reload of a block whose
     /// zero pattern did not change).
     pos: Vec<usize>,
-    /// `idx`, `rix`, `pos` and `ptr` describe the zero pattern of the last load.
+    /// `entries`' indices, `pos` and `ptr` describe the zero pattern of the last load.
     loaded: bool,
 }
 
 impl BlockCsr {
     /// Empty storage for a `rows × cols` block (room for every entry).
     pub(crate) fn new(rows: usize, cols: usize) -> Self {
+        debug_assert!(u32::try_from(rows.max(cols)).is_ok(), "see Entry::row");
         Self {
             rows,
             cols,
             ptr: vec![0; rows + 1],
-            idx: vec![0; rows * cols],
-            val: vec![0.0; rows * cols],
-            rix: vec![0; rows * cols],
+            entries: vec![Entry::default(); rows * cols],
             nnz: 0,
             pos: vec![0; rows * cols],
             loaded: false,
@@ -76,9 +99,9 @@ impl BlockCsr {
             let count: usize = m.iter().map(|&v| usize::from(v != 0.0)).sum();
             if count == n {
                 let mut all_nonzero = true;
-                for (val, &p) in self.val[..n].iter_mut().zip(&self.pos[..n]) {
+                for (e, &p) in self.entries[..n].iter_mut().zip(&self.pos[..n]) {
                     let v = m[p];
-                    *val = v;
+                    e.val = v;
                     all_nonzero &= v != 0.0;
                 }
                 if all_nonzero {
@@ -88,17 +111,17 @@ impl BlockCsr {
         }
         self.loaded = true;
         let pos = &mut self.pos[..rows * cols];
-        let idx = &mut self.idx[..rows * cols];
-        let val = &mut self.val[..rows * cols];
-        let rix = &mut self.rix[..rows * cols];
+        let entries = &mut self.entries[..rows * cols];
         let mut n = 0;
         if cols > 0 {
             for (i, (row, end)) in m.chunks_exact(cols).zip(&mut self.ptr[1..]).enumerate() {
                 for (j, &v) in row.iter().enumerate() {
                     // n ≤ (entries seen so far) < rows·cols, so the slot exists.
-                    idx[n] = j;
-                    val[n] = v;
-                    rix[n] = i;
+                    entries[n] = Entry {
+                        row: i as u32,
+                        col: j as u32,
+                        val: v,
+                    };
                     pos[n] = i * cols + j;
                     n += usize::from(v != 0.0);
                 }
@@ -110,34 +133,30 @@ impl BlockCsr {
         self.nnz = n;
     }
 
-    /// Row `i`'s column indices and values.
+    /// Row `i`'s entries.
     #[inline(always)]
-    pub(crate) fn row(&self, i: usize) -> (&[usize], &[f64]) {
-        let (a, b) = (self.ptr[i], self.ptr[i + 1]);
-        (&self.idx[a..b], &self.val[a..b])
+    pub(crate) fn row(&self, i: usize) -> &[Entry] {
+        &self.entries[self.ptr[i]..self.ptr[i + 1]]
     }
 
-    /// The nonzeros as `((row, column), value)`, row by row.
-    #[inline]
-    pub(crate) fn entries(&self) -> impl Iterator<Item = ((&usize, &usize), &f64)> {
-        let n = self.nnz;
-        self.rix[..n].iter().zip(&self.idx[..n]).zip(&self.val[..n])
+    /// The nonzeros, row by row.
+    #[inline(always)]
+    pub(crate) fn entries(&self) -> &[Entry] {
+        &self.entries[..self.nnz]
     }
 
     /// $M_i x$, row `i` times `x`.
     #[inline(always)]
     pub(crate) fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        let (idx, val) = self.row(i);
-        idx.iter().zip(val).map(|(&j, &v)| v * x[j]).sum()
+        self.row(i).iter().map(|e| e.val * x[e.j()]).sum()
     }
 
     /// $y \mathrel{+}= M x$.
     #[inline(always)]
     pub(crate) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
         let (x, y) = (&x[..self.cols], &mut y[..self.rows]);
-        let n = self.nnz;
-        for ((&i, &j), &v) in self.rix[..n].iter().zip(&self.idx[..n]).zip(&self.val[..n]) {
-            y[i] += v * x[j];
+        for e in self.entries() {
+            y[e.i()] += e.val * x[e.j()];
         }
     }
 
@@ -145,9 +164,8 @@ impl BlockCsr {
     #[inline(always)]
     pub(crate) fn mul_t_add(&self, x: &[f64], y: &mut [f64]) {
         let (x, y) = (&x[..self.rows], &mut y[..self.cols]);
-        let n = self.nnz;
-        for ((&i, &j), &v) in self.rix[..n].iter().zip(&self.idx[..n]).zip(&self.val[..n]) {
-            y[j] += v * x[i];
+        for e in self.entries() {
+            y[e.j()] += e.val * x[e.i()];
         }
     }
 }
@@ -155,6 +173,16 @@ impl BlockCsr {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Row `i`'s column indices and values, checking that its entries say they are in row `i`.
+    fn row_of(c: &BlockCsr, i: usize) -> (Vec<usize>, Vec<f64>) {
+        let row = c.row(i);
+        assert!(row.iter().all(|e| e.i() == i), "{row:?}");
+        (
+            row.iter().map(Entry::j).collect(),
+            row.iter().map(|e| e.val).collect(),
+        )
+    }
 
     #[test]
     fn products_match_the_dense_block() {
@@ -168,29 +196,29 @@ mod tests {
         let mut yt = [0.0; 3];
         c.mul_t_add(&x, &mut yt);
         assert_eq!(yt, [1.0 - 9.0, 12.0, 2.0]);
-        assert_eq!(c.row(1).0.len(), 0);
+        assert_eq!(c.row(1).len(), 0);
         // Reloading with other zeros (a full row, an empty last row) reuses the storage.
-        let ptr = c.val.as_ptr();
+        let ptr = c.entries.as_ptr();
         c.load(&[0.0, 5.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-        assert_eq!(c.val.as_ptr(), ptr);
+        assert_eq!(c.entries.as_ptr(), ptr);
         assert_eq!(c.row_dot(0, &x), 10.0);
         assert_eq!(c.row_dot(1, &x), 6.0);
-        assert_eq!(c.row(2).0.len(), 0);
+        assert_eq!(c.row(2).len(), 0);
         // A dense block keeps every entry.
         c.load(&[1.0; 9]);
-        assert_eq!(c.row(2), (&[0, 1, 2][..], &[1.0; 3][..]));
+        assert_eq!(row_of(&c, 2), (vec![0, 1, 2], vec![1.0; 3]));
         // The same pattern with other values (the gathering path), then a value that turns
         // zero and one that turns nonzero at once (same count, other pattern).
         c.load(&[2.0; 9]);
-        assert_eq!(c.row(1), (&[0, 1, 2][..], &[2.0; 3][..]));
+        assert_eq!(row_of(&c, 1), (vec![0, 1, 2], vec![2.0; 3]));
         c.load(&[1.0, 2.0, 3.0, 4.0, 0.0, 6.0, 7.0, 8.0, 9.0]);
         c.load(&[1.0, 2.0, 3.0, 4.0, 5.0, 0.0, 7.0, 8.0, 9.0]);
-        assert_eq!(c.row(1), (&[0, 1][..], &[4.0, 5.0][..]));
+        assert_eq!(row_of(&c, 1), (vec![0, 1], vec![4.0, 5.0]));
         let mut yy = [0.0; 3];
         c.mul_add(&x, &mut yy);
         assert_eq!(yy, [14.0, 14.0, 50.0]);
         let mut e = BlockCsr::new(2, 0);
         e.load(&[]);
-        assert_eq!(e.row(1).0.len(), 0);
+        assert_eq!(e.row(1).len(), 0);
     }
 }

@@ -980,24 +980,23 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
             if wj == 0.0 {
                 continue;
             }
-            let (cxi, cxv) = c.row(j);
-            let (cui, cuv) = d.row(j);
-            for (&a, &va) in cxi.iter().zip(cxv) {
-                let wa = wj * va;
-                let row = &mut p[a * nx..(a + 1) * nx];
-                for (&b, &vb) in cxi.iter().zip(cxv) {
-                    row[b] += wa * vb;
+            let (cx, cu) = (c.row(j), d.row(j));
+            for ea in cx {
+                let wa = wj * ea.val;
+                let row = &mut p[ea.j() * nx..(ea.j() + 1) * nx];
+                for eb in cx {
+                    row[eb.j()] += wa * eb.val;
                 }
             }
-            for (&a, &va) in cui.iter().zip(cuv) {
-                let wa = wj * va;
-                let row = &mut se[a * nx..(a + 1) * nx];
-                for (&b, &vb) in cxi.iter().zip(cxv) {
-                    row[b] += wa * vb;
+            for ea in cu {
+                let wa = wj * ea.val;
+                let row = &mut se[ea.j() * nx..(ea.j() + 1) * nx];
+                for eb in cx {
+                    row[eb.j()] += wa * eb.val;
                 }
-                let row = &mut lr[a * nu..(a + 1) * nu];
-                for (&b, &vb) in cui.iter().zip(cuv) {
-                    row[b] += wa * vb;
+                let row = &mut lr[ea.j() * nu..(ea.j() + 1) * nu];
+                for eb in cu {
+                    row[eb.j()] += wa * eb.val;
                 }
             }
         }
@@ -1012,17 +1011,19 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         let pbt = &mut ws.pbt[..nu * nx1];
         pat.iter_mut().for_each(|v| *v = 0.0);
         pbt.iter_mut().for_each(|v| *v = 0.0);
-        for ((&q, &j), &v) in blk.a.entries() {
+        for e in blk.a.entries() {
+            let (q, j) = (e.i(), e.j());
             axpy(
                 &mut pat[j * nx1..(j + 1) * nx1],
-                v,
+                e.val,
                 &pn[q * nx1..(q + 1) * nx1],
             );
         }
-        for ((&q, &j), &v) in blk.b.entries() {
+        for e in blk.b.entries() {
+            let (q, j) = (e.i(), e.j());
             axpy(
                 &mut pbt[j * nx1..(j + 1) * nx1],
-                v,
+                e.val,
                 &pn[q * nx1..(q + 1) * nx1],
             );
         }
@@ -1038,12 +1039,26 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         }
         // Q^e += A^T (P A), S^e += B^T (P A), R^e += B^T (P B): row j of the
         // result gains M_qj times row q of P M.
-        for ((&q, &j), &v) in blk.a.entries() {
-            axpy(&mut p[j * nx..(j + 1) * nx], v, &pa[q * nx..(q + 1) * nx]);
+        for e in blk.a.entries() {
+            let (q, j) = (e.i(), e.j());
+            axpy(
+                &mut p[j * nx..(j + 1) * nx],
+                e.val,
+                &pa[q * nx..(q + 1) * nx],
+            );
         }
-        for ((&q, &j), &v) in blk.b.entries() {
-            axpy(&mut se[j * nx..(j + 1) * nx], v, &pa[q * nx..(q + 1) * nx]);
-            axpy(&mut lr[j * nu..(j + 1) * nu], v, &pb[q * nu..(q + 1) * nu]);
+        for e in blk.b.entries() {
+            let (q, j) = (e.i(), e.j());
+            axpy(
+                &mut se[j * nx..(j + 1) * nx],
+                e.val,
+                &pa[q * nx..(q + 1) * nx],
+            );
+            axpy(
+                &mut lr[j * nu..(j + 1) * nu],
+                e.val,
+                &pb[q * nu..(q + 1) * nu],
+            );
         }
     }
     for i in 0..nu {
@@ -1783,14 +1798,14 @@ impl Workspace {
         for (ws, st) in self.stages.iter().zip(&ocp.stages) {
             let (x, u, blk) = (&ws.x, &ws.u, &ws.blk);
             let (mut quad_x, mut cross, mut quad_u, mut lin) = (0.0, 0.0, 0.0, 0.0);
-            for ((&i, &j), &v) in blk.q.entries() {
-                quad_x += v * x[i] * x[j];
+            for e in blk.q.entries() {
+                quad_x += e.val * x[e.i()] * x[e.j()];
             }
-            for ((&i, &j), &v) in blk.s.entries() {
-                cross += v * u[i] * x[j];
+            for e in blk.s.entries() {
+                cross += e.val * u[e.i()] * x[e.j()];
             }
-            for ((&i, &j), &v) in blk.r.entries() {
-                quad_u += v * u[i] * u[j];
+            for e in blk.r.entries() {
+                quad_u += e.val * u[e.i()] * u[e.j()];
             }
             for (q, xi) in st.q_vec.iter().zip(x) {
                 lin += q * xi;
