@@ -14,8 +14,8 @@ use crate::dims::Dyn;
 /// streams one array (one bounds check and one cache line per four entries) instead of three.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Entry {
-    /// Row index (a block has fewer than $2^{32}$ rows and columns: its dense row-major form,
-    /// which the stage holds, would need 32 GiB for one row or column that long).
+    /// Row index (a block has fewer than $2^{32}$ entries, rows times columns: its dense
+    /// row-major form, which the stage holds, would need 32 GiB otherwise).
     pub(crate) row: u32,
     /// Column index.
     pub(crate) col: u32,
@@ -37,38 +37,59 @@ impl Entry {
 }
 
 /// A `rows × cols` matrix holding only its nonzero entries, row by row.
+///
+/// Kept small (64 bytes, a cache line: boxed slices, 32-bit sizes), since a stage holds nine
+/// and every pass over the stages reads them.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BlockCsr {
-    rows: usize,
-    cols: usize,
-    /// Row `i`'s entries are `entries[ptr[i]..ptr[i + 1]]`.
-    ptr: Vec<usize>,
     /// The nonzeros row by row (the first `nnz` slots): the whole-block products run one loop
     /// over them, without a per-row loop whose setup costs more than the row's one or two
     /// entries.
-    entries: Vec<Entry>,
+    entries: Box<[Entry]>,
     /// Number of nonzeros.
-    nnz: usize,
-    /// Position of each entry in the dense row-major block (for the reload of a block whose
-    /// zero pattern did not change).
-    pos: Vec<usize>,
+    nnz: u32,
+    rows: u32,
+    cols: u32,
     /// `entries`' indices, `pos` and `ptr` describe the zero pattern of the last load.
     loaded: bool,
+    /// Row `i`'s entries are `entries[ptr[i]..ptr[i + 1]]`.
+    ptr: Box<[usize]>,
+    /// Position of each entry in the dense row-major block (for the reload of a block whose
+    /// zero pattern did not change).
+    pos: Box<[usize]>,
 }
 
 impl BlockCsr {
     /// Empty storage for a `rows × cols` block (room for every entry).
     pub(crate) fn new(rows: usize, cols: usize) -> Self {
-        debug_assert!(u32::try_from(rows.max(cols)).is_ok(), "see Entry::row");
+        debug_assert!(u32::try_from(rows * cols).is_ok(), "see Entry::row");
         Self {
-            rows,
-            cols,
-            ptr: vec![0; rows + 1],
-            entries: vec![Entry::default(); rows * cols],
+            entries: vec![Entry::default(); rows * cols].into_boxed_slice(),
             nnz: 0,
-            pos: vec![0; rows * cols],
+            rows: rows as u32,
+            cols: cols as u32,
             loaded: false,
+            ptr: vec![0; rows + 1].into_boxed_slice(),
+            pos: vec![0; rows * cols].into_boxed_slice(),
         }
+    }
+
+    /// Number of rows.
+    #[inline(always)]
+    fn nrows(&self) -> usize {
+        self.rows as usize
+    }
+
+    /// Number of columns.
+    #[inline(always)]
+    fn ncols(&self) -> usize {
+        self.cols as usize
+    }
+
+    /// Number of nonzeros.
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.nnz as usize
     }
 
     /// Reloads from the dense row-major `m` (`rows × cols`), keeping its nonzeros.
@@ -78,7 +99,7 @@ impl BlockCsr {
     /// learn across a row) and no `Vec` growth checks.
     #[cfg(test)]
     pub(crate) fn load(&mut self, m: &[f64]) {
-        self.load_dims(m, Dyn(self.rows), Dyn(self.cols));
+        self.load_dims(m, Dyn(self.nrows()), Dyn(self.ncols()));
     }
 
     /// Reloads from `m` (as `load` does in the tests) with the block's dimensions as
@@ -92,10 +113,10 @@ impl BlockCsr {
     #[inline(always)]
     pub(crate) fn load_dims<R: Dim, C: Dim>(&mut self, m: &[f64], r: R, c: C) {
         let (rows, cols) = (r.n(), c.n());
-        debug_assert_eq!((rows, cols), (self.rows, self.cols));
+        debug_assert_eq!((rows, cols), (self.nrows(), self.ncols()));
         let m = &m[..rows * cols];
         if self.loaded {
-            let n = self.nnz;
+            let n = self.len();
             let count: usize = m.iter().map(|&v| usize::from(v != 0.0)).sum();
             if count == n {
                 let mut all_nonzero = true;
@@ -130,7 +151,7 @@ impl BlockCsr {
         } else {
             self.ptr.iter_mut().for_each(|p| *p = 0);
         }
-        self.nnz = n;
+        self.nnz = n as u32;
     }
 
     /// Row `i`'s entries.
@@ -142,7 +163,7 @@ impl BlockCsr {
     /// The nonzeros, row by row.
     #[inline(always)]
     pub(crate) fn entries(&self) -> &[Entry] {
-        &self.entries[..self.nnz]
+        &self.entries[..self.len()]
     }
 
     /// $M_i x$, row `i` times `x`.
@@ -154,7 +175,7 @@ impl BlockCsr {
     /// $y \mathrel{+}= M x$.
     #[inline(always)]
     pub(crate) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
-        let (x, y) = (&x[..self.cols], &mut y[..self.rows]);
+        let (x, y) = (&x[..self.ncols()], &mut y[..self.nrows()]);
         for e in self.entries() {
             y[e.i()] += e.val * x[e.j()];
         }
@@ -163,7 +184,7 @@ impl BlockCsr {
     /// $y \mathrel{+}= M^T x$.
     #[inline(always)]
     pub(crate) fn mul_t_add(&self, x: &[f64], y: &mut [f64]) {
-        let (x, y) = (&x[..self.rows], &mut y[..self.cols]);
+        let (x, y) = (&x[..self.nrows()], &mut y[..self.ncols()]);
         for e in self.entries() {
             y[e.j()] += e.val * x[e.i()];
         }

@@ -288,15 +288,29 @@ enum Kind {
     Slack,
 }
 
-/// One inequality $\text{sign}\cdot a(z) + [\sigma] - h \ge 0$.
+/// One inequality $\text{sign}\cdot a(z) + [\sigma] - h \ge 0$, in 16 bytes (every pass
+/// over a stage's rows reads them; the sparse-form row of each is kept apart, in
+/// [`StageWs::csc_rows`], for the duals).
 #[derive(Debug, Clone, Copy)]
 struct Row {
-    kind: Kind,
-    idx: usize,
     /// +1 for a lower bound, −1 for an upper bound.
     sign: f64,
-    /// Row of the sparse form this inequality belongs to (for the duals).
-    csc_row: usize,
+    /// The component, general row or soft row bounded (a stage has fewer than $2^{32}$).
+    idx: u32,
+    kind: Kind,
+}
+
+impl Row {
+    fn new(kind: Kind, idx: usize, sign: f64) -> Self {
+        let idx = u32::try_from(idx).expect("a stage has fewer than 2^32 components");
+        Self { sign, idx, kind }
+    }
+
+    /// [`Row::idx`] as an index.
+    #[inline(always)]
+    fn i(&self) -> usize {
+        self.idx as usize
+    }
 }
 
 /// A stage's matrices over their nonzeros, reloaded at every solve (see [`BlockCsr`]).
@@ -352,7 +366,9 @@ struct StageWs {
     ng: usize,
     ns: usize,
     nx1: usize,
-    rows: Vec<Row>,
+    rows: Box<[Row]>,
+    /// Row of the sparse form each row belongs to (for the duals).
+    csc_rows: Box<[usize]>,
     /// Where the state, input and general rows end in `rows` (they come in that order,
     /// then the soft rows): the per-row loops run one kind at a time, without a branch on
     /// the kind.
@@ -363,149 +379,135 @@ struct StageWs {
     /// The stage's matrices over their nonzeros.
     blk: Blocks,
     /// $h$ of each row (refreshed every solve).
-    h: Vec<f64>,
-    t: Vec<f64>,
+    h: Box<[f64]>,
+    t: Box<[f64]>,
     /// $1 / t$ per row (refreshed at every factorisation).
-    tinv: Vec<f64>,
-    lam: Vec<f64>,
+    tinv: Box<[f64]>,
+    lam: Box<[f64]>,
     /// The last usable solve's multipliers, which a warm start floors into `lam` against its
     /// own problem's rows (kept apart, so that an undone preparation or a shift leaves them
     /// as the solve ended).
-    lam_warm: Vec<f64>,
-    dt: Vec<f64>,
-    dlam: Vec<f64>,
-    rg: Vec<f64>,
-    rc: Vec<f64>,
+    lam_warm: Box<[f64]>,
+    dt: Box<[f64]>,
+    dlam: Box<[f64]>,
+    rg: Box<[f64]>,
+    rc: Box<[f64]>,
     // Iterate and direction.
-    x: Vec<f64>,
-    u: Vec<f64>,
-    sg: Vec<f64>,
+    x: Box<[f64]>,
+    u: Box<[f64]>,
+    sg: Box<[f64]>,
     /// Costate of $x_k$ (multiplier of the dynamics leading into stage $k$; unused for $k=0$).
-    pi: Vec<f64>,
-    dx: Vec<f64>,
-    du: Vec<f64>,
-    dsg: Vec<f64>,
-    dpi: Vec<f64>,
+    pi: Box<[f64]>,
+    dx: Box<[f64]>,
+    du: Box<[f64]>,
+    dsg: Box<[f64]>,
+    dpi: Box<[f64]>,
     // Residuals.
-    rx: Vec<f64>,
-    ru: Vec<f64>,
-    rsg: Vec<f64>,
-    rdyn: Vec<f64>,
+    rx: Box<[f64]>,
+    ru: Box<[f64]>,
+    rsg: Box<[f64]>,
+    rdyn: Box<[f64]>,
     // Row values of the general and soft rows at the iterate / direction.
-    gval: Vec<f64>,
-    sval: Vec<f64>,
+    gval: Box<[f64]>,
+    sval: Box<[f64]>,
     // Condensed system (its matrices are built in `p`, `se`, `lr`).
-    gx: Vec<f64>,
-    gu: Vec<f64>,
+    gx: Box<[f64]>,
+    gu: Box<[f64]>,
     /// Per-row weights of the rank-one terms (general rows, then soft rows).
-    wg: Vec<f64>,
-    ws: Vec<f64>,
-    hss: Vec<f64>,
-    beta: Vec<f64>,
-    gs: Vec<f64>,
+    wg: Box<[f64]>,
+    ws: Box<[f64]>,
+    hss: Box<[f64]>,
+    beta: Box<[f64]>,
+    gs: Box<[f64]>,
     /// Scratch per general / soft row.
-    cg: Vec<f64>,
-    cs: Vec<f64>,
+    cg: Box<[f64]>,
+    cs: Box<[f64]>,
     // Riccati.
-    p: Vec<f64>,
-    pv: Vec<f64>,
-    se: Vec<f64>,
+    p: Box<[f64]>,
+    pv: Box<[f64]>,
+    se: Box<[f64]>,
     /// $W = L^{-1} S^e$ ($n_u \times n_x$) with $L L^T = R^e$: the gain is $K = -L^{-T} W$.
-    w: Vec<f64>,
+    w: Box<[f64]>,
     /// $L^{-1} r^e$ in the backward pass; the feedforward is $-L^{-T}$ of it.
-    kff: Vec<f64>,
-    lr: Vec<f64>,
+    kff: Box<[f64]>,
+    lr: Box<[f64]>,
     /// $P_{k+1} A_k$ and $P_{k+1} B_k$.
-    pa: Vec<f64>,
-    pb: Vec<f64>,
+    pa: Box<[f64]>,
+    pb: Box<[f64]>,
     /// $(P_{k+1} A_k)^T$ and $(P_{k+1} B_k)^T$, built first (row by row, contiguous) and then
     /// transposed into `pa`, `pb`.
-    pat: Vec<f64>,
-    pbt: Vec<f64>,
-    v: Vec<f64>,
+    pat: Box<[f64]>,
+    pbt: Box<[f64]>,
+    v: Box<[f64]>,
     // Iterative refinement: the linear system's residual, and the saved direction.
-    ex: Vec<f64>,
-    eu: Vec<f64>,
-    esg: Vec<f64>,
-    edyn: Vec<f64>,
-    sdx: Vec<f64>,
-    sdu: Vec<f64>,
-    sdsg: Vec<f64>,
-    sdpi: Vec<f64>,
-    sdt: Vec<f64>,
-    sdlam: Vec<f64>,
-    srg: Vec<f64>,
-    src: Vec<f64>,
+    ex: Box<[f64]>,
+    eu: Box<[f64]>,
+    esg: Box<[f64]>,
+    edyn: Box<[f64]>,
+    sdx: Box<[f64]>,
+    sdu: Box<[f64]>,
+    sdsg: Box<[f64]>,
+    sdpi: Box<[f64]>,
+    sdt: Box<[f64]>,
+    sdlam: Box<[f64]>,
+    srg: Box<[f64]>,
+    src: Box<[f64]>,
 }
 
 impl StageWs {
     fn new(st: &OcpStage, row0: usize) -> Self {
         let (nx, nu, ng, ns, nx1) = (st.nx, st.nu, st.ng(), st.ns(), st.nx_next());
-        let mut rows = Vec::new();
+        let (mut rows, mut csc) = (Vec::new(), Vec::new());
         let mut r = row0 + nx1;
-        let push_box = |rows: &mut Vec<Row>, kind, lo: &[f64], hi: &[f64], r: &mut usize| {
+        let push_box = |rows: &mut Vec<Row>,
+                        csc: &mut Vec<usize>,
+                        kind,
+                        lo: &[f64],
+                        hi: &[f64],
+                        r: &mut usize| {
             for i in 0..lo.len() {
                 if !is_infinite_bound(lo[i]) {
-                    rows.push(Row {
-                        kind,
-                        idx: i,
-                        sign: 1.0,
-                        csc_row: *r + i,
-                    });
+                    rows.push(Row::new(kind, i, 1.0));
+                    csc.push(*r + i);
                 }
                 if !is_infinite_bound(hi[i]) {
-                    rows.push(Row {
-                        kind,
-                        idx: i,
-                        sign: -1.0,
-                        csc_row: *r + i,
-                    });
+                    rows.push(Row::new(kind, i, -1.0));
+                    csc.push(*r + i);
                 }
             }
             *r += lo.len();
         };
         let mut seg = [0; 3];
-        push_box(&mut rows, Kind::X, &st.lbx, &st.ubx, &mut r);
+        push_box(&mut rows, &mut csc, Kind::X, &st.lbx, &st.ubx, &mut r);
         seg[0] = rows.len();
-        push_box(&mut rows, Kind::U, &st.lbu, &st.ubu, &mut r);
+        push_box(&mut rows, &mut csc, Kind::U, &st.lbu, &st.ubu, &mut r);
         seg[1] = rows.len();
-        push_box(&mut rows, Kind::G, &st.lg, &st.ug, &mut r);
+        push_box(&mut rows, &mut csc, Kind::G, &st.lg, &st.ug, &mut r);
         seg[2] = rows.len();
         for j in 0..ns {
             // Sparse-form rows: a − σ ≤ us (r), a + σ ≥ ls (r + 1), σ ≥ 0 (r + 2).
             if !is_infinite_bound(st.us[j]) {
-                rows.push(Row {
-                    kind: Kind::Soft,
-                    idx: j,
-                    sign: -1.0,
-                    csc_row: r,
-                });
+                rows.push(Row::new(Kind::Soft, j, -1.0));
+                csc.push(r);
             }
             if !is_infinite_bound(st.ls[j]) {
-                rows.push(Row {
-                    kind: Kind::Soft,
-                    idx: j,
-                    sign: 1.0,
-                    csc_row: r + 1,
-                });
+                rows.push(Row::new(Kind::Soft, j, 1.0));
+                csc.push(r + 1);
             }
-            rows.push(Row {
-                kind: Kind::Slack,
-                idx: j,
-                sign: 1.0,
-                csc_row: r + 2,
-            });
+            rows.push(Row::new(Kind::Slack, j, 1.0));
+            csc.push(r + 2);
             r += 3;
         }
         let nr = rows.len();
-        let z = |n: usize| vec![0.0; n];
+        let z = |n: usize| vec![0.0; n].into_boxed_slice();
         Self {
             nx,
             nu,
             ng,
             ns,
             nx1,
-            rows,
+            rows: rows.into_boxed_slice(),
+            csc_rows: csc.into_boxed_slice(),
             seg,
             max_step: 1.0,
             blk: Blocks::new(nx, nu, nx1, ng, ns),
@@ -579,7 +581,7 @@ impl StageWs {
             if !finite {
                 return true;
             }
-            matches!(it.next(), Some(r) if r.kind == kind && r.idx == i && r.sign == sign)
+            matches!(it.next(), Some(r) if r.kind == kind && r.i() == i && r.sign == sign)
         };
         for (kind, lo, hi) in [
             (Kind::X, &st.lbx, &st.ubx),
@@ -610,7 +612,7 @@ impl StageWs {
         let seg = self.seg;
         let (rows, h) = (&self.rows[..], &mut self.h[..self.rows.len()]);
         let side = |r: &Row, lo: &[f64], hi: &[f64]| {
-            if r.sign > 0.0 { lo[r.idx] } else { -hi[r.idx] }
+            if r.sign > 0.0 { lo[r.i()] } else { -hi[r.i()] }
         };
         for (r, h) in rows[..seg[0]].iter().zip(h.iter_mut()) {
             *h = side(r, &st.lbx, &st.ubx);
@@ -637,11 +639,11 @@ impl StageWs {
 #[inline(always)]
 fn row_value(r: &Row, x: &[f64], u: &[f64], gval: &[f64], sval: &[f64], sg: &[f64]) -> f64 {
     match r.kind {
-        Kind::X => r.sign * x[r.idx],
-        Kind::U => r.sign * u[r.idx],
-        Kind::G => r.sign * gval[r.idx],
-        Kind::Soft => r.sign * sval[r.idx] + sg[r.idx],
-        Kind::Slack => sg[r.idx],
+        Kind::X => r.sign * x[r.i()],
+        Kind::U => r.sign * u[r.i()],
+        Kind::G => r.sign * gval[r.i()],
+        Kind::Soft => r.sign * sval[r.i()] + sg[r.i()],
+        Kind::Slack => sg[r.i()],
     }
 }
 
@@ -675,19 +677,19 @@ fn scatter_rows(
     cs.iter_mut().for_each(|c| *c = 0.0);
     let v = &v[..rows.len()];
     for (r, &vi) in rows[..seg[0]].iter().zip(v) {
-        ox[r.idx] += r.sign * vi;
+        ox[r.i()] += r.sign * vi;
     }
     for (r, &vi) in rows[seg[0]..seg[1]].iter().zip(&v[seg[0]..]) {
-        ou[r.idx] += r.sign * vi;
+        ou[r.i()] += r.sign * vi;
     }
     for (r, &vi) in rows[seg[1]..seg[2]].iter().zip(&v[seg[1]..]) {
-        cg[r.idx] += r.sign * vi;
+        cg[r.i()] += r.sign * vi;
     }
     for (r, &vi) in rows[seg[2]..].iter().zip(&v[seg[2]..]) {
         if r.kind == Kind::Soft {
-            cs[r.idx] += r.sign * vi;
+            cs[r.i()] += r.sign * vi;
         }
-        os[r.idx] += vi;
+        os[r.i()] += vi;
     }
     blk.c.mul_t_add(cg, ox);
     blk.d.mul_t_add(cg, ou);
@@ -711,19 +713,19 @@ fn row_values(
 ) {
     let out = &mut out[..rows.len()];
     for (r, o) in rows[..seg[0]].iter().zip(out.iter_mut()) {
-        *o = r.sign * x[r.idx];
+        *o = r.sign * x[r.i()];
     }
     for (r, o) in rows[seg[0]..seg[1]].iter().zip(&mut out[seg[0]..]) {
-        *o = r.sign * u[r.idx];
+        *o = r.sign * u[r.i()];
     }
     for (r, o) in rows[seg[1]..seg[2]].iter().zip(&mut out[seg[1]..]) {
-        *o = r.sign * gval[r.idx];
+        *o = r.sign * gval[r.i()];
     }
     for (r, o) in rows[seg[2]..].iter().zip(&mut out[seg[2]..]) {
         *o = if r.kind == Kind::Soft {
-            r.sign * sval[r.idx] + sg[r.idx]
+            r.sign * sval[r.i()] + sg[r.i()]
         } else {
-            sg[r.idx]
+            sg[r.i()]
         };
     }
 }
@@ -944,22 +946,22 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
     }
     let (rows, seg) = (&ws.rows[..nr], ws.seg);
     for i in 0..seg[0] {
-        let j = rows[i].idx;
+        let j = rows[i].i();
         p[j * nx + j] += lam[i] * tinv[i];
     }
     for i in seg[0]..seg[1] {
-        let j = rows[i].idx;
+        let j = rows[i].i();
         lr[j * nu + j] += lam[i] * tinv[i];
     }
     for i in seg[1]..seg[2] {
-        ws.wg[rows[i].idx] += lam[i] * tinv[i];
+        ws.wg[rows[i].i()] += lam[i] * tinv[i];
     }
     for i in seg[2]..nr {
         let (r, d) = (&rows[i], lam[i] * tinv[i]);
         match r.kind {
-            Kind::Soft if r.sign > 0.0 => ws.beta[r.idx] += d,
-            Kind::Soft => ws.ws[r.idx] += d,
-            _ => ws.hss[r.idx] += d,
+            Kind::Soft if r.sign > 0.0 => ws.beta[r.i()] += d,
+            Kind::Soft => ws.ws[r.i()] += d,
+            _ => ws.hss[r.i()] += d,
         }
     }
     for j in 0..ns {
@@ -1837,7 +1839,7 @@ impl Workspace {
                     y[r0 + i] = -nw.pi[i];
                 }
             }
-            for (r, &l) in ws.rows.iter().zip(&ws.lam) {
+            for ((r, &l), &csc_row) in ws.rows.iter().zip(&ws.lam).zip(&ws.csc_rows) {
                 // OSQP's convention P z + q + A^T y = 0: the sparse row's coefficient on the
                 // row function is +1 except on σ-only / lower-soft rows, see to_qp_problem.
                 let yi = match r.kind {
@@ -1845,7 +1847,7 @@ impl Workspace {
                     Kind::Soft if r.sign < 0.0 => l,
                     Kind::Soft | Kind::Slack => -l,
                 };
-                y[r.csc_row] += yi;
+                y[csc_row] += yi;
             }
         }
     }
