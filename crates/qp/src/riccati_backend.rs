@@ -431,13 +431,6 @@ struct StageWs {
     /// $L^{-1} r^e$ in the backward pass; the feedforward is $-L^{-T}$ of it.
     kff: Box<[f64]>,
     lr: Box<[f64]>,
-    /// $P_{k+1} A_k$ and $P_{k+1} B_k$.
-    pa: Box<[f64]>,
-    pb: Box<[f64]>,
-    /// $(P_{k+1} A_k)^T$ and $(P_{k+1} B_k)^T$, built first (row by row, contiguous) and then
-    /// transposed into `pa`, `pb`.
-    pat: Box<[f64]>,
-    pbt: Box<[f64]>,
     v: Box<[f64]>,
     // Iterative refinement: the linear system's residual, and the saved direction.
     ex: Box<[f64]>,
@@ -549,10 +542,6 @@ impl StageWs {
             w: z(nu * nx),
             kff: z(nu),
             lr: z(nu * nu),
-            pa: z(nx1 * nx),
-            pb: z(nx1 * nu),
-            pat: z(nx * nx1),
-            pbt: z(nu * nx1),
             v: z(nx1),
             ex: z(nx),
             eu: z(nu),
@@ -912,13 +901,14 @@ fn linear_residual_stage<X: Dim, U: Dim, X1: Dim>(
 }
 
 /// One stage of [`Workspace::factorise`]: the condensed blocks and the Riccati step from
-/// the next stage's $P_{k+1}$ (`pnext`, empty on the last stage). Generic over the
-/// dimensions as [`residual_stage`].
+/// the next stage's $P_{k+1}$ (`pnext`, empty on the last stage), with the shared `scratch`.
+/// Generic over the dimensions as [`residual_stage`].
 #[inline(always)]
 fn factor_stage<X: Dim, U: Dim, X1: Dim>(
     ws: &mut StageWs,
     pnext: &[f64],
     st: &OcpStage,
+    scratch: &mut FactorScratch,
     x: X,
     u: U,
     x1: X1,
@@ -1009,8 +999,8 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
         // PA = P A and PB = P B over the nonzeros of A and B, built transposed:
         // row j of (PA)^T = A^T P gains A_qj times row q of P (contiguous), then
         // transposed into PA.
-        let pat = &mut ws.pat[..nx * nx1];
-        let pbt = &mut ws.pbt[..nu * nx1];
+        let pat = &mut scratch.pat[..nx * nx1];
+        let pbt = &mut scratch.pbt[..nu * nx1];
         pat.iter_mut().for_each(|v| *v = 0.0);
         pbt.iter_mut().for_each(|v| *v = 0.0);
         for e in blk.a.entries() {
@@ -1029,8 +1019,8 @@ fn factor_stage<X: Dim, U: Dim, X1: Dim>(
                 &pn[q * nx1..(q + 1) * nx1],
             );
         }
-        let pa = &mut ws.pa[..nx1 * nx];
-        let pb = &mut ws.pb[..nx1 * nu];
+        let pa = &mut scratch.pa[..nx1 * nx];
+        let pb = &mut scratch.pb[..nx1 * nu];
         for i in 0..nx1 {
             for j in 0..nx {
                 pa[i * nx + j] = pat[j * nx1 + i];
@@ -1239,10 +1229,40 @@ fn roll_out_last_state(guess: &mut [f64], ocp: &OcpQp) {
 #[derive(Debug, Clone, Copy)]
 struct FactorFailed;
 
+/// Scratch of [`factor_stage`], shared by the stages (sized for the largest): kept in one
+/// place, it stays in cache from stage to stage, where per-stage copies made every
+/// factorisation stream 1.7 kB more per MPC stage.
+#[derive(Debug, Clone)]
+struct FactorScratch {
+    /// $P_{k+1} A_k$ and $P_{k+1} B_k$.
+    pa: Box<[f64]>,
+    pb: Box<[f64]>,
+    /// $(P_{k+1} A_k)^T$ and $(P_{k+1} B_k)^T$, built first (row by row, contiguous) and then
+    /// transposed into `pa`, `pb`.
+    pat: Box<[f64]>,
+    pbt: Box<[f64]>,
+}
+
+impl FactorScratch {
+    fn new(ocp: &OcpQp) -> Self {
+        let most = |f: fn(&OcpStage) -> usize| ocp.stages.iter().map(f).max().unwrap_or(0);
+        let xx = most(|st| st.nx * st.nx_next());
+        let xu = most(|st| st.nu * st.nx_next());
+        let z = |n: usize| vec![0.0; n].into_boxed_slice();
+        Self {
+            pa: z(xx),
+            pb: z(xu),
+            pat: z(xx),
+            pbt: z(xu),
+        }
+    }
+}
+
 /// The workspace for one problem shape.
 #[derive(Debug, Clone)]
 struct Workspace {
     stages: Vec<StageWs>,
+    factor_scratch: FactorScratch,
     /// Cholesky factor of $P_0$ (when $n_{x,0} > 0$).
     lp0: Vec<f64>,
     nrows: usize,
@@ -1267,6 +1287,7 @@ impl Workspace {
         let nx0 = ocp.stages[0].nx;
         let nrows = stages.iter().map(|s| s.rows.len()).sum();
         Self {
+            factor_scratch: FactorScratch::new(ocp),
             stages,
             lp0: vec![0.0; nx0 * nx0],
             nrows,
@@ -1433,7 +1454,7 @@ impl Workspace {
             with_dims!(
                 self.generic,
                 (ws.nx, ws.nu, ws.nx1),
-                factor_stage(ws, pnext, &ocp.stages[k])
+                factor_stage(ws, pnext, &ocp.stages[k], &mut self.factor_scratch)
             )?;
         }
         let nx0 = self.stages[0].nx;
