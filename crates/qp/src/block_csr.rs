@@ -14,8 +14,8 @@ use crate::dims::Dyn;
 /// streams one array (one bounds check and one cache line per four entries) instead of three.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Entry {
-    /// Row index (a block has fewer than $2^{32}$ entries, rows times columns: its dense
-    /// row-major form, which the stage holds, would need 32 GiB otherwise).
+    /// Row index (a block has fewer than $2^{32}$ rows, columns and entries: the Riccati
+    /// backend refuses a larger stage, whose dense blocks would need 32 GiB).
     pub(crate) row: u32,
     /// Column index.
     pub(crate) col: u32,
@@ -62,7 +62,9 @@ pub(crate) struct BlockCsr {
 impl BlockCsr {
     /// Empty storage for a `rows × cols` block (room for every entry).
     pub(crate) fn new(rows: usize, cols: usize) -> Self {
-        debug_assert!(u32::try_from(rows * cols).is_ok(), "see Entry::row");
+        // The backend refuses larger stages before it builds a workspace
+        // (`riccati_backend::fits_32_bit_indices`).
+        debug_assert!(u32::try_from(rows.max(cols).max(rows * cols)).is_ok());
         Self {
             entries: vec![Entry::default(); rows * cols].into_boxed_slice(),
             nnz: 0,

@@ -301,9 +301,15 @@ struct Row {
 }
 
 impl Row {
+    /// A row of component `idx` (below $2^{32}$: [`fits_32_bit_indices`] is checked before a
+    /// workspace is built).
     fn new(kind: Kind, idx: usize, sign: f64) -> Self {
-        let idx = u32::try_from(idx).expect("a stage has fewer than 2^32 components");
-        Self { sign, idx, kind }
+        debug_assert!(u32::try_from(idx).is_ok());
+        Self {
+            sign,
+            idx: idx as u32,
+            kind,
+        }
     }
 
     /// [`Row::idx`] as an index.
@@ -1204,6 +1210,43 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
     ws.max_step = a;
 }
 
+/// Whether every stage of `ocp` fits the workspace's 32-bit indices: its dimensions (the
+/// rows' component index, [`Row::idx`]) and the entries of each stage matrix ([`BlockCsr`]'s
+/// indices and count) below $2^{32}$. A larger stage would need dense blocks of 32 GiB; it is
+/// refused, not solved with wrapped indices.
+///
+/// # Errors
+/// [`QpError::Dimension`] naming the first stage that does not fit.
+fn fits_32_bit_indices(ocp: &OcpQp) -> Result<(), QpError> {
+    const LIMIT: usize = 1 << 32;
+    for (k, st) in ocp.stages.iter().enumerate() {
+        let (nx, nu, ng, ns, nx1) = (st.nx, st.nu, st.ng(), st.ns(), st.nx_next());
+        let dims = [nx, nu, ng, ns, nx1];
+        let blocks = [
+            (nx, nx),
+            (nu, nx),
+            (nu, nu),
+            (nx1, nx),
+            (nx1, nu),
+            (ng, nx),
+            (ng, nu),
+            (ns, nx),
+            (ns, nu),
+        ];
+        let fits = dims.iter().all(|&n| n < LIMIT)
+            && blocks
+                .iter()
+                .all(|&(r, c)| r.checked_mul(c).is_some_and(|n| n < LIMIT));
+        if !fits {
+            return Err(QpError::Dimension(format!(
+                "stage {k} (nx {nx}, nu {nu}, ng {ng}, ns {ns}, next nx {nx1}) is too large for \
+                 the riccati backend's 32-bit indices"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// The last stage's state in `guess` (sparse-form layout) from the one before it through
 /// `ocp`'s last dynamics, $x_N = A_{N-1} x_{N-1} + B_{N-1} u_{N-1} + b_{N-1}$ (after a time
 /// shift the state before it is the old last one). Does nothing for fewer than 3 stages: with
@@ -1968,9 +2011,14 @@ impl RiccatiBackend {
     /// shape changed), the blocks and bounds loaded, the starting point (warm, guessed or
     /// cold). Returns whether the cold start failed and whether the start took the last
     /// solve's duals (a warm start into an unchanged workspace).
-    fn set_up(&mut self, ocp: &OcpQp) -> (bool, bool) {
+    ///
+    /// # Errors
+    /// [`QpError::Dimension`] for a stage too large for the workspace's 32-bit indices (see
+    /// [`fits_32_bit_indices`]), before anything of the warm start is touched.
+    fn set_up(&mut self, ocp: &OcpQp) -> Result<(bool, bool), QpError> {
         let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
         if rebuild {
+            fits_32_bit_indices(ocp)?;
             self.ws = Some(Workspace::new(ocp));
             self.row_offsets.clear();
             self.row_offsets
@@ -1994,7 +2042,7 @@ impl RiccatiBackend {
         ws.initialise(ocp, guess, dual_floor);
         let cold_failed = guess.is_none() && ws.cold_start(ocp).is_err();
         self.has_guess = false;
-        (cold_failed, dual_floor.is_some())
+        Ok((cold_failed, dual_floor.is_some()))
     }
 
     /// Drops an unused preparation and puts back the warm start it took: the workspace still
@@ -2257,7 +2305,7 @@ impl QpBackend for RiccatiBackend {
         self.undo_preparation();
         ocp.validate()?;
         let start = Instant::now();
-        let (cold_failed, _) = self.set_up(ocp);
+        let (cold_failed, _) = self.set_up(ocp)?;
         let ws = self.ws.as_ref().expect("workspace set up above");
         let (scale_p, scale_d) = ws.scales(ocp, 0);
         self.iterate(ocp, out, start, cold_failed, None, scale_p, scale_d);
@@ -2291,7 +2339,7 @@ impl QpBackend for RiccatiBackend {
         }
         // With a guess the start cannot fail: only the cold start factorises.
         let rolled_out = self.roll_out_last;
-        let (cold_failed, dual_warm) = self.set_up(ocp);
+        let (cold_failed, dual_warm) = self.set_up(ocp)?;
         debug_assert!(!cold_failed);
         let ws = self.ws.as_mut().expect("workspace set up above");
         // A failed factorisation is repeated by the solve (which then reports it as a full

@@ -350,7 +350,7 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
     rolled.solve_ocp(&ocp).unwrap();
     rolled.shift_warm_start();
     assert_eq!(rolled.guess, b.guess);
-    rolled.set_up(&ocp);
+    rolled.set_up(&ocp).expect("a valid problem");
     let (prev, last) = (&ocp.stages[horizon - 1], &ocp.stages[horizon]);
     let (xp, xl) = (offsets[horizon - 1], offsets[horizon]);
     for i in 0..last.nx {
@@ -393,7 +393,7 @@ fn a_guess_after_a_shift_is_the_start_as_given() {
             b.reset_warm_start();
         }
         b.set_initial_guess(&z);
-        b.set_up(&ocp);
+        b.set_up(&ocp).expect("a valid problem");
         assert_eq!(b.guess, z, "reset {reset}");
     }
 }
@@ -430,8 +430,8 @@ fn an_undone_preparation_leaves_the_next_start_as_without_it() {
         }
         prepped.prepare_ocp(&q1).unwrap();
         prepped.undo_preparation();
-        plain.set_up(&q2);
-        prepped.set_up(&q2);
+        plain.set_up(&q2).expect("a valid problem");
+        prepped.set_up(&q2).expect("a valid problem");
         assert_eq!(plain.guess, prepped.guess, "shift {shift}: the start point");
         let (a, b) = (plain.ws.as_ref().unwrap(), prepped.ws.as_ref().unwrap());
         for (k, (sa, sb)) in a.stages.iter().zip(&b.stages).enumerate() {
@@ -442,4 +442,25 @@ fn an_undone_preparation_leaves_the_next_start_as_without_it() {
             assert_eq!(sa.t, sb.t, "shift {shift}: stage {k}'s starting slacks");
         }
     }
+}
+
+/// Stages too large for the workspace's 32-bit indices are refused with a dimension error
+/// (checked on the dimensions alone: such a stage's blocks could not be allocated here), and
+/// the largest that fit are accepted.
+#[test]
+fn stages_beyond_32_bit_indices_are_refused() {
+    let with_dims = |nx: usize, nu: usize| {
+        let mut ocp = mpc_like_ocp(2);
+        ocp.stages[1].nx = nx;
+        ocp.stages[1].nu = nu;
+        ocp
+    };
+    assert!(super::fits_32_bit_indices(&with_dims(65_535, 65_535)).is_ok());
+    for (nx, nu) in [(65_536, 0), (1, 1 << 32), (usize::MAX, 2)] {
+        match super::fits_32_bit_indices(&with_dims(nx, nu)) {
+            Err(crate::problem::QpError::Dimension(msg)) => assert!(msg.contains("stage 1")),
+            other => panic!("nx {nx}, nu {nu}: {other:?}"),
+        }
+    }
+    assert!(super::fits_32_bit_indices(&mpc_like_ocp(30)).is_ok());
 }
