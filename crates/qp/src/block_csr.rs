@@ -12,7 +12,7 @@ use crate::dims::Dyn;
 
 /// One nonzero of a [`BlockCsr`]: its row, column and value, side by side, so that a product
 /// streams one array (one bounds check and one cache line per four entries) instead of three.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Entry {
     /// Row index (a block has fewer than $2^{32}$ rows, columns and entries: the Riccati
     /// backend refuses a larger stage, whose dense blocks would need 32 GiB).

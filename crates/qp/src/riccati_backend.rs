@@ -257,8 +257,6 @@ const REDUCED: f64 = 1e3;
 const REFINE_BELOW_MU: f64 = 1e-4;
 /// Most refinement steps per Newton solve.
 const REFINE_STEPS: usize = 3;
-/// The exponent field of an `f64`: all set for the infinities and NaN alone.
-const EXPONENT_BITS: u64 = 0x7ff0_0000_0000_0000;
 /// Fraction of the step to the boundary that is taken.
 const STEP_FRACTION: f64 = 0.995;
 /// The corrector's centring target is at least this times `eps_abs` (see the module docs,
@@ -1715,17 +1713,16 @@ impl Workspace {
         s / self.nrows as f64
     }
 
-    /// Takes the step of length `a`; returns whether the new iterate is finite. (An entry is
-    /// not finite when its exponent bits are all set; their test is or-ed into one integer in
-    /// the same pass. An or has no rounding and a one-cycle latency, where a running sum of
-    /// $0 \cdot v$, as `ocp::all_finite` does, chained a floating-point add per entry: over
-    /// the MPC's 1,400 entries per step that chain, not the arithmetic, set the time.)
+    /// Takes the step of length `a`; returns whether the new iterate is finite. (Each entry's
+    /// `is_finite` is or-ed into one flag in the same pass: an integer or, where a running sum
+    /// of $0 \cdot v$, as `ocp::all_finite` does, chains a floating-point add per entry through
+    /// the whole iterate.)
     fn take_step(&mut self, a: f64) -> bool {
-        let mut not_finite = 0_u64;
+        let mut not_finite = false;
         let mut step = |v: &mut [f64], d: &[f64]| {
             for (v, d) in v.iter_mut().zip(d) {
                 *v += a * d;
-                not_finite |= u64::from(v.to_bits() & EXPONENT_BITS == EXPONENT_BITS);
+                not_finite |= !v.is_finite();
             }
         };
         for ws in &mut self.stages {
@@ -1736,7 +1733,7 @@ impl Workspace {
             step(&mut ws.t, &ws.dt);
             step(&mut ws.lam, &ws.dlam);
         }
-        not_finite == 0
+        !not_finite
     }
 
     /// Is the dual direction $(\Delta\pi, \Delta\lambda)$ a certificate of primal
@@ -1856,10 +1853,10 @@ impl Workspace {
     /// The objective at the iterate: [`OcpQp::objective`] of the written solution (up to
     /// rounding), over the nonzeros of the cost blocks.
     fn objective(&self, ocp: &OcpQp) -> f64 {
-        // Per stage, one partial sum per kind of term, added into the total once: in one
-        // running sum each of the MPC's 1,200 terms waited for the add before it (about 1 us
-        // per solve, 4 % of the RTI feedback). The terms are the same; the order of the
-        // additions, and so the last bits of the objective, differ.
+        // Per stage, one partial sum per kind of term, added into the total once, so that
+        // the MPC's 1,200 terms are not one chain of dependent adds. The terms are those of a
+        // single running sum; the order of the additions differs, and so the objective moves
+        // by rounding (up to 2e-13 relative where its terms cancel, in a review's 3,040 solves).
         let mut f = 0.0;
         for (ws, st) in self.stages.iter().zip(&ocp.stages) {
             let (x, u, blk) = (&ws.x, &ws.u, &ws.blk);
