@@ -247,6 +247,8 @@ use crate::problem::{
     is_infinite_bound,
 };
 
+/// [`StageWs::shift_from`] of a row the next stage does not have.
+const NO_ROW: u32 = u32::MAX;
 /// Diagonal regularisation of $R^e_k$ and $P_0$ (see the module docs).
 const REG: f64 = 1e-10;
 /// Tolerance of the infeasibility certificates on normalised directions.
@@ -373,6 +375,11 @@ struct StageWs {
     rows: Box<[Row]>,
     /// Row of the sparse form each row belongs to (for the duals).
     csc_rows: Box<[usize]>,
+    /// The row of the next stage that bounds what each row bounds (kind, index, side), or
+    /// [`NO_ROW`]: where [`QpBackend::shift_warm_start`] moves a multiplier from. Set by
+    /// [`Workspace::new`] (the shift runs at every control step; the rows are fixed per
+    /// workspace).
+    shift_from: Box<[u32]>,
     /// Where the state, input and general rows end in `rows` (they come in that order,
     /// then the soft rows): the per-row loops run one kind at a time, without a branch on
     /// the kind.
@@ -503,6 +510,7 @@ impl StageWs {
             ng,
             ns,
             nx1,
+            shift_from: vec![NO_ROW; nr].into_boxed_slice(),
             rows: rows.into_boxed_slice(),
             csc_rows: csc.into_boxed_slice(),
             seg,
@@ -1210,7 +1218,8 @@ fn forward_stage<X: Dim, U: Dim, X1: Dim>(
 
 /// Whether every stage of `ocp` fits the workspace's 32-bit indices: its dimensions (the
 /// rows' component index, [`Row::idx`]) and the entries of each stage matrix ([`BlockCsr`]'s
-/// indices and count) below $2^{32}$. A larger stage would need dense blocks of 32 GiB; it is
+/// indices and count) below $2^{32}$, and its rows fewer than $2^{32} - 1$
+/// ([`StageWs::shift_from`]). A larger stage would need dense blocks of 32 GiB; it is
 /// refused, not solved with wrapped indices.
 ///
 /// # Errors
@@ -1231,7 +1240,16 @@ fn fits_32_bit_indices(ocp: &OcpQp) -> Result<(), QpError> {
             (ns, nx),
             (ns, nu),
         ];
+        // At most two rows per state, input and general row, three per soft row: the row
+        // indices of `StageWs::shift_from` stay below its `NO_ROW`.
+        let rows = [nx, nu, ng, ns]
+            .iter()
+            .zip([2, 2, 2, 3])
+            .try_fold(0usize, |sum, (&n, per)| {
+                sum.checked_add(n.checked_mul(per)?)
+            });
         let fits = dims.iter().all(|&n| n < LIMIT)
+            && rows.is_some_and(|n| n < LIMIT - 1)
             && blocks
                 .iter()
                 .all(|&(r, c)| r.checked_mul(c).is_some_and(|n| n < LIMIT));
@@ -1324,6 +1342,21 @@ impl Workspace {
         for st in &ocp.stages {
             stages.push(StageWs::new(st, row0));
             row0 += st.nrow();
+        }
+        for k in 1..stages.len() {
+            let (head, tail) = stages.split_at_mut(k);
+            let (cur, next) = (&mut head[k - 1], &tail[0]);
+            for (r, from) in cur.rows.iter().zip(cur.shift_from.iter_mut()) {
+                // Rows are unique per stage: the first match is the only one.
+                if let Some(j) = next
+                    .rows
+                    .iter()
+                    .position(|q| q.kind == r.kind && q.idx == r.idx && q.sign == r.sign)
+                {
+                    // Fewer than 2^32 − 1 rows per stage (`fits_32_bit_indices`).
+                    *from = j as u32;
+                }
+            }
         }
         let nx0 = ocp.stages[0].nx;
         let nrows = stages.iter().map(|s| s.rows.len()).sum();
@@ -2446,15 +2479,11 @@ impl QpBackend for RiccatiBackend {
                 let from = next_at + next.nx + next.nu;
                 g.copy_within(from..from + next.ns, at + cur.nx + cur.nu);
             }
-            // Rows are matched by what they bound (kind, index, side): stage 0 has no state
-            // rows, the last stage no input rows.
-            for (i, r) in cur.rows.iter().enumerate() {
-                if let Some(j) = next
-                    .rows
-                    .iter()
-                    .position(|q| q.kind == r.kind && q.idx == r.idx && q.sign == r.sign)
-                {
-                    cur.lam_warm[i] = next.lam_warm[j];
+            // Rows are matched by what they bound (kind, index, side; `shift_from`): stage 0
+            // has no state rows, the last stage no input rows.
+            for (lam, &j) in cur.lam_warm.iter_mut().zip(&cur.shift_from) {
+                if j != NO_ROW {
+                    *lam = next.lam_warm[j as usize];
                 }
             }
             at = next_at;
