@@ -209,8 +209,10 @@
 //! The first direction's backward pass is prepared too, except for stage 0. Its right-hand
 //! side is known before the measurement: $r_c = t \circ \lambda - \tau$ with the target
 //! $\tau$ fixed by the start's $\mu$, and the residuals of every stage. The backward step of
-//! stage $k$ reads only stage $k$'s data and residuals and stage $k + 1$'s results, so stages
-//! $N - 1$ down to 1 never see $b_0$. The feedback then runs only stage 0's backward step (whose
+//! stage $k$ reads only stage $k$'s data, factor and residuals and stage $k + 1$'s results,
+//! so stages $N - 1$ down to 1 never see $b_0$. (Every factorisation does the first
+//! direction's backward step of each stage right after the stage's factor, in the same
+//! sweep; a preparation stops above stage 0.) The feedback then runs only stage 0's backward step (whose
 //! dynamics residual $b_0$ moves) and the forward pass. (The forward pass does carry
 //! $\Delta x_1$, and with it $b_0$, through every stage.) `rti_phases riccati 200`, feedback
 //! phases only: 54.6 M → 46.2 M instructions.
@@ -749,6 +751,109 @@ fn dynamics_residual(
     norm_inf(rdyn)
 }
 
+/// Loads stage `st` into `ws` and sets its start: the primal point from `guess` (the stage's
+/// $x, u, \sigma$ in the sparse form's layout) or zero, the rows' values there into `rg` (as
+/// [`residual_stage`] with `values_ready` reads them), and the row slacks and multipliers (see
+/// [`Workspace::initialise`]).
+#[inline(always)]
+fn start_stage(
+    ws: &mut StageWs,
+    st: &OcpStage,
+    guess: Option<&[f64]>,
+    dual_floor: Option<f64>,
+    generic: bool,
+) {
+    ws.load_bounds(st);
+    with_dims!(
+        generic,
+        (ws.nx, ws.nu, ws.nx1),
+        load_blocks(&mut ws.blk, st)
+    );
+    let (nx, nu) = (ws.nx, ws.nu);
+    match guess {
+        Some(g) => {
+            ws.x.copy_from_slice(&g[..nx]);
+            ws.u.copy_from_slice(&g[nx..nx + nu]);
+            ws.sg.copy_from_slice(&g[nx + nu..]);
+        }
+        None => {
+            ws.x.iter_mut().for_each(|v| *v = 0.0);
+            ws.u.iter_mut().for_each(|v| *v = 0.0);
+            ws.sg.iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+    general_values(&ws.blk, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
+    // The rows' values at the start (then shifted by h and floored into t).
+    row_values(
+        &ws.rows, ws.seg, &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg, &mut ws.rg,
+    );
+    let rows = ws.t.iter_mut().zip(&ws.rg).zip(&ws.h);
+    if let Some(floor) = dual_floor {
+        // The last solve's duals (still in the workspace), pushed off the boundary.
+        // The floors are on the product t λ where a factor exceeds 1 (see the module
+        // docs, "Warm start"): a row far from its bound gets λ = floor / t, a row with
+        // a large multiplier t = floor / λ.
+        let duals = ws.lam.iter_mut().zip(&ws.lam_warm);
+        for (((t, &v), &h), (lam, &warm)) in rows.zip(duals) {
+            let s = v - h;
+            *lam = warm.max(floor / s.max(1.0));
+            *t = s.max(floor / lam.max(1.0));
+        }
+        return;
+    }
+    ws.pi.iter_mut().for_each(|v| *v = 0.0);
+    for (((t, &v), &h), lam) in rows.zip(ws.lam.iter_mut()) {
+        *t = (v - h).max(1.0);
+        *lam = 1.0;
+    }
+}
+
+/// The scales of the primal and dual tolerances (see the module docs, "Termination"),
+/// gathered stage by stage by [`Workspace::initialise`]: $\max(\|e\|_\infty, \|h\|_\infty,
+/// 1)$, with stage 0's `b_vec` kept apart (a preparation leaves it out and the prepared solve
+/// adds its own; a max does not depend on the order), and $\max(\|f\|_\infty, 1)$.
+#[derive(Debug, Clone, Copy)]
+struct Scales {
+    /// $\max(\|e\|_\infty, \|h\|_\infty, 1)$ without stage 0's `b_vec`.
+    primal_without_b0: f64,
+    /// $\|b_0\|_\infty$.
+    b0: f64,
+    /// $\max(\|f\|_\infty, 1)$.
+    dual: f64,
+}
+
+impl Default for Scales {
+    fn default() -> Self {
+        Self {
+            primal_without_b0: 1.0,
+            b0: 0.0,
+            dual: 1.0,
+        }
+    }
+}
+
+impl Scales {
+    /// Adds stage `k` (`st`, loaded into `w`).
+    #[inline(always)]
+    fn add(&mut self, k: usize, w: &StageWs, st: &OcpStage) {
+        if k == 0 {
+            self.b0 = norm_inf(&st.b_vec);
+        } else {
+            self.primal_without_b0 = larger(self.primal_without_b0, norm_inf(&st.b_vec));
+        }
+        self.primal_without_b0 = larger(self.primal_without_b0, norm_inf(&w.h));
+        self.dual = larger(
+            larger(larger(self.dual, norm_inf(&st.q_vec)), norm_inf(&st.r_vec)),
+            norm_inf(&st.z_lin),
+        );
+    }
+
+    /// The primal scale with stage 0's `b_vec`.
+    fn primal(&self) -> f64 {
+        larger(self.primal_without_b0, self.b0)
+    }
+}
+
 /// Running norms of [`Workspace::residuals`].
 #[derive(Debug, Default, Clone, Copy)]
 struct ResidualNorms {
@@ -762,7 +867,9 @@ struct ResidualNorms {
 }
 
 /// One stage of [`Workspace::residuals`]: `nw` is the next stage's $(\pi, x)$, `has_pi`
-/// whether this stage has a costate ($k > 0$). Generic over the dimensions (see
+/// whether this stage has a costate ($k > 0$), `values_ready` whether `gval`, `sval` and
+/// `rg` already hold the general and soft rows' values and the rows' values at the iterate
+/// (as [`start_stage`] leaves them). Generic over the dimensions (see
 /// [`crate::dims`]); every slice is cut to its exact length first, so that with [`Fixed`]
 /// dimensions the loops unroll and the bounds checks go.
 ///
@@ -775,6 +882,7 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
     nw: Option<(&[f64], &[f64])>,
     st: &OcpStage,
     has_pi: bool,
+    values_ready: bool,
     acc: &mut ResidualNorms,
     x: X,
     u: U,
@@ -814,11 +922,13 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
             acc.rp_dyn0 = e;
         }
     }
-    general_values(blk, xv, uv, &mut ws.gval, &mut ws.sval);
     let nr = ws.rows.len();
     let (rows, h, t, lam) = (&ws.rows[..], &ws.h[..nr], &ws.t[..nr], &ws.lam[..nr]);
     let (rg, rc) = (&mut ws.rg[..nr], &mut ws.rc[..nr]);
-    row_values(rows, ws.seg, xv, uv, &ws.gval, &ws.sval, &ws.sg, rg);
+    if !values_ready {
+        general_values(blk, xv, uv, &mut ws.gval, &mut ws.sval);
+        row_values(rows, ws.seg, xv, uv, &ws.gval, &ws.sval, &ws.sg, rg);
+    }
     for i in 0..nr {
         rg[i] = rg[i] - h[i] - t[i];
         // −λ for the scatter below (r_d has −G^T λ).
@@ -1328,11 +1438,12 @@ struct Workspace {
     /// Run every stage kernel with run-time dimensions (see [`crate::dims`]); only the
     /// tests that compare the two instantiations set it.
     generic: bool,
-    /// The backward pass of stages $1, \dots, N-1$ for the next direction is done (by a
-    /// preparation, see the module docs, "Real-time iteration"): the next
-    /// [`Workspace::direction`] does only stage 0's and the forward pass. Cleared by every
-    /// set-up and factorisation, by that direction, and at the end of a solve that needed none.
-    backward_ready: bool,
+    /// The next [`Workspace::direction`]'s backward pass is done for the stages from this one
+    /// on, for the current `rc` ([`Workspace::factorise`] does it on its way; a preparation
+    /// stops at stage 1, see the module docs, "Real-time iteration"), and that direction
+    /// does only the stages below. The number of stages (none done) after every set-up,
+    /// after that direction, and at the end of a solve that needed none.
+    backward_done_from: usize,
 }
 
 impl Workspace {
@@ -1360,13 +1471,14 @@ impl Workspace {
         }
         let nx0 = ocp.stages[0].nx;
         let nrows = stages.iter().map(|s| s.rows.len()).sum();
+        let nstages = stages.len();
         Self {
             factor_scratch: FactorScratch::new(ocp),
             stages,
             lp0: vec![0.0; nx0 * nx0],
             nrows,
             generic: false,
-            backward_ready: false,
+            backward_done_from: nstages,
         }
     }
 
@@ -1375,56 +1487,59 @@ impl Workspace {
             && self.stages.iter().zip(&ocp.stages).all(|(w, s)| w.fits(s))
     }
 
-    /// Starts from the primal point in `w` (slacks and multipliers as for a cold start).
-    fn initialise(&mut self, ocp: &OcpQp, guess: Option<&[f64]>, dual_floor: Option<f64>) {
-        self.backward_ready = false;
-        let mut at = 0;
+    /// Loads `ocp` and starts from `guess` (the sparse form's primal point; with `dual_floor`,
+    /// the last solve's multipliers floored as in the module docs, "Warm start") or, without
+    /// one, from zero for [`Workspace::cold_start`]; gathers the tolerances' scales on the
+    /// way. From a guess the residuals at the start are computed in the same pass, stage
+    /// $k$'s right after stage $k + 1$ is loaded (its residual reads that stage's $x$ and
+    /// $\pi$), and returned: the pass then reads each stage's data once, and the rows'
+    /// values computed for the start serve the residual too. (They are the residuals
+    /// [`Workspace::residual_norms`] would give next, bit for bit: the same operations in the
+    /// same order.)
+    fn initialise(
+        &mut self,
+        ocp: &OcpQp,
+        guess: Option<&[f64]>,
+        dual_floor: Option<f64>,
+    ) -> (Option<ResidualNorms>, Scales) {
+        let n = self.stages.len();
+        self.backward_done_from = n;
         let generic = self.generic;
-        for (ws, st) in self.stages.iter_mut().zip(&ocp.stages) {
-            ws.load_bounds(st);
+        let mut scales = Scales::default();
+        let mut at = 0;
+        let mut start = |k: usize, ws: &mut StageWs, scales: &mut Scales| {
+            let g = guess.map(|g| {
+                let s = &g[at..at + ws.nx + ws.nu + ws.ns];
+                at += ws.nx + ws.nu + ws.ns;
+                s
+            });
+            start_stage(ws, &ocp.stages[k], g, dual_floor, generic);
+            scales.add(k, ws, &ocp.stages[k]);
+        };
+        if guess.is_none() {
+            for (k, ws) in self.stages.iter_mut().enumerate() {
+                start(k, ws, &mut scales);
+            }
+            return (None, scales);
+        }
+        let mut acc = ResidualNorms::default();
+        if n > 0 {
+            start(0, &mut self.stages[0], &mut scales);
+        }
+        for k in 0..n {
+            let (cur, next) = self.stages.split_at_mut(k + 1);
+            if let Some(nw) = next.first_mut() {
+                start(k + 1, nw, &mut scales);
+            }
+            let ws = &mut cur[k];
+            let nw = next.first().map(|nw| (&nw.pi[..], &nw.x[..]));
             with_dims!(
                 generic,
                 (ws.nx, ws.nu, ws.nx1),
-                load_blocks(&mut ws.blk, st)
+                residual_stage(ws, nw, &ocp.stages[k], k > 0, true, &mut acc)
             );
-            match guess {
-                Some(g) => {
-                    ws.x.copy_from_slice(&g[at..at + ws.nx]);
-                    ws.u.copy_from_slice(&g[at + ws.nx..at + ws.nx + ws.nu]);
-                    ws.sg
-                        .copy_from_slice(&g[at + ws.nx + ws.nu..at + ws.nx + ws.nu + ws.ns]);
-                }
-                None => {
-                    ws.x.iter_mut().for_each(|v| *v = 0.0);
-                    ws.u.iter_mut().for_each(|v| *v = 0.0);
-                    ws.sg.iter_mut().for_each(|v| *v = 0.0);
-                }
-            }
-            at += ws.nx + ws.nu + ws.ns;
-            general_values(&ws.blk, &ws.x, &ws.u, &mut ws.gval, &mut ws.sval);
-            // The rows' values at the start, into t (then shifted by h and floored).
-            row_values(
-                &ws.rows, ws.seg, &ws.x, &ws.u, &ws.gval, &ws.sval, &ws.sg, &mut ws.t,
-            );
-            if let Some(floor) = dual_floor {
-                // The last solve's duals (still in the workspace), pushed off the boundary.
-                // The floors are on the product t λ where a factor exceeds 1 (see the module
-                // docs, "Warm start"): a row far from its bound gets λ = floor / t, a row with
-                // a large multiplier t = floor / λ.
-                let rows = ws.t.iter_mut().zip(&ws.h).zip(&ws.lam_warm);
-                for (((t, &h), &warm), lam) in rows.zip(ws.lam.iter_mut()) {
-                    let s = *t - h;
-                    *lam = warm.max(floor / s.max(1.0));
-                    *t = s.max(floor / lam.max(1.0));
-                }
-                continue;
-            }
-            ws.pi.iter_mut().for_each(|v| *v = 0.0);
-            for ((t, &h), lam) in ws.t.iter_mut().zip(&ws.h).zip(ws.lam.iter_mut()) {
-                *t = (*t - h).max(1.0);
-                *lam = 1.0;
-            }
         }
+        (Some(acc), scales)
     }
 
     /// The cold start (as CVXOPT's `coneqp`): $z$ and $\pi$ from
@@ -1437,7 +1552,7 @@ impl Workspace {
             ws.lam.iter_mut().for_each(|v| *v = 1.0);
         }
         self.residuals(ocp);
-        self.factorise(ocp)?;
+        self.factorise(ocp, self.stages.len())?;
         for ws in &mut self.stages {
             ws.rc.iter_mut().for_each(|v| *v = 2.0);
         }
@@ -1511,16 +1626,20 @@ impl Workspace {
             with_dims!(
                 self.generic,
                 (ws.nx, ws.nu, ws.nx1),
-                residual_stage(ws, nw, &ocp.stages[k], k > 0, &mut acc)
+                residual_stage(ws, nw, &ocp.stages[k], k > 0, false, &mut acc)
             );
         }
         acc
     }
 
-    /// The matrix part: condensed stage blocks and the backward Riccati recursion.
-    fn factorise(&mut self, ocp: &OcpQp) -> Result<(), FactorFailed> {
-        self.backward_ready = false;
+    /// The matrix part: condensed stage blocks and the backward Riccati recursion; with it,
+    /// for the stages from `backward_from` on, the next direction's backward pass for the
+    /// current `rc` (stage $k$'s backward step reads only its own factor and stage $k+1$'s
+    /// results: done in the same sweep, the stage's data is read once; see
+    /// [`Workspace::backward_done_from`]).
+    fn factorise(&mut self, ocp: &OcpQp, backward_from: usize) -> Result<(), FactorFailed> {
         let n = self.stages.len();
+        self.backward_done_from = n;
         for k in (0..n).rev() {
             let (cur, next) = self.stages.split_at_mut(k + 1);
             let ws = &mut cur[k];
@@ -1530,6 +1649,10 @@ impl Workspace {
                 (ws.nx, ws.nu, ws.nx1),
                 factor_stage(ws, pnext, &ocp.stages[k], &mut self.factor_scratch)
             )?;
+            if k >= backward_from {
+                let nw = next.first().map(|nw| (&nw.p[..], &nw.pv[..]));
+                with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), backward_stage(ws, nw));
+            }
         }
         let nx0 = self.stages[0].nx;
         if nx0 > 0 {
@@ -1541,19 +1664,16 @@ impl Workspace {
                 return Err(FactorFailed);
             }
         }
+        self.backward_done_from = backward_from.min(n);
         Ok(())
     }
 
-    /// The vector part: the direction for the current `rc` (stored per row). After a
-    /// preparation's [`Workspace::backward_above_stage_0`] only stage 0's backward step is
-    /// left.
+    /// The vector part: the direction for the current `rc` (stored per row), of whose
+    /// backward pass the factorisation may have done a part
+    /// ([`Workspace::backward_done_from`]).
     fn direction(&mut self) {
         let n = self.stages.len();
-        let upto = if std::mem::take(&mut self.backward_ready) {
-            1
-        } else {
-            n
-        };
+        let upto = std::mem::replace(&mut self.backward_done_from, n);
         self.backward(0..upto);
         // Forward.
         {
@@ -1583,15 +1703,6 @@ impl Workspace {
             let nw = next.first().map(|nw| (&nw.p[..], &nw.pv[..]));
             with_dims!(self.generic, (ws.nx, ws.nu, ws.nx1), backward_stage(ws, nw));
         }
-    }
-
-    /// The backward pass of stages $N - 1$ down to 1 for the first direction of a prepared
-    /// solve, whose `rc` it sets as [`RiccatiBackend::iterate`] will (see the module docs,
-    /// "Real-time iteration"): none of it reads stage 0's `b_vec`.
-    fn backward_above_stage_0(&mut self, target: f64) {
-        self.set_complementarity_rhs(target);
-        self.backward(1..self.stages.len());
-        self.backward_ready = true;
     }
 
     /// $r_c = t \circ \lambda - \tau$ per row: the right-hand side of a direction towards the
@@ -1693,26 +1804,6 @@ impl Workspace {
         // A refined direction is no longer the one the forward pass bounded.
         let a = if refined { self.max_step() } else { unrefined };
         (a, refined)
-    }
-
-    /// The scales of the primal and dual tolerances (see the module docs, "Termination"):
-    /// $\max(\|e\|_\infty, \|h\|_\infty, 1)$, with `b_vec` read from stage `b_from` on, and
-    /// $\max(\|f\|_\infty, 1)$. (A preparation leaves out stage 0's `b_vec`, which the
-    /// prepared solve adds; a max does not depend on the order.)
-    fn scales(&self, ocp: &OcpQp, b_from: usize) -> (f64, f64) {
-        let mut scale_p = 1.0_f64;
-        let mut scale_d = 1.0_f64;
-        for (k, (w, st)) in self.stages.iter().zip(&ocp.stages).enumerate() {
-            if k >= b_from {
-                scale_p = larger(scale_p, norm_inf(&st.b_vec));
-            }
-            scale_p = larger(scale_p, norm_inf(&w.h));
-            scale_d = larger(
-                larger(larger(scale_d, norm_inf(&st.q_vec)), norm_inf(&st.r_vec)),
-                norm_inf(&st.z_lin),
-            );
-        }
-        (scale_p, scale_d)
     }
 
     /// Largest step in $[0, 1 / 0.995]$ (`STEP_BOUND`) keeping $t$ and $\lambda$ non-negative.
@@ -1955,9 +2046,8 @@ struct Prepared {
     factorised: bool,
     /// The residual norms at the starting point (with the predicted $b_0$).
     norms: ResidualNorms,
-    /// The tolerance scales without stage 0's `b_vec` (see [`Workspace::scales`]).
-    scale_p: f64,
-    scale_d: f64,
+    /// The tolerance scales (without stage 0's `b_vec`, which the prepared solve adds).
+    scales: Scales,
     /// The preparation's start took the last solve's duals: undoing it (a refused `b_vec`, an
     /// unused preparation) puts the warm start back as it was used, so that the next solve
     /// starts as it would have.
@@ -1966,6 +2056,31 @@ struct Prepared {
     /// [`QpBackend::shift_warm_start`]): undoing it asks for that again, through the dynamics
     /// of whichever problem is solved next.
     rolled_out: bool,
+}
+
+/// How [`RiccatiBackend::set_up`] started a solve.
+#[derive(Debug, Clone, Copy)]
+struct Start {
+    /// The cold start's Newton solve failed.
+    cold_failed: bool,
+    /// The start took the last solve's duals (a warm start into an unchanged workspace).
+    dual_warm: bool,
+    /// The residual norms at the start, when [`Workspace::initialise`] computed them (from a
+    /// guess; a cold start moves the point after it).
+    norms: Option<ResidualNorms>,
+    scales: Scales,
+}
+
+/// Where [`RiccatiBackend::iterate`]'s first residuals come from.
+#[derive(Debug, Clone, Copy)]
+enum FirstResiduals {
+    /// Computed at the iterate.
+    Compute,
+    /// Already computed at the iterate (by the set-up).
+    Ready(ResidualNorms),
+    /// Computed at the iterate by a preparation, before stage 0's `b_vec` was set: only that
+    /// stage's dynamics residual is redone.
+    NewB0(ResidualNorms),
 }
 
 /// The centring target of an iteration's first direction at complementarity `mu`: near the
@@ -2039,13 +2154,12 @@ impl RiccatiBackend {
 
     /// Everything before the first residuals of a solve: the workspace (rebuilt when the
     /// shape changed), the blocks and bounds loaded, the starting point (warm, guessed or
-    /// cold). Returns whether the cold start failed and whether the start took the last
-    /// solve's duals (a warm start into an unchanged workspace).
+    /// cold). Returns how the start went (see [`Start`]).
     ///
     /// # Errors
     /// [`QpError::Dimension`] for a stage too large for the workspace's 32-bit indices (see
     /// [`fits_32_bit_indices`]), before anything of the warm start is touched.
-    fn set_up(&mut self, ocp: &OcpQp) -> Result<(bool, bool), QpError> {
+    fn set_up(&mut self, ocp: &OcpQp) -> Result<Start, QpError> {
         let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
         if rebuild {
             fits_32_bit_indices(ocp)?;
@@ -2069,10 +2183,15 @@ impl RiccatiBackend {
         let guess = (self.has_guess && self.guess.len() == n).then_some(&self.guess[..]);
         let dual_floor = (guess.is_some() && self.dual_warm && !rebuild).then_some(WARM_FLOOR);
         self.dual_warm = false;
-        ws.initialise(ocp, guess, dual_floor);
+        let (norms, scales) = ws.initialise(ocp, guess, dual_floor);
         let cold_failed = guess.is_none() && ws.cold_start(ocp).is_err();
         self.has_guess = false;
-        Ok((cold_failed, dual_floor.is_some()))
+        Ok(Start {
+            cold_failed,
+            dual_warm: dual_floor.is_some(),
+            norms,
+            scales,
+        })
     }
 
     /// Drops an unused preparation and puts back the warm start it took: the workspace still
@@ -2097,9 +2216,8 @@ impl RiccatiBackend {
     }
 
     /// The interior-point iterations from the set-up point into `out`, and the warm start of
-    /// the next solve. `prepared`: from [`QpBackend::prepare_ocp`], whether the workspace
-    /// already holds the factorisation at the starting point (the first iteration then skips
-    /// it) and the residual norms there (of which only stage 0's dynamics part is redone).
+    /// the next solve. `factorised`: the workspace already holds the factorisation at the
+    /// starting point (from [`QpBackend::prepare_ocp`]; the first iteration then skips it).
     // The arguments are the solve's state as `solve_ocp_into` and `solve_ocp_prepared` set it up.
     #[allow(clippy::too_many_arguments)]
     fn iterate(
@@ -2108,7 +2226,8 @@ impl RiccatiBackend {
         out: &mut QpSolution,
         start: Instant,
         cold_failed: bool,
-        prepared: Option<(bool, ResidualNorms)>,
+        factorised: bool,
+        first: FirstResiduals,
         scale_p: f64,
         scale_d: f64,
     ) {
@@ -2119,10 +2238,8 @@ impl RiccatiBackend {
         let s = &self.settings;
         let tol_p = s.eps_abs + s.eps_rel * scale_p;
         let tol_d = s.eps_abs + s.eps_rel * scale_d;
-        let (mut factorised, mut prepared_norms) = match prepared {
-            Some((f, norms)) => (f, Some(norms)),
-            None => (false, None),
-        };
+        let mut factorised = factorised;
+        let mut first = Some(first);
 
         let mut status = QpStatus::MaxIterations;
         let mut iterations = 0;
@@ -2136,9 +2253,10 @@ impl RiccatiBackend {
             if cold_failed {
                 break;
             }
-            let (rp, rd, cmax, mu) = match prepared_norms.take() {
-                Some(norms) => ws.residuals_with_new_b0(ocp, norms),
-                None => ws.residuals(ocp),
+            let (rp, rd, cmax, mu) = match first.take() {
+                Some(FirstResiduals::Ready(norms)) => ws.summary(&norms),
+                Some(FirstResiduals::NewB0(norms)) => ws.residuals_with_new_b0(ocp, norms),
+                Some(FirstResiduals::Compute) | None => ws.residuals(ocp),
             };
             if !(rp.is_finite() && rd.is_finite() && mu.is_finite()) {
                 status = QpStatus::NumericalError;
@@ -2174,9 +2292,17 @@ impl RiccatiBackend {
                 break;
             }
             iterations += 1;
+            // Near the solution (μ ≤ eps_abs) the target is μ_min whatever the predictor says
+            // (σ μ is far below it): a plain Newton step towards it, without the predictor's
+            // second-order term (see the module docs, "Centring target and step"). Otherwise
+            // the first direction is the predictor's, r_c = t ∘ λ. Set before the
+            // factorisation, which does that direction's backward pass on its way (a prepared
+            // one did it above stage 0 for the same r_c).
+            let plain_target = plain_newton_target(mu, s.eps_abs);
+            ws.set_complementarity_rhs(plain_target.unwrap_or(0.0));
             // Near the solution the barrier weights reach 1e15 and the recursion can lose
             // definiteness to rounding: the current iterate is then as good as it gets.
-            if !std::mem::take(&mut factorised) && ws.factorise(ocp).is_err() {
+            if !std::mem::take(&mut factorised) && ws.factorise(ocp, 0).is_err() {
                 status = if almost {
                     QpStatus::AlmostSolved
                 } else {
@@ -2186,15 +2312,9 @@ impl RiccatiBackend {
             }
             let mu_min = TARGET_FLOOR * s.eps_abs;
             let sigma;
-            // Near the solution (μ ≤ eps_abs) the target is μ_min whatever the predictor says
-            // (σ μ is far below it): a plain Newton step towards it, without the predictor's
-            // second-order term (see the module docs, "Centring target and step").
-            if let Some(target) = plain_newton_target(mu, s.eps_abs) {
+            if let Some(target) = plain_target {
                 sigma = target / mu;
-                ws.set_complementarity_rhs(target);
             } else {
-                // Predictor: r_c = t ∘ λ.
-                ws.set_complementarity_rhs(0.0);
                 // The predictor only sets σ and the corrector's second-order term; its accuracy
                 // is checked (and refined) only once a corrector of this solve needed
                 // refinement. On the MPC's closed loop none ever did, and the check cost 7 % of
@@ -2271,9 +2391,9 @@ impl RiccatiBackend {
                 break;
             }
         }
-        // A prepared backward pass that no direction used (a start that was already the
-        // solution) belongs to this solve only.
-        ws.backward_ready = false;
+        // A backward pass that no direction used (a prepared one, with a start that was
+        // already the solution) belongs to this solve only.
+        ws.backward_done_from = ws.stages.len();
         if cold_failed {
             status = QpStatus::NumericalError;
         }
@@ -2335,10 +2455,21 @@ impl QpBackend for RiccatiBackend {
         self.undo_preparation();
         ocp.validate()?;
         let start = Instant::now();
-        let (cold_failed, _) = self.set_up(ocp)?;
-        let ws = self.ws.as_ref().expect("workspace set up above");
-        let (scale_p, scale_d) = ws.scales(ocp, 0);
-        self.iterate(ocp, out, start, cold_failed, None, scale_p, scale_d);
+        let set = self.set_up(ocp)?;
+        let first = set
+            .norms
+            .map_or(FirstResiduals::Compute, FirstResiduals::Ready);
+        let (scale_p, scale_d) = (set.scales.primal(), set.scales.dual);
+        self.iterate(
+            ocp,
+            out,
+            start,
+            set.cold_failed,
+            false,
+            first,
+            scale_p,
+            scale_d,
+        );
         Ok(())
     }
 
@@ -2369,29 +2500,27 @@ impl QpBackend for RiccatiBackend {
         }
         // With a guess the start cannot fail: only the cold start factorises.
         let rolled_out = self.roll_out_last;
-        let (cold_failed, dual_warm) = self.set_up(ocp)?;
-        debug_assert!(!cold_failed);
+        let set = self.set_up(ocp)?;
+        debug_assert!(!set.cold_failed);
         let ws = self.ws.as_mut().expect("workspace set up above");
-        // A failed factorisation is repeated by the solve (which then reports it as a full
+        // A start from a guess comes with its residuals.
+        let norms = match set.norms {
+            Some(norms) => norms,
+            None => ws.residual_norms(ocp),
+        };
+        // The first direction's backward pass above stage 0 reads neither stage 0's `b_vec`
+        // nor anything the measurement changes: done with the factorisation, for the `rc`
+        // the solve's first iteration sets (see the module docs, "Real-time iteration"). A
+        // failed factorisation is repeated by the solve (which then reports it as a full
         // solve would): only a successful one is kept.
-        let factorised = ws.factorise(ocp).is_ok();
-        let norms = ws.residual_norms(ocp);
-        if factorised {
-            // The first direction's backward pass above stage 0 reads neither stage 0's
-            // `b_vec` nor anything the measurement changes: done here (see the module docs,
-            // "Real-time iteration").
-            let (_, _, _, mu) = ws.summary(&norms);
-            ws.backward_above_stage_0(
-                plain_newton_target(mu, self.settings.eps_abs).unwrap_or(0.0),
-            );
-        }
-        let (scale_p, scale_d) = ws.scales(ocp, 1);
+        let (_, _, _, mu) = ws.summary(&norms);
+        ws.set_complementarity_rhs(plain_newton_target(mu, self.settings.eps_abs).unwrap_or(0.0));
+        let factorised = ws.factorise(ocp, 1).is_ok();
         self.prepared = Some(Prepared {
             factorised,
             norms,
-            scale_p,
-            scale_d,
-            dual_warm,
+            scales: set.scales,
+            dual_warm: set.dual_warm,
             rolled_out,
         });
         Ok(())
@@ -2433,15 +2562,16 @@ impl QpBackend for RiccatiBackend {
         }
         self.prepared = None;
         let start = Instant::now();
-        let scale_p = prep.scale_p.max(norm_inf(b0));
+        let scale_p = prep.scales.primal_without_b0.max(norm_inf(b0));
         self.iterate(
             ocp,
             out,
             start,
             false,
-            Some((prep.factorised, prep.norms)),
+            prep.factorised,
+            FirstResiduals::NewB0(prep.norms),
             scale_p,
-            prep.scale_d,
+            prep.scales.dual,
         );
         Ok(())
     }

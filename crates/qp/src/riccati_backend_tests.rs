@@ -169,12 +169,18 @@ fn a_prepared_solve_uses_the_backward_pass_done_ahead_and_gives_the_full_solves_
     }
     let want = full.solve_ocp(&measured).unwrap();
     prepped.prepare_ocp(&ocp).unwrap();
-    assert!(
-        prepped.ws.as_ref().unwrap().backward_ready,
-        "prepared ahead"
+    assert_eq!(
+        prepped.ws.as_ref().unwrap().backward_done_from,
+        1,
+        "prepared ahead above stage 0"
     );
     let got = prepped.solve_ocp_prepared(&measured).unwrap();
-    assert!(!prepped.ws.as_ref().unwrap().backward_ready, "used up");
+    let nstages = ocp.len();
+    assert_eq!(
+        prepped.ws.as_ref().unwrap().backward_done_from,
+        nstages,
+        "used up"
+    );
     assert!(
         got.iterations >= 1,
         "the new measurement needs an iteration"
@@ -191,8 +197,9 @@ fn a_prepared_solve_uses_the_backward_pass_done_ahead_and_gives_the_full_solves_
     prepped.prepare_ocp(&measured).unwrap();
     let again = prepped.solve_ocp_prepared(&measured).unwrap();
     assert_eq!(again.iterations, 0);
-    assert!(
-        !prepped.ws.as_ref().unwrap().backward_ready,
+    assert_eq!(
+        prepped.ws.as_ref().unwrap().backward_done_from,
+        nstages,
         "not carried over"
     );
     // A primal guess starts with t λ ≥ 1 ≫ eps_abs: the first direction prepared is the
@@ -205,7 +212,7 @@ fn a_prepared_solve_uses_the_backward_pass_done_ahead_and_gives_the_full_solves_
     let ws = prepped.ws.as_ref().unwrap();
     let (_, _, _, mu) = ws.summary(&prepped.prepared.unwrap().norms);
     assert!(mu > QpSettings::default().eps_abs, "the predictor's branch");
-    assert!(ws.backward_ready);
+    assert_eq!(ws.backward_done_from, 1);
     let got = prepped.solve_ocp_prepared(&measured).unwrap();
     assert!(got.iterations > 1);
     assert_eq!(
