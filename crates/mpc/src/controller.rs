@@ -250,6 +250,10 @@ struct Workspace {
     x_warm: Vec<f64>,
     /// Scratch of length $m$ for the translation.
     row_scratch: Vec<f64>,
+    /// The linearisation and translation of the last QP, when its sparse form is still to be
+    /// written ([`MpcController::qp`] writes it on demand; see `sparse_pending`).
+    sparse_lin: Linearisation,
+    sparse_offset: Vec<f64>,
     /// Status of each SQP iteration of the last step.
     statuses: Vec<QpStatus>,
     /// Solver iterations of each SQP iteration of the last step.
@@ -295,6 +299,15 @@ impl Workspace {
             offset: vec![0.0; qp_n],
             x_warm: vec![0.0; qp_n],
             row_scratch: vec![0.0; qp_m],
+            sparse_lin: Linearisation {
+                s0: State::zeros(),
+                d0: 0.0,
+                u_prev: [0.0; NU],
+                z_state: vec![[0.0; NX]; n],
+                z_input: vec![[0.0; NU]; n],
+                stages: vec![StageData::zero(); n],
+            },
+            sparse_offset: vec![0.0; qp_n],
             statuses: Vec::with_capacity(sqp_iterations),
             iterations: Vec::with_capacity(sqp_iterations),
             solution: QpSolution {
@@ -436,6 +449,11 @@ pub struct MpcController<P: PathGeometry = Path> {
     /// off only in the test that compares the split with assembling everything in the
     /// feedback phase, the controller before the split).
     rti_split: bool,
+    /// The sparse form of the last QP is not written yet: a stage-structured backend solved
+    /// the stage-wise form, and only [`MpcController::qp`] reads the sparse one, so it is
+    /// written from the workspace's `sparse_lin` and `sparse_offset` when asked for (2.3 % of
+    /// the Riccati backend's step in instructions otherwise, at every step).
+    sparse_pending: bool,
 }
 
 impl<P: PathGeometry> std::fmt::Debug for MpcController<P> {
@@ -508,6 +526,7 @@ impl<P: PathGeometry> MpcController<P> {
             cov0,
             ws: Workspace::new(n, qp_n, qp_m, config.sqp_iterations),
             shift,
+            sparse_pending: false,
             time_shift,
             backend_by_name: false,
             has_plan: false,
@@ -540,7 +559,16 @@ impl<P: PathGeometry> MpcController<P> {
 
     /// The QP of the last SQP iteration as the backend saw it: in the translated variables
     /// $w = z - o$ when the warm-start shift is active (see [`MpcController::qp_offset`]).
-    pub fn qp(&self) -> &fastslow_qp::QpProblem {
+    /// With a stage-structured backend its sparse form is written here, on the first call
+    /// after the step (the backend solved the stage-wise form); hence `&mut self`.
+    pub fn qp(&mut self) -> &fastslow_qp::QpProblem {
+        if std::mem::take(&mut self.sparse_pending) {
+            let ws = &mut self.ws;
+            self.qp.update_sparse(&self.settings, &ws.sparse_lin);
+            if self.shift {
+                self.qp.translate(&ws.sparse_offset, &mut ws.row_scratch);
+            }
+        }
         self.qp.problem()
     }
 
@@ -745,6 +773,7 @@ impl<P: PathGeometry> MpcController<P> {
                     // module docs); those hold the prediction until the measurement arrives.
                     let t = Instant::now();
                     self.set_offset();
+                    self.sparse_pending = false;
                     self.qp.update(&self.settings, &self.ws.lin);
                     if self.shift {
                         self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
@@ -1063,8 +1092,9 @@ impl<P: PathGeometry> MpcController<P> {
 
             let prepared = qp_prepared && it == 0;
             // A stage-structured backend solves only the stage-wise form: the sparse form (what
-            // `qp()` shows) is then written once, for the last QP of the step, after its solve
-            // (the iterate it is assembled from changes only on acceptance, below).
+            // `qp()` shows) is then written only for the last QP of the step, and only when
+            // `qp()` asks for it, from a copy of what it is assembled from, taken after the
+            // solve (the iterate changes only on acceptance, below).
             let sparse_later = !prepared && self.qp.stagewise();
             let t = Instant::now();
             if prepared {
@@ -1092,7 +1122,15 @@ impl<P: PathGeometry> MpcController<P> {
             let last = it + 1 == iterations || !(result.is_ok() && usable(&self.ws.solution));
             if sparse_later && last {
                 let t = Instant::now();
-                self.assemble_sparse();
+                let ws = &mut self.ws;
+                // Field by field: a derived `clone_from` allocates anew.
+                let (to, from) = (&mut ws.sparse_lin, &ws.lin);
+                (to.s0, to.d0, to.u_prev) = (from.s0, from.d0, from.u_prev);
+                to.z_state.copy_from_slice(&from.z_state);
+                to.z_input.copy_from_slice(&from.z_input);
+                to.stages.copy_from_slice(&from.stages);
+                ws.sparse_offset.copy_from_slice(&ws.offset);
+                self.sparse_pending = true;
                 timing.assemble += t.elapsed();
             }
             match result {
@@ -1200,6 +1238,7 @@ impl<P: PathGeometry> MpcController<P> {
     /// Writes the sparse form of the QP from the linearisation (translated by the offset when
     /// the warm-start shift is on).
     fn assemble_sparse(&mut self) {
+        self.sparse_pending = false;
         self.qp.update_sparse(&self.settings, &self.ws.lin);
         if self.shift {
             self.qp.translate(&self.ws.offset, &mut self.ws.row_scratch);
