@@ -24,7 +24,7 @@ fn median(v: &mut [f64]) -> f64 {
     if n == 0 {
         return f64::NAN;
     }
-    if n % 2 == 1 {
+    if !n.is_multiple_of(2) {
         v[n / 2]
     } else {
         0.5 * (v[n / 2 - 1] + v[n / 2])
@@ -79,7 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         while !(done[0] || done[1]) {
             // Alternate which backend goes first, so that neither always runs in the other's
             // wake (caches, frequency).
-            let order = if step % 2 == 0 { [0, 1] } else { [1, 0] };
+            let order = if step.is_multiple_of(2) { [0, 1] } else { [1, 0] };
             for i in order {
                 let (plant, mpc) = &mut sides[i];
                 let measured = plant.measure();
