@@ -79,7 +79,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         while !(done[0] || done[1]) {
             // Alternate which backend goes first, so that neither always runs in the other's
             // wake (caches, frequency).
-            let order = if step.is_multiple_of(2) { [0, 1] } else { [1, 0] };
+            let order = if step.is_multiple_of(2) {
+                [0, 1]
+            } else {
+                [1, 0]
+            };
             for i in order {
                 let (plant, mpc) = &mut sides[i];
                 let measured = plant.measure();

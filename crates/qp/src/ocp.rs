@@ -309,6 +309,19 @@ impl OcpQp {
     ///   NaN bound, a lower bound above its upper bound (or at $+\infty$), a negative slack
     ///   penalty.
     pub fn validate(&self) -> Result<(), QpError> {
+        self.validate_checking_finiteness(true)
+    }
+
+    /// [`OcpQp::validate`] but for the finiteness of the matrix and cost entries, which it
+    /// checks only when something else fails (it then returns [`OcpQp::validate`]'s error).
+    /// For a caller that notices any non-finite entry by other means and then asks
+    /// [`OcpQp::validate`] (the Riccati backend: from the residuals at its warm start, which
+    /// every entry reaches).
+    pub(crate) fn validate_except_finiteness(&self) -> Result<(), QpError> {
+        self.validate_checking_finiteness(false)
+    }
+
+    fn validate_checking_finiteness(&self, finite: bool) -> Result<(), QpError> {
         // The usual case, every stage valid, in one branch-light pass; the checks below,
         // which say what is wrong, run only when it fails (they accept a superset: an
         // asymmetry within rounding).
@@ -316,7 +329,7 @@ impl OcpQp {
         let certainly_valid = !self.stages.is_empty()
             && self.stages.iter().enumerate().all(|(k, st)| {
                 let nx1 = if k < last { self.stages[k + 1].nx } else { 0 };
-                stage_certainly_valid(st, nx1)
+                stage_certainly_valid(st, nx1, finite)
             });
         if certainly_valid {
             return Ok(());
@@ -600,9 +613,10 @@ fn exactly_symmetric_dyn(m: &[f64], n: usize) -> bool {
 }
 
 /// Whether `st` (whose next stage has `nx1` states) passes every check of
-/// [`OcpQp::validate`] with an exactly symmetric $Q$ and $R$: all in one pass whose checks are
-/// folded into a few flags (no early exit, no error text), so that it vectorises.
-fn stage_certainly_valid(st: &OcpStage, nx1: usize) -> bool {
+/// [`OcpQp::validate`] with an exactly symmetric $Q$ and $R$ (the finiteness of its matrix and
+/// cost entries only with `finite`): all in one pass whose checks are folded into a few flags
+/// (no early exit, no error text), so that it vectorises.
+fn stage_certainly_valid(st: &OcpStage, nx1: usize, finite: bool) -> bool {
     let (nx, nu) = (st.nx, st.nu);
     let dims = block_lengths(st, nx1)
         .iter()
@@ -610,7 +624,7 @@ fn stage_certainly_valid(st: &OcpStage, nx1: usize) -> bool {
     if !dims {
         return false;
     }
-    let finite = finite_blocks(st).iter().all(|(_, v)| all_finite(v));
+    let finite = !finite || finite_blocks(st).iter().all(|(_, v)| all_finite(v));
     let symmetric = |m: &[f64], n: usize| match n {
         // The MPC's sizes with constant dimensions: the loops unroll and the index checks go.
         3 => exactly_symmetric::<3>(m),

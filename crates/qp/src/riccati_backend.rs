@@ -221,6 +221,22 @@
 //! is the full solve's, bit for bit (tested). A cold start's Newton solve reads the dynamics
 //! residual: without a warm start nothing is prepared and the prepared solve is a full one.
 //!
+//! # Validation
+//! A solve checks its problem as [`OcpQp::validate`] does and refuses an invalid one with
+//! that error, leaving the warm start as it was. From a warm start or guess into the
+//! workspace in place (every solve of the MPC's closed loop but its first), the finiteness of
+//! the matrix and cost entries, most of `validate`'s work, is not checked entry by entry
+//! before the start: the residuals at the start are computed anyway, and each entry reaches
+//! one of them (every nonzero of a block through a product, a NaN being a nonzero; $q$, $r$,
+//! $b$ and the slack penalties directly), where a NaN or an infinity makes that residual
+//! entry non-finite ($0 \cdot \infty$ is NaN, and neither can cancel). A sum of $0 \cdot r_i$
+//! over them (`ResidualNorms::probe`) tells; only when it is NaN does the solve run
+//! `validate`, refuse with its error and put back what the set-up took from the warm start
+//! (`refuse_after_set_up`, tested for every kind of entry). Everything else (dimensions,
+//! symmetry, bounds, penalties) is checked before the set-up, and a solve that builds a new
+//! workspace, a cold start and a preparation check everything first. `step_profile riccati
+//! x 100`: 186.9 M → 176.7 M instructions.
+//!
 //! # Allocation
 //! Everything is sized at the first solve of a given shape (stage dimensions and which bounds
 //! are finite) and kept in a workspace; later solves of the same shape allocate nothing in
@@ -864,12 +880,30 @@ struct ResidualNorms {
     rd: f64,
     cmax: f64,
     csum: f64,
+    /// At a start ([`Workspace::initialise`]): the sum of $0 \cdot r_i$ over every residual
+    /// entry, NaN exactly when one of them is not finite (the norms above skip a NaN, as
+    /// `f64::max` does), and zero otherwise.
+    probe: f64,
+}
+
+impl ResidualNorms {
+    /// Were the residuals at the start all finite? (Without a start pass's probe: true.)
+    fn finite_at_start(&self) -> bool {
+        self.probe == 0.0
+    }
+}
+
+/// $\sum_i 0 \cdot v_i$: $\pm 0$ when every entry is finite, NaN otherwise.
+#[inline(always)]
+fn zero_sum(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a, &x| a + x * 0.0)
 }
 
 /// One stage of [`Workspace::residuals`]: `nw` is the next stage's $(\pi, x)$, `has_pi`
-/// whether this stage has a costate ($k > 0$), `values_ready` whether `gval`, `sval` and
-/// `rg` already hold the general and soft rows' values and the rows' values at the iterate
-/// (as [`start_stage`] leaves them). Generic over the dimensions (see
+/// whether this stage has a costate ($k > 0$), `start` whether this is the start pass of
+/// [`Workspace::initialise`]: `gval`, `sval` and `rg` then already hold the general and
+/// soft rows' values and the rows' values at the iterate (as [`start_stage`] leaves them),
+/// and the finiteness probe [`ResidualNorms::probe`] is summed. Generic over the dimensions (see
 /// [`crate::dims`]); every slice is cut to its exact length first, so that with [`Fixed`]
 /// dimensions the loops unroll and the bounds checks go.
 ///
@@ -882,7 +916,7 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
     nw: Option<(&[f64], &[f64])>,
     st: &OcpStage,
     has_pi: bool,
-    values_ready: bool,
+    start: bool,
     acc: &mut ResidualNorms,
     x: X,
     u: U,
@@ -925,7 +959,7 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
     let nr = ws.rows.len();
     let (rows, h, t, lam) = (&ws.rows[..], &ws.h[..nr], &ws.t[..nr], &ws.lam[..nr]);
     let (rg, rc) = (&mut ws.rg[..nr], &mut ws.rc[..nr]);
-    if !values_ready {
+    if !start {
         general_values(blk, xv, uv, &mut ws.gval, &mut ws.sval);
         row_values(rows, ws.seg, xv, uv, &ws.gval, &ws.sval, &ws.sg, rg);
     }
@@ -953,6 +987,15 @@ fn residual_stage<X: Dim, U: Dim, X1: Dim>(
         larger(larger(acc.rd, norm_inf(rx)), norm_inf(ru)),
         norm_inf(&ws.rsg),
     );
+    if start {
+        // Every matrix and cost entry of the stage reaches one of these (see the module docs,
+        // "Validation").
+        acc.probe += zero_sum(rx)
+            + zero_sum(ru)
+            + zero_sum(&ws.rsg)
+            + zero_sum(rg)
+            + zero_sum(&ws.rdyn[..nx1]);
+    }
 }
 
 /// One stage of [`Workspace::linear_residual`]: `nw` is the next stage's
@@ -2065,6 +2108,8 @@ struct Start {
     cold_failed: bool,
     /// The start took the last solve's duals (a warm start into an unchanged workspace).
     dual_warm: bool,
+    /// The last stage's state of the guess was rolled out (after a shift).
+    rolled_out: bool,
     /// The residual norms at the start, when [`Workspace::initialise`] computed them (from a
     /// guess; a cold start moves the point after it).
     norms: Option<ResidualNorms>,
@@ -2107,6 +2152,9 @@ pub struct RiccatiBackend {
     /// [`QpBackend::shift_warm_start`] moved the warm start: the last stage's state is still
     /// to be rolled out through the next problem's dynamics (in its set-up).
     roll_out_last: bool,
+    /// The last stage's state of `guess` before the set-up's roll-out, put back when the
+    /// solve is refused after it.
+    rolled_out_from: Vec<f64>,
     /// What [`QpBackend::prepare_ocp`] left for the next [`QpBackend::solve_ocp_prepared`]
     /// (`None` when nothing was prepared, or since overwritten).
     prepared: Option<Prepared>,
@@ -2132,6 +2180,7 @@ impl RiccatiBackend {
             has_guess: false,
             dual_warm: false,
             roll_out_last: false,
+            rolled_out_from: Vec::new(),
             prepared: None,
             #[cfg(test)]
             force_generic_kernels: false,
@@ -2159,11 +2208,18 @@ impl RiccatiBackend {
     /// # Errors
     /// [`QpError::Dimension`] for a stage too large for the workspace's 32-bit indices (see
     /// [`fits_32_bit_indices`]), before anything of the warm start is touched.
-    fn set_up(&mut self, ocp: &OcpQp) -> Result<Start, QpError> {
+    fn set_up(&mut self, ocp: &OcpQp, finiteness_checked: bool) -> Result<Start, QpError> {
         let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
         if rebuild {
+            // A new workspace replaces the old one and its duals: only for a problem known
+            // to be valid.
+            if !finiteness_checked {
+                ocp.validate()?;
+            }
             fits_32_bit_indices(ocp)?;
             self.ws = Some(Workspace::new(ocp));
+            let most_states = ocp.stages.iter().map(|st| st.nx).max().unwrap_or(0);
+            self.rolled_out_from.reserve(most_states);
             self.row_offsets.clear();
             self.row_offsets
                 .extend((0..ocp.len()).map(|k| ocp.row_offset(k)));
@@ -2177,7 +2233,16 @@ impl RiccatiBackend {
         }
         let n = ocp.nvar();
         let ws = self.ws.as_mut().expect("workspace set up above");
-        if std::mem::take(&mut self.roll_out_last) && self.has_guess && self.guess.len() == n {
+        let rolled_out =
+            std::mem::take(&mut self.roll_out_last) && self.has_guess && self.guess.len() == n;
+        if rolled_out {
+            // Kept for a refusal after the start (see `refuse_after_set_up`). Its capacity is
+            // the largest stage's state, reserved with the workspace: no allocation.
+            let last = ocp.len() - 1;
+            let at = ocp.var_offsets(last).x;
+            self.rolled_out_from.clear();
+            self.rolled_out_from
+                .extend_from_slice(&self.guess[at..at + ocp.stages[last].nx]);
             roll_out_last_state(&mut self.guess, ocp);
         }
         let guess = (self.has_guess && self.guess.len() == n).then_some(&self.guess[..]);
@@ -2189,9 +2254,28 @@ impl RiccatiBackend {
         Ok(Start {
             cold_failed,
             dual_warm: dual_floor.is_some(),
+            rolled_out,
             norms,
             scales,
         })
+    }
+
+    /// Puts the warm start back as it was before a set-up whose problem turned out invalid
+    /// (a non-finite entry, found from the residuals at the start; see the module docs,
+    /// "Validation"), so that the refusal leaves the next solve as [`OcpQp::validate`]'s
+    /// refusal before any set-up would: the guess (with the last state it had before the
+    /// roll-out), the duals' warmth and the pending roll-out. The workspace itself is reloaded
+    /// by every set-up; its costates and multipliers (`lam_warm`) were not touched.
+    fn refuse_after_set_up(&mut self, ocp: &OcpQp, set: &Start, dual_warm: bool) {
+        self.has_guess = true;
+        self.dual_warm = dual_warm;
+        if set.rolled_out {
+            let last = ocp.len() - 1;
+            let at = ocp.var_offsets(last).x;
+            self.guess[at..at + self.rolled_out_from.len()].copy_from_slice(&self.rolled_out_from);
+            self.roll_out_last = true;
+        }
+        self.stats.updates -= 1;
     }
 
     /// Drops an unused preparation and puts back the warm start it took: the workspace still
@@ -2453,9 +2537,24 @@ impl QpBackend for RiccatiBackend {
     /// A solve that runs returns `Ok` and sets `out.status`.
     fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
         self.undo_preparation();
-        ocp.validate()?;
+        // From a warm start or guess the finiteness of the entries is read off the residuals
+        // at the start (see the module docs, "Validation").
+        let deferred = self.starts_from_guess(ocp) && self.ws.is_some();
+        if deferred {
+            ocp.validate_except_finiteness()?;
+        } else {
+            ocp.validate()?;
+        }
         let start = Instant::now();
-        let set = self.set_up(ocp)?;
+        let dual_warm = self.dual_warm;
+        let set = self.set_up(ocp, !deferred)?;
+        if deferred
+            && !set.norms.is_none_or(|n| n.finite_at_start())
+            && let Err(e) = ocp.validate()
+        {
+            self.refuse_after_set_up(ocp, &set, dual_warm);
+            return Err(e);
+        }
         let first = set
             .norms
             .map_or(FirstResiduals::Compute, FirstResiduals::Ready);
@@ -2500,7 +2599,7 @@ impl QpBackend for RiccatiBackend {
         }
         // With a guess the start cannot fail: only the cold start factorises.
         let rolled_out = self.roll_out_last;
-        let set = self.set_up(ocp)?;
+        let set = self.set_up(ocp, true)?;
         debug_assert!(!set.cold_failed);
         let ws = self.ws.as_mut().expect("workspace set up above");
         // A start from a guess comes with its residuals.

@@ -357,7 +357,7 @@ fn shift_warm_start_moves_the_iterate_one_stage_earlier() {
     rolled.solve_ocp(&ocp).unwrap();
     rolled.shift_warm_start();
     assert_eq!(rolled.guess, b.guess);
-    rolled.set_up(&ocp).expect("a valid problem");
+    rolled.set_up(&ocp, true).expect("a valid problem");
     let (prev, last) = (&ocp.stages[horizon - 1], &ocp.stages[horizon]);
     let (xp, xl) = (offsets[horizon - 1], offsets[horizon]);
     for i in 0..last.nx {
@@ -400,7 +400,7 @@ fn a_guess_after_a_shift_is_the_start_as_given() {
             b.reset_warm_start();
         }
         b.set_initial_guess(&z);
-        b.set_up(&ocp).expect("a valid problem");
+        b.set_up(&ocp, true).expect("a valid problem");
         assert_eq!(b.guess, z, "reset {reset}");
     }
 }
@@ -437,8 +437,8 @@ fn an_undone_preparation_leaves_the_next_start_as_without_it() {
         }
         prepped.prepare_ocp(&q1).unwrap();
         prepped.undo_preparation();
-        plain.set_up(&q2).expect("a valid problem");
-        prepped.set_up(&q2).expect("a valid problem");
+        plain.set_up(&q2, true).expect("a valid problem");
+        prepped.set_up(&q2, true).expect("a valid problem");
         assert_eq!(plain.guess, prepped.guess, "shift {shift}: the start point");
         let (a, b) = (plain.ws.as_ref().unwrap(), prepped.ws.as_ref().unwrap());
         for (k, (sa, sb)) in a.stages.iter().zip(&b.stages).enumerate() {
@@ -470,4 +470,85 @@ fn stages_beyond_32_bit_indices_are_refused() {
         }
     }
     assert!(super::fits_32_bit_indices(&mpc_like_ocp(30)).is_ok());
+}
+
+/// From a warm start the finiteness of the entries is read off the residuals at the start
+/// instead of checked entry by entry before it: a non-finite entry anywhere (each block and
+/// cost vector, on the diagonal, off it, in the last stages) is refused with
+/// `OcpQp::validate`'s own error, and the refusal leaves the warm start as a refusal before
+/// the set-up would: the solves after it give the bits of a backend that never saw the bad
+/// problem, with and without a pending roll-out of the last state after a shift (and with
+/// the shifts of the steps after the refusal).
+#[test]
+fn a_non_finite_entry_is_refused_from_a_warm_start_as_by_validate() {
+    type Defect = fn(&mut OcpQp, f64);
+    let defects: [(&str, Defect); 12] = [
+        ("a", |o, v| o.stages[3].a[10] = v),
+        ("b", |o, v| o.stages[1].b[4] = v),
+        ("q_mat diagonal", |o, v| o.stages[2].q_mat[0] = v),
+        ("q_mat zero entry", |o, v| {
+            let n = o.stages[2].nx;
+            o.stages[2].q_mat[3 * n + 5] = v;
+            o.stages[2].q_mat[5 * n + 3] = v;
+        }),
+        ("s_mat", |o, v| o.stages[4].s_mat[7] = v),
+        ("r_mat", |o, v| o.stages[1].r_mat[4] = v),
+        ("q_vec of the last stage", |o, v| {
+            let last = o.len() - 1;
+            o.stages[last].q_vec[2] = v;
+        }),
+        ("r_vec", |o, v| o.stages[0].r_vec[1] = v),
+        ("b_vec of the stage before the last", |o, v| {
+            let k = o.len() - 2;
+            o.stages[k].b_vec[8] = v;
+        }),
+        ("c", |o, v| o.stages[2].c[1] = v),
+        ("ds", |o, v| o.stages[3].ds[2] = v),
+        ("z_quad", |o, v| o.stages[1].z_quad[0] = v),
+    ];
+    let ocp = mpc_shaped(17, 8);
+    let mut next_ocp = ocp.clone();
+    for st in &mut next_ocp.stages {
+        for v in st.q_vec.iter_mut() {
+            *v += 0.01;
+        }
+    }
+    let bits = |s: &QpSolution| {
+        let b = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        (s.status, s.iterations, b(&s.x), b(&s.y))
+    };
+    for shift in [false, true] {
+        for (what, defect) in defects {
+            for bad_value in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut bad = ocp.clone();
+                defect(&mut bad, bad_value);
+                let want = bad.validate().expect_err("a non-finite entry");
+                let mut clean = RiccatiBackend::new(QpSettings::default()).unwrap();
+                let mut refused = RiccatiBackend::new(QpSettings::default()).unwrap();
+                for b in [&mut clean, &mut refused] {
+                    b.solve_ocp(&ocp).unwrap();
+                    b.solve_ocp(&ocp).unwrap();
+                    if shift {
+                        b.shift_warm_start();
+                    }
+                }
+                let got = refused.solve_ocp(&bad).expect_err(what);
+                assert_eq!(got.to_string(), want.to_string(), "{what} = {bad_value}");
+                assert_eq!(refused.stats().updates, clean.stats().updates, "{what}");
+                for problem in [&next_ocp, &ocp] {
+                    if shift {
+                        // As the MPC's next step would: the warm start moves on again.
+                        clean.shift_warm_start();
+                        refused.shift_warm_start();
+                    }
+                    let (a, b) = (clean.solve_ocp(problem), refused.solve_ocp(problem));
+                    assert_eq!(
+                        bits(&a.unwrap()),
+                        bits(&b.unwrap()),
+                        "{what} = {bad_value}, shift {shift}: after the refusal"
+                    );
+                }
+            }
+        }
+    }
 }
