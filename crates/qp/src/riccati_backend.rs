@@ -769,32 +769,32 @@ fn dynamics_residual(
 
 /// Loads stage `st` into `ws` and sets its start: the primal point from `guess` (the stage's
 /// $x, u, \sigma$ in the sparse form's layout) or zero, the rows' values there into `rg` (as
-/// [`residual_stage`] with `values_ready` reads them), and the row slacks and multipliers (see
-/// [`Workspace::initialise`]).
+/// [`residual_stage`] with `start` reads them), and the row slacks and multipliers (see
+/// [`Workspace::initialise`]). Generic over the dimensions as [`residual_stage`].
 #[inline(always)]
-fn start_stage(
+fn start_stage<X: Dim, U: Dim, X1: Dim>(
     ws: &mut StageWs,
     st: &OcpStage,
     guess: Option<&[f64]>,
     dual_floor: Option<f64>,
-    generic: bool,
+    x: X,
+    u: U,
+    x1: X1,
 ) {
     ws.load_bounds(st);
-    with_dims!(
-        generic,
-        (ws.nx, ws.nu, ws.nx1),
-        load_blocks(&mut ws.blk, st)
-    );
-    let (nx, nu) = (ws.nx, ws.nu);
+    load_blocks(&mut ws.blk, st, x, u, x1);
+    let (nx, nu) = (x.n(), u.n());
+    // Cut to the dimensions first: with fixed ones the copies are inlined (no `memcpy`).
+    let (wx, wu) = (&mut ws.x[..nx], &mut ws.u[..nu]);
     match guess {
         Some(g) => {
-            ws.x.copy_from_slice(&g[..nx]);
-            ws.u.copy_from_slice(&g[nx..nx + nu]);
+            wx.copy_from_slice(&g[..nx]);
+            wu.copy_from_slice(&g[nx..nx + nu]);
             ws.sg.copy_from_slice(&g[nx + nu..]);
         }
         None => {
-            ws.x.iter_mut().for_each(|v| *v = 0.0);
-            ws.u.iter_mut().for_each(|v| *v = 0.0);
+            wx.iter_mut().for_each(|v| *v = 0.0);
+            wu.iter_mut().for_each(|v| *v = 0.0);
             ws.sg.iter_mut().for_each(|v| *v = 0.0);
         }
     }
@@ -868,6 +868,16 @@ impl Scales {
     fn primal(&self) -> f64 {
         larger(self.primal_without_b0, self.b0)
     }
+}
+
+/// Stage `ws`'s $x, u, \sigma$ into `to` (the sparse form's layout); generic over the
+/// dimensions as [`residual_stage`], so that with fixed ones the copies are inlined.
+#[inline(always)]
+fn write_stage_primal<X: Dim, U: Dim, X1: Dim>(ws: &StageWs, to: &mut [f64], x: X, u: U, _: X1) {
+    let (nx, nu) = (x.n(), u.n());
+    to[..nx].copy_from_slice(&ws.x[..nx]);
+    to[nx..nx + nu].copy_from_slice(&ws.u[..nu]);
+    to[nx + nu..].copy_from_slice(&ws.sg);
 }
 
 /// Running norms of [`Workspace::residuals`].
@@ -1556,7 +1566,11 @@ impl Workspace {
                 at += ws.nx + ws.nu + ws.ns;
                 s
             });
-            start_stage(ws, &ocp.stages[k], g, dual_floor, generic);
+            with_dims!(
+                generic,
+                (ws.nx, ws.nu, ws.nx1),
+                start_stage(ws, &ocp.stages[k], g, dual_floor)
+            );
             scales.add(k, ws, &ocp.stages[k]);
         };
         if guess.is_none() {
@@ -2056,9 +2070,12 @@ impl Workspace {
         let mut at = 0;
         y.iter_mut().for_each(|v| *v = 0.0);
         for (k, ws) in self.stages.iter().enumerate() {
-            x[at..at + ws.nx].copy_from_slice(&ws.x);
-            x[at + ws.nx..at + ws.nx + ws.nu].copy_from_slice(&ws.u);
-            x[at + ws.nx + ws.nu..at + ws.nx + ws.nu + ws.ns].copy_from_slice(&ws.sg);
+            let to = &mut x[at..at + ws.nx + ws.nu + ws.ns];
+            with_dims!(
+                self.generic,
+                (ws.nx, ws.nu, ws.nx1),
+                write_stage_primal(ws, to)
+            );
             at += ws.nx + ws.nu + ws.ns;
             // Dynamics rows x_{k+1} − A x − B u = b carry y = −π_{k+1}.
             if let Some(nw) = self.stages.get(k + 1) {
