@@ -204,6 +204,30 @@ pub struct Linearisation {
     pub stages: Vec<StageData>,
 }
 
+impl Linearisation {
+    /// All zeros over `horizon` stages (the vectors' lengths are the horizon's).
+    pub fn zeros(horizon: usize) -> Self {
+        Self {
+            s0: State::zeros(),
+            d0: 0.0,
+            u_prev: [0.0; NU],
+            z_state: vec![[0.0; NX]; horizon],
+            z_input: vec![[0.0; NU]; horizon],
+            stages: vec![StageData::zero(); horizon],
+        }
+    }
+
+    /// Copies `other` into `self` in place, without allocating (a derived `clone_from`
+    /// would allocate anew). Both are the controller's, of its horizon (the slices' copies
+    /// would panic on different lengths).
+    pub(crate) fn copy_from(&mut self, other: &Self) {
+        (self.s0, self.d0, self.u_prev) = (other.s0, other.d0, other.u_prev);
+        self.z_state.copy_from_slice(&other.z_state);
+        self.z_input.copy_from_slice(&other.z_input);
+        self.stages.copy_from_slice(&other.stages);
+    }
+}
+
 /// Scalar settings the assembly needs (copied from the configuration).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AssemblySettings {
@@ -298,14 +322,7 @@ impl QpAssembly {
     pub fn new(horizon: usize, settings: &AssemblySettings) -> Result<Self, QpError> {
         let n = NZ * horizon;
         let m = NR * horizon;
-        let lin = Linearisation {
-            s0: State::zeros(),
-            d0: 0.0,
-            u_prev: [0.0; NU],
-            z_state: vec![[0.0; NX]; horizon],
-            z_input: vec![[0.0; NU]; horizon],
-            stages: vec![StageData::zero(); horizon],
-        };
+        let lin = Linearisation::zeros(horizon);
         let mut sink = PatternSink {
             p: Vec::new(),
             a: Vec::new(),

@@ -285,28 +285,14 @@ impl Workspace {
     fn new(horizon: usize, qp_n: usize, qp_m: usize, sqp_iterations: usize) -> Self {
         let n = horizon;
         Self {
-            lin: Linearisation {
-                s0: State::zeros(),
-                d0: 0.0,
-                u_prev: [0.0; NU],
-                z_state: vec![[0.0; NX]; n],
-                z_input: vec![[0.0; NU]; n],
-                stages: vec![StageData::zero(); n],
-            },
+            lin: Linearisation::zeros(n),
             s_nom: vec![State::zeros(); n + 1],
             cmds: vec![Input::zeros(); n],
             traj: Trajectory::new(n),
             offset: vec![0.0; qp_n],
             x_warm: vec![0.0; qp_n],
             row_scratch: vec![0.0; qp_m],
-            sparse_lin: Linearisation {
-                s0: State::zeros(),
-                d0: 0.0,
-                u_prev: [0.0; NU],
-                z_state: vec![[0.0; NX]; n],
-                z_input: vec![[0.0; NU]; n],
-                stages: vec![StageData::zero(); n],
-            },
+            sparse_lin: Linearisation::zeros(n),
             sparse_offset: vec![0.0; qp_n],
             statuses: Vec::with_capacity(sqp_iterations),
             iterations: Vec::with_capacity(sqp_iterations),
@@ -1123,12 +1109,7 @@ impl<P: PathGeometry> MpcController<P> {
             if sparse_later && last {
                 let t = Instant::now();
                 let ws = &mut self.ws;
-                // Field by field: a derived `clone_from` allocates anew.
-                let (to, from) = (&mut ws.sparse_lin, &ws.lin);
-                (to.s0, to.d0, to.u_prev) = (from.s0, from.d0, from.u_prev);
-                to.z_state.copy_from_slice(&from.z_state);
-                to.z_input.copy_from_slice(&from.z_input);
-                to.stages.copy_from_slice(&from.stages);
+                ws.sparse_lin.copy_from(&ws.lin);
                 ws.sparse_offset.copy_from_slice(&ws.offset);
                 self.sparse_pending = true;
                 timing.assemble += t.elapsed();
