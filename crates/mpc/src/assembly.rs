@@ -221,10 +221,19 @@ impl Linearisation {
     /// would allocate anew). Both are the controller's, of its horizon (the slices' copies
     /// would panic on different lengths).
     pub(crate) fn copy_from(&mut self, other: &Self) {
-        (self.s0, self.d0, self.u_prev) = (other.s0, other.d0, other.u_prev);
-        self.z_state.copy_from_slice(&other.z_state);
-        self.z_input.copy_from_slice(&other.z_input);
-        self.stages.copy_from_slice(&other.stages);
+        // Destructured, so that a field added later must be copied here too.
+        let Self {
+            s0,
+            d0,
+            u_prev,
+            z_state,
+            z_input,
+            stages,
+        } = other;
+        (self.s0, self.d0, self.u_prev) = (*s0, *d0, *u_prev);
+        self.z_state.copy_from_slice(z_state);
+        self.z_input.copy_from_slice(z_input);
+        self.stages.copy_from_slice(stages);
     }
 }
 

@@ -227,12 +227,16 @@
 //! workspace in place (every solve of the MPC's closed loop but its first), the finiteness of
 //! the matrix and cost entries, most of `validate`'s work, is not checked entry by entry
 //! before the start: the residuals at the start are computed anyway, and each entry reaches
-//! one of them (every nonzero of a block through a product, a NaN being a nonzero; $q$, $r$,
-//! $b$ and the slack penalties directly), where a NaN or an infinity makes that residual
-//! entry non-finite ($0 \cdot \infty$ is NaN, and neither can cancel). A sum of $0 \cdot r_i$
-//! over them (`ResidualNorms::probe`) tells; only when it is NaN does the solve run
-//! `validate`, refuse with its error and put back what the set-up took from the warm start
-//! (`refuse_after_set_up`, tested for every kind of entry). Everything else (dimensions,
+//! one of them (every nonzero of a block through a product, a NaN being a nonzero, even the
+//! general rows without a finite bound, whose weight 0 meets it in the scatter; $q$, $r$, $b$
+//! and $z^l$ directly, $z^q$ through its product with $\sigma$), where a NaN or an infinity
+//! makes that residual entry non-finite ($0 \cdot \infty$ is NaN, and neither can cancel). A
+//! sum of $0 \cdot r_i$ over them (`ResidualNorms::probe`) tells; only when it is NaN does the
+//! solve run `validate`, refuse with its error and put back what the set-up took from the
+//! warm start (`refuse_after_set_up`). Tested for every position of every block, NaN and
+//! $\pm\infty$, from every kind of start, on odd shapes; a debug build also cross-checks
+//! every deferred solve against `validate`. A change to the residuals that stopped reading an
+//! entry would break this: the exhaustive test is its guard. Everything else (dimensions,
 //! symmetry, bounds, penalties) is checked before the set-up, and a solve that builds a new
 //! workspace, a cold start and a preparation check everything first. `step_profile riccati
 //! x 100`: 186.9 M → 176.7 M instructions.
@@ -2223,8 +2227,9 @@ impl RiccatiBackend {
     /// cold). Returns how the start went (see [`Start`]).
     ///
     /// # Errors
-    /// [`QpError::Dimension`] for a stage too large for the workspace's 32-bit indices (see
-    /// [`fits_32_bit_indices`]), before anything of the warm start is touched.
+    /// Before anything of the warm start is touched: [`QpError::Dimension`] for a stage too
+    /// large for the workspace's 32-bit indices (see [`fits_32_bit_indices`]); and, when the
+    /// workspace is rebuilt and `finiteness_checked` is false, [`OcpQp::validate`]'s errors.
     fn set_up(&mut self, ocp: &OcpQp, finiteness_checked: bool) -> Result<Start, QpError> {
         let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
         if rebuild {
@@ -2282,7 +2287,9 @@ impl RiccatiBackend {
     /// "Validation"), so that the refusal leaves the next solve as [`OcpQp::validate`]'s
     /// refusal before any set-up would: the guess (with the last state it had before the
     /// roll-out), the duals' warmth and the pending roll-out. The workspace itself is reloaded
-    /// by every set-up; its costates and multipliers (`lam_warm`) were not touched.
+    /// by every set-up. Its multipliers (`lam_warm`) were not touched; its costates were
+    /// zeroed by a start without the duals' warmth, and only such a start reads them, after a
+    /// completed solve has set them again.
     fn refuse_after_set_up(&mut self, ocp: &OcpQp, set: &Start, dual_warm: bool) {
         self.has_guess = true;
         self.dual_warm = dual_warm;
@@ -2565,6 +2572,10 @@ impl QpBackend for RiccatiBackend {
         let start = Instant::now();
         let dual_warm = self.dual_warm;
         let set = self.set_up(ocp, !deferred)?;
+        debug_assert!(
+            !deferred || !set.norms.is_some_and(|n| n.finite_at_start()) || ocp.validate().is_ok(),
+            "the finiteness probe missed a non-finite entry"
+        );
         if deferred
             && !set.norms.is_none_or(|n| n.finite_at_start())
             && let Err(e) = ocp.validate()

@@ -552,3 +552,309 @@ fn a_non_finite_entry_is_refused_from_a_warm_start_as_by_validate() {
         }
     }
 }
+/// Stages of assorted shapes: nx = 0 / nu = 0 in the middle, unbounded general rows, soft
+/// rows with one or no finite side. `dense`: every block entry nonzero.
+fn odd_shaped(seed: u64, dense: bool) -> OcpQp {
+    let mut r = seed;
+    let dims: [(usize, usize, usize, usize); 7] = [
+        (0, 2, 1, 1),
+        (3, 0, 2, 2),
+        (2, 2, 2, 2),
+        (0, 1, 1, 0),
+        (2, 1, 0, 2),
+        (3, 2, 2, 1),
+        (3, 0, 1, 2),
+    ];
+    let n = dims.len();
+    let mut stages = Vec::new();
+    for k in 0..n {
+        let (nx, nu, ng, ns) = dims[k];
+        let nx1 = if k + 1 < n { dims[k + 1].0 } else { 0 };
+        let mut st = OcpStage::new(nx, nu, nx1, ng, ns);
+        let fill = |v: &mut [f64], scale: f64, r: &mut u64| {
+            for (i, x) in v.iter_mut().enumerate() {
+                if dense || i % 3 == 0 {
+                    *x = scale * next(r);
+                }
+            }
+        };
+        for i in 0..nx {
+            st.q_mat[i * nx + i] = 2.0 + next(&mut r).abs();
+            st.q_vec[i] = next(&mut r);
+        }
+        for i in 0..nx {
+            for j in 0..i {
+                if dense || (i + j) % 2 == 1 {
+                    let v = 0.05 * next(&mut r);
+                    st.q_mat[i * nx + j] = v;
+                    st.q_mat[j * nx + i] = v;
+                }
+            }
+        }
+        for i in 0..nu {
+            st.r_mat[i * nu + i] = 1.0 + next(&mut r).abs();
+            st.r_vec[i] = next(&mut r);
+            st.lbu[i] = -1.0;
+            if i % 2 == 0 {
+                st.ubu[i] = 1.0;
+            }
+        }
+        for i in 0..nu {
+            for j in 0..i {
+                if dense {
+                    let v = 0.05 * next(&mut r);
+                    st.r_mat[i * nu + j] = v;
+                    st.r_mat[j * nu + i] = v;
+                }
+            }
+        }
+        fill(&mut st.s_mat, 0.05, &mut r);
+        fill(&mut st.a, 0.3, &mut r);
+        for i in 0..nx1.min(nx) {
+            st.a[i * nx + i] = 1.0;
+        }
+        fill(&mut st.b, 0.5, &mut r);
+        fill(&mut st.b_vec, 0.1, &mut r);
+        for i in 0..nx {
+            if i % 2 == 1 {
+                st.lbx[i] = -5.0;
+                st.ubx[i] = 5.0;
+            } else if i % 3 == 0 {
+                st.ubx[i] = 5.0;
+            }
+        }
+        fill(&mut st.c, 1.0, &mut r);
+        fill(&mut st.d, 1.0, &mut r);
+        for g in 0..ng {
+            if g == 0 {
+                st.lg[g] = -2.0;
+                st.ug[g] = 2.0;
+            }
+            // g == 1: both sides infinite (no row).
+        }
+        fill(&mut st.cs, 1.0, &mut r);
+        fill(&mut st.ds, 1.0, &mut r);
+        for j in 0..ns {
+            if j == 0 {
+                st.ls[j] = -0.5;
+            }
+            // j == 1: only the slack's own row.
+            st.z_lin[j] = 1.0 + next(&mut r).abs();
+            st.z_quad[j] = 0.5;
+        }
+        stages.push(st);
+    }
+    let o = OcpQp { stages };
+    o.validate().unwrap();
+    o
+}
+
+/// Block `b` (0..14, the order of `ocp::finite_blocks`) of `st`, with its name.
+fn block_mut(st: &mut OcpStage, b: usize) -> (&'static str, &mut Vec<f64>) {
+    match b {
+        0 => ("q_mat", &mut st.q_mat),
+        1 => ("s_mat", &mut st.s_mat),
+        2 => ("r_mat", &mut st.r_mat),
+        3 => ("q_vec", &mut st.q_vec),
+        4 => ("r_vec", &mut st.r_vec),
+        5 => ("a", &mut st.a),
+        6 => ("b", &mut st.b),
+        7 => ("b_vec", &mut st.b_vec),
+        8 => ("c", &mut st.c),
+        9 => ("d", &mut st.d),
+        10 => ("cs", &mut st.cs),
+        11 => ("ds", &mut st.ds),
+        12 => ("z_lin", &mut st.z_lin),
+        _ => ("z_quad", &mut st.z_quad),
+    }
+}
+
+/// A solution's status, iterations and the bits of its numbers.
+fn sol_bits(s: &QpSolution) -> (QpStatus, usize, u64, Vec<u64>, Vec<u64>) {
+    let b = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    (
+        s.status,
+        s.iterations as usize,
+        s.objective.to_bits(),
+        b(&s.x),
+        b(&s.y),
+    )
+}
+
+/// An operation on a backend after a refusal, with the solution it gives if any.
+type Operation = dyn Fn(&mut RiccatiBackend) -> Option<QpSolution>;
+
+/// Puts a backend into start state `kind` (0..6) on `ocp`.
+fn start_state(b: &mut RiccatiBackend, ocp: &OcpQp, kind: usize) {
+    let s = b.solve_ocp(ocp).unwrap();
+    assert!(s.status.is_usable(), "{:?}", s.status);
+    match kind {
+        0 => {
+            b.solve_ocp(ocp).unwrap();
+        }
+        1 => {
+            b.solve_ocp(ocp).unwrap();
+            b.shift_warm_start();
+        }
+        2 => b.set_initial_guess(&vec![0.0; ocp.nvar()]),
+        3 => {
+            b.set_initial_guess(&s.x);
+            b.shift_warm_start();
+        }
+        4 => {
+            b.solve_ocp(ocp).unwrap();
+            b.prepare_ocp(ocp).unwrap();
+        }
+        5 => {
+            b.solve_ocp(ocp).unwrap();
+            b.shift_warm_start();
+            b.prepare_ocp(ocp).unwrap();
+        }
+        _ => unreachable!(),
+    }
+}
+
+/// Every position of every block of every stage, set to NaN or ±∞, is refused with
+/// `validate`'s own error from each kind of start (warm, warm and shifted, a primal guess, a
+/// guess and a shift, an undone preparation with and without a shift), with fixed and generic
+/// kernels, on problems with odd shapes (stages without states or inputs in the middle,
+/// general rows without a finite bound, soft rows with one finite side or none, dense blocks).
+/// Afterwards the backend is as after a plain `validate` refusal, and the next operations
+/// (shift and solve, prepare and prepared solve, shifts around a preparation, a plain solve)
+/// give the same bits. Written by the review of the deferred finiteness check.
+#[test]
+fn every_non_finite_entry_is_refused_from_any_start_and_leaves_no_trace() {
+    let problems = [
+        ("mpc_shaped", mpc_shaped(3, 5)),
+        ("odd sparse", odd_shaped(11, false)),
+        ("odd dense", odd_shaped(12, true)),
+        ("mpc_like", mpc_like_ocp(4)),
+    ];
+    let mut refusals = 0usize;
+    for (pname, ocp) in &problems {
+        let mut next_ocp = ocp.clone();
+        for st in &mut next_ocp.stages {
+            for v in st.q_vec.iter_mut() {
+                *v += 0.01;
+            }
+        }
+        let mut measured = ocp.clone();
+        for v in measured.stages[0].b_vec.iter_mut() {
+            *v += 0.02;
+        }
+        for generic in [false, true] {
+            for kind in 0..6 {
+                let what0 = format!("{pname} kind {kind} generic {generic}");
+                let mut clean = RiccatiBackend::new(QpSettings::default()).unwrap();
+                let mut refused = RiccatiBackend::new(QpSettings::default()).unwrap();
+                clean.force_generic_kernels = generic;
+                refused.force_generic_kernels = generic;
+                start_state(&mut clean, ocp, kind);
+                start_state(&mut refused, ocp, kind);
+                // The clean one gets a plain validate refusal (which undoes a preparation).
+                let mut plain_bad = ocp.clone();
+                plain_bad.stages[0].lbu.clear();
+                assert!(clean.solve_ocp(&plain_bad).is_err());
+                for k in 0..ocp.len() {
+                    for blk in 0..14 {
+                        let len = block_mut(&mut ocp.clone().stages[k], blk).1.len();
+                        for i in 0..len {
+                            for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                                let mut bad = ocp.clone();
+                                let (name, m) = block_mut(&mut bad.stages[k], blk);
+                                m[i] = v;
+                                // Q and R kept symmetric: the one-pass check's path.
+                                if blk == 0 || blk == 2 {
+                                    let n = if blk == 0 {
+                                        bad.stages[k].nx
+                                    } else {
+                                        bad.stages[k].nu
+                                    };
+                                    let (a, c) = (i / n, i % n);
+                                    let (_, m) = block_mut(&mut bad.stages[k], blk);
+                                    m[c * n + a] = v;
+                                }
+                                let want = bad.validate().expect_err("non-finite");
+                                match refused.solve_ocp(&bad) {
+                                    Err(e) => assert_eq!(e.to_string(), want.to_string()),
+                                    Ok(s) => panic!(
+                                        "{what0}: stage {k} {name}[{i}] = {v} solved: {:?}",
+                                        s.status
+                                    ),
+                                }
+                                refusals += 1;
+                            }
+                        }
+                    }
+                }
+                let what = what0.as_str();
+                assert_eq!(clean.guess, refused.guess, "{what}: guess");
+                assert_eq!(clean.has_guess, refused.has_guess, "{what}");
+                assert_eq!(clean.dual_warm, refused.dual_warm, "{what}");
+                assert_eq!(clean.roll_out_last, refused.roll_out_last, "{what}");
+                assert_eq!(
+                    clean.prepared.is_some(),
+                    refused.prepared.is_some(),
+                    "{what}"
+                );
+                assert_eq!(clean.stats().updates, refused.stats().updates, "{what}");
+                assert_eq!(clean.stats().rebuilds, refused.stats().rebuilds, "{what}");
+                // The next operations, bit for bit.
+                let mut ops: Vec<Box<Operation>> = Vec::new();
+                let (o1, o2, o3) = (ocp.clone(), next_ocp.clone(), measured.clone());
+                ops.push(Box::new(move |b| {
+                    b.shift_warm_start();
+                    Some(b.solve_ocp(&o2).unwrap())
+                }));
+                let o = o1.clone();
+                ops.push(Box::new(move |b| {
+                    b.prepare_ocp(&o).unwrap();
+                    None
+                }));
+                ops.push(Box::new(move |b| Some(b.solve_ocp_prepared(&o3).unwrap())));
+                let o = o1.clone();
+                ops.push(Box::new(move |b| {
+                    b.shift_warm_start();
+                    b.prepare_ocp(&o).unwrap();
+                    b.shift_warm_start();
+                    Some(b.solve_ocp(&o).unwrap())
+                }));
+                let o = o1.clone();
+                ops.push(Box::new(move |b| Some(b.solve_ocp(&o).unwrap())));
+                for (j, op) in ops.iter().enumerate() {
+                    let (a, b) = (op(&mut clean), op(&mut refused));
+                    assert_eq!(
+                        a.as_ref().map(sol_bits),
+                        b.as_ref().map(sol_bits),
+                        "{what}: op {j}"
+                    );
+                }
+                // And from the refused state directly, the first solve being the very next.
+                let mut c2 = RiccatiBackend::new(QpSettings::default()).unwrap();
+                let mut r2 = RiccatiBackend::new(QpSettings::default()).unwrap();
+                c2.force_generic_kernels = generic;
+                r2.force_generic_kernels = generic;
+                start_state(&mut c2, ocp, kind);
+                start_state(&mut r2, ocp, kind);
+                let mut bad = ocp.clone();
+                let last = bad.len() - 1;
+                if bad.stages[last].q_vec.is_empty() {
+                    bad.stages[1].a[0] = f64::NAN;
+                } else {
+                    bad.stages[last].q_vec[0] = f64::NAN;
+                }
+                assert!(r2.solve_ocp(&bad).is_err());
+                assert!(c2.solve_ocp(&plain_bad).is_err());
+                for op in [0usize, 4] {
+                    let (a, b) = (ops[op](&mut c2), ops[op](&mut r2));
+                    assert_eq!(
+                        a.as_ref().map(sol_bits),
+                        b.as_ref().map(sol_bits),
+                        "{what}: direct op {op}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(refusals > 70_000, "{refusals} refusals checked");
+}
