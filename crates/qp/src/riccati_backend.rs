@@ -339,6 +339,22 @@ impl Row {
     fn i(&self) -> usize {
         self.idx as usize
     }
+
+    /// The key of the order [`StageWs::new`] lays a stage's rows out in: state, input and
+    /// general rows by component, lower before upper bound; then per soft row its upper side,
+    /// its lower side and its slack. Two rows bound the same thing exactly when their keys
+    /// are equal.
+    fn order(&self) -> (u8, u32, u8) {
+        let upper = self.sign < 0.0;
+        let (group, side) = match self.kind {
+            Kind::X => (0, u8::from(upper)),
+            Kind::U => (1, u8::from(upper)),
+            Kind::G => (2, u8::from(upper)),
+            Kind::Soft => (3, u8::from(!upper)),
+            Kind::Slack => (3, 2),
+        };
+        (group, self.idx, side)
+    }
 }
 
 /// A stage's matrices over their nonzeros, reloaded at every solve (see [`BlockCsr`]).
@@ -1514,13 +1530,14 @@ impl Workspace {
         for k in 1..stages.len() {
             let (head, tail) = stages.split_at_mut(k);
             let (cur, next) = (&mut head[k - 1], &tail[0]);
+            // Both stages' rows are in `Row::order`'s order (`StageWs::new`), each at most
+            // once: one merge finds every match.
+            let mut j = 0;
             for (r, from) in cur.rows.iter().zip(cur.shift_from.iter_mut()) {
-                // Rows are unique per stage: the first match is the only one.
-                if let Some(j) = next
-                    .rows
-                    .iter()
-                    .position(|q| q.kind == r.kind && q.idx == r.idx && q.sign == r.sign)
-                {
+                while j < next.rows.len() && next.rows[j].order() < r.order() {
+                    j += 1;
+                }
+                if j < next.rows.len() && next.rows[j].order() == r.order() {
                     // Fewer than 2^32 − 1 rows per stage (`fits_32_bit_indices`).
                     *from = j as u32;
                 }

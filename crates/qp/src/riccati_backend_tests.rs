@@ -858,3 +858,67 @@ fn every_non_finite_entry_is_refused_from_any_start_and_leaves_no_trace() {
     }
     assert!(refusals > 70_000, "{refusals} refusals checked");
 }
+
+/// The warm-start shift's row matching (`StageWs::shift_from`, one merge over the two
+/// stages' rows in `Row::order`) finds what a search of the next stage's rows for the same
+/// kind, index and side finds, for every pair of the 256 patterns of finite bounds of a stage
+/// with one bound pair of each kind and on problems with several components per kind and
+/// changing stage shapes; and `StageWs::new` lays the rows out in strictly increasing
+/// `Row::order`.
+#[test]
+fn the_shift_matches_rows_as_a_search_would() {
+    let with_pattern = |mut st: OcpStage, pattern: u32| {
+        let side = |bit: u32, value: f64| {
+            if pattern & (1 << bit) != 0 {
+                value
+            } else {
+                value * f64::INFINITY
+            }
+        };
+        st.lbx[0] = side(0, -1.0);
+        st.ubx[0] = side(1, 1.0);
+        st.lbu[0] = side(2, -1.0);
+        st.ubu[0] = side(3, 1.0);
+        st.lg[0] = side(4, -1.0);
+        st.ug[0] = side(5, 1.0);
+        st.ls[0] = side(6, -1.0);
+        st.us[0] = side(7, 1.0);
+        st
+    };
+    let check = |ocp: &OcpQp, what: &str| {
+        let ws = super::Workspace::new(ocp);
+        for w in &ws.stages {
+            assert!(
+                w.rows.windows(2).all(|p| p[0].order() < p[1].order()),
+                "{what}"
+            );
+        }
+        for (k, pair) in ws.stages.windows(2).enumerate() {
+            let (cur, next) = (&pair[0], &pair[1]);
+            for (r, &from) in cur.rows.iter().zip(&cur.shift_from) {
+                let searched = next
+                    .rows
+                    .iter()
+                    .position(|q| q.kind == r.kind && q.idx == r.idx && q.sign == r.sign)
+                    .map_or(super::NO_ROW, |j| j as u32);
+                assert_eq!(from, searched, "{what}, stage {k}, row {r:?}");
+            }
+        }
+    };
+    for a in 0..256 {
+        for b in 0..256 {
+            let ocp = OcpQp {
+                stages: vec![
+                    with_pattern(OcpStage::new(1, 1, 1, 1, 1), a),
+                    with_pattern(OcpStage::new(1, 1, 0, 1, 1), b),
+                ],
+            };
+            check(&ocp, &format!("patterns {a:08b} -> {b:08b}"));
+        }
+    }
+    // Several components per kind, and stages of different shapes one after the other.
+    check(&mpc_shaped(3, 5), "mpc_shaped");
+    check(&mpc_like_ocp(6), "mpc_like_ocp");
+    check(&odd_shaped(11, false), "odd_shaped");
+    check(&odd_shaped(12, true), "odd_shaped, dense");
+}
