@@ -212,8 +212,8 @@
 //! stage $k$ reads only stage $k$'s data, factor and residuals and stage $k + 1$'s results,
 //! so stages $N - 1$ down to 1 never see $b_0$. (Every factorisation does the first
 //! direction's backward step of each stage right after the stage's factor, in the same
-//! sweep; a preparation stops above stage 0.) The feedback then runs only stage 0's backward step (whose
-//! dynamics residual $b_0$ moves) and the forward pass. (The forward pass does carry
+//! sweep; a preparation stops above stage 0.) The feedback then runs only stage 0's backward
+//! step (whose dynamics residual $b_0$ moves) and the forward pass. (The forward pass does carry
 //! $\Delta x_1$, and with it $b_0$, through every stage.) `rti_phases riccati 200`, feedback
 //! phases only: 54.6 M → 46.2 M instructions.
 //!
@@ -2351,20 +2351,17 @@ impl RiccatiBackend {
         out: &mut QpSolution,
         start: Instant,
         cold_failed: bool,
-        factorised: bool,
-        first: FirstResiduals,
-        scale_p: f64,
-        scale_d: f64,
+        mut factorised: bool,
+        mut first: FirstResiduals,
+        scales: Scales,
     ) {
         let (n, m) = (ocp.nvar(), ocp.nrow());
         out.x.resize(n, 0.0);
         out.y.resize(m, 0.0);
         let ws = self.ws.as_mut().expect("workspace set up before iterating");
         let s = &self.settings;
-        let tol_p = s.eps_abs + s.eps_rel * scale_p;
-        let tol_d = s.eps_abs + s.eps_rel * scale_d;
-        let mut factorised = factorised;
-        let mut first = Some(first);
+        let tol_p = s.eps_abs + s.eps_rel * scales.primal();
+        let tol_d = s.eps_abs + s.eps_rel * scales.dual;
 
         let mut status = QpStatus::MaxIterations;
         let mut iterations = 0;
@@ -2378,10 +2375,11 @@ impl RiccatiBackend {
             if cold_failed {
                 break;
             }
-            let (rp, rd, cmax, mu) = match first.take() {
-                Some(FirstResiduals::Ready(norms)) => ws.summary(&norms),
-                Some(FirstResiduals::NewB0(norms)) => ws.residuals_with_new_b0(ocp, norms),
-                Some(FirstResiduals::Compute) | None => ws.residuals(ocp),
+            // Only the first iteration's residuals can come from elsewhere.
+            let (rp, rd, cmax, mu) = match std::mem::replace(&mut first, FirstResiduals::Compute) {
+                FirstResiduals::Ready(norms) => ws.summary(&norms),
+                FirstResiduals::NewB0(norms) => ws.residuals_with_new_b0(ocp, norms),
+                FirstResiduals::Compute => ws.residuals(ocp),
             };
             if !(rp.is_finite() && rd.is_finite() && mu.is_finite()) {
                 status = QpStatus::NumericalError;
@@ -2603,17 +2601,7 @@ impl QpBackend for RiccatiBackend {
         let first = set
             .norms
             .map_or(FirstResiduals::Compute, FirstResiduals::Ready);
-        let (scale_p, scale_d) = (set.scales.primal(), set.scales.dual);
-        self.iterate(
-            ocp,
-            out,
-            start,
-            set.cold_failed,
-            false,
-            first,
-            scale_p,
-            scale_d,
-        );
+        self.iterate(ocp, out, start, set.cold_failed, false, first, set.scales);
         Ok(())
     }
 
@@ -2706,7 +2694,10 @@ impl QpBackend for RiccatiBackend {
         }
         self.prepared = None;
         let start = Instant::now();
-        let scale_p = prep.scales.primal_without_b0.max(norm_inf(b0));
+        let scales = Scales {
+            b0: norm_inf(b0),
+            ..prep.scales
+        };
         self.iterate(
             ocp,
             out,
@@ -2714,8 +2705,7 @@ impl QpBackend for RiccatiBackend {
             false,
             prep.factorised,
             FirstResiduals::NewB0(prep.norms),
-            scale_p,
-            prep.scales.dual,
+            scales,
         );
         Ok(())
     }

@@ -223,30 +223,34 @@ fn a_prepared_solve_uses_the_backward_pass_done_ahead_and_gives_the_full_solves_
     assert_eq!(bits(&got.y), bits(&want.y));
 }
 
+/// `st` (one component of each kind: state, input, general row, soft row) with bound `b` of
+/// (lbx, ubx, lbu, ubu, lg, ug, ls, us) finite (±1) where bit `b` of `pattern` is set and
+/// infinite elsewhere: the 256 patterns of finite bounds of such a stage.
+fn with_bound_pattern(mut st: OcpStage, pattern: u32) -> OcpStage {
+    let side = |bit: u32, value: f64| {
+        if pattern & (1 << bit) != 0 {
+            value
+        } else {
+            value * f64::INFINITY
+        }
+    };
+    st.lbx[0] = side(0, -1.0);
+    st.ubx[0] = side(1, 1.0);
+    st.lbu[0] = side(2, -1.0);
+    st.ubu[0] = side(3, 1.0);
+    st.lg[0] = side(4, -1.0);
+    st.ug[0] = side(5, 1.0);
+    st.ls[0] = side(6, -1.0);
+    st.us[0] = side(7, 1.0);
+    st
+}
+
 /// A stage's workspace fits a stage exactly when the dimensions and the pattern of finite
 /// bounds are its own: every pair of the 256 patterns of a stage with one bound pair of each
 /// kind (state, input, general, soft).
 #[test]
 fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
-    let stage = |pattern: u32| {
-        let mut st = OcpStage::new(1, 1, 1, 1, 1);
-        let side = |bit: u32, value: f64| {
-            if pattern & (1 << bit) != 0 {
-                value
-            } else {
-                value * f64::INFINITY
-            }
-        };
-        st.lbx[0] = side(0, -1.0);
-        st.ubx[0] = side(1, 1.0);
-        st.lbu[0] = side(2, -1.0);
-        st.ubu[0] = side(3, 1.0);
-        st.lg[0] = side(4, -1.0);
-        st.ug[0] = side(5, 1.0);
-        st.ls[0] = side(6, -1.0);
-        st.us[0] = side(7, 1.0);
-        st
-    };
+    let stage = |pattern: u32| with_bound_pattern(OcpStage::new(1, 1, 1, 1, 1), pattern);
     for a in 0..256 {
         let ws = super::StageWs::new(&stage(a), 0);
         for b in 0..256 {
@@ -867,24 +871,6 @@ fn every_non_finite_entry_is_refused_from_any_start_and_leaves_no_trace() {
 /// `Row::order`.
 #[test]
 fn the_shift_matches_rows_as_a_search_would() {
-    let with_pattern = |mut st: OcpStage, pattern: u32| {
-        let side = |bit: u32, value: f64| {
-            if pattern & (1 << bit) != 0 {
-                value
-            } else {
-                value * f64::INFINITY
-            }
-        };
-        st.lbx[0] = side(0, -1.0);
-        st.ubx[0] = side(1, 1.0);
-        st.lbu[0] = side(2, -1.0);
-        st.ubu[0] = side(3, 1.0);
-        st.lg[0] = side(4, -1.0);
-        st.ug[0] = side(5, 1.0);
-        st.ls[0] = side(6, -1.0);
-        st.us[0] = side(7, 1.0);
-        st
-    };
     let check = |ocp: &OcpQp, what: &str| {
         let ws = super::Workspace::new(ocp);
         for w in &ws.stages {
@@ -909,8 +895,8 @@ fn the_shift_matches_rows_as_a_search_would() {
         for b in 0..256 {
             let ocp = OcpQp {
                 stages: vec![
-                    with_pattern(OcpStage::new(1, 1, 1, 1, 1), a),
-                    with_pattern(OcpStage::new(1, 1, 0, 1, 1), b),
+                    with_bound_pattern(OcpStage::new(1, 1, 1, 1, 1), a),
+                    with_bound_pattern(OcpStage::new(1, 1, 0, 1, 1), b),
                 ],
             };
             check(&ocp, &format!("patterns {a:08b} -> {b:08b}"));
