@@ -264,3 +264,37 @@ fn closed_loop_rms_matches_osqp() {
     );
     assert!((r - o).abs() <= 0.05 * o, "riccati {r} vs osqp {o}");
 }
+
+/// The start transient stays short (issue #12, the closed-loop tail): from rest on the circle,
+/// steps 1 to 9 (after the cold first step) take 44 interior-point iterations summed over their
+/// SQP iterations, where the steady state takes 1 or 2 per step. The plan then changes fast
+/// while the robot accelerates, and a row of the speed bound leaves the active set with a
+/// multiplier that must fall by orders of magnitude: with a fixed fraction 0.995 to the boundary
+/// each short step cut it 200-fold only, and these steps took 58 (see the module docs of
+/// `fastslow_qp::riccati_backend`, "Centring target and step"). The count is deterministic;
+/// the bound leaves room for small changes of the iterates.
+#[test]
+fn the_start_transient_takes_few_interior_point_iterations() {
+    let course = Course::circle();
+    let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let config = MpcConfig {
+        backend: "riccati".into(),
+        ..MpcConfig::default()
+    };
+    let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+    let model = static_model();
+    let mut per_step = Vec::new();
+    for _ in 0..10 {
+        let out = mpc.step(&plant.measure(), &model).unwrap();
+        assert!(
+            out.statuses.iter().all(|s| *s == QpStatus::Solved),
+            "{:?}",
+            out.statuses
+        );
+        per_step.push(out.iterations.iter().sum::<u32>());
+        plant.step(out.command).unwrap();
+    }
+    let transient: u32 = per_step[1..].iter().sum();
+    eprintln!("interior-point iterations per step: {per_step:?}; steps 1-9: {transient}");
+    assert!(transient <= 48, "steps 1-9 took {transient}: {per_step:?}");
+}

@@ -107,6 +107,27 @@
 //! most (87 predictors in the 286): 262 M → 249 M instructions per 100 steps, RTI feedback
 //! 88 M → 74 M.
 //!
+//! Near the solution ($\mu \le \varepsilon_{abs}$) the step also goes closer to the
+//! boundary: $\alpha = \min(1, (1 - \mu)\,\alpha_{\max})$, Ipopt's fraction to the boundary
+//! $\max(\tau_{\min}, 1 - \mu)$ (`step_fraction`; away from the solution it stays 0.995). A warm
+//! start is near the solution, but its active set can change. In the MPC's start transient
+//! (the robot accelerating from rest, the plan changing fast from step to step) a row of the
+//! speed bound leaves the active set with a multiplier of about $10^{-2}$: the Newton step
+//! grows its slack 70-fold, and the linearised complementarity sends the multiplier far below
+//! zero. The step is then cut to about $10^{-2}$, and with the fraction 0.995 the multiplier
+//! fell only 200-fold per iteration, so that the same row blocked the next two or three steps
+//! too. With $1 - \mu$ (about $1 - 10^{-7}$ there) it falls to near zero in one short step,
+//! and the next step is full. Steps 1 to 9 of the circle from rest take 44 instead of 58
+//! interior-point iterations (`the_start_transient_takes_few_interior_point_iterations` in
+//! `crates/mpc/tests/riccati.rs`); from step 9 on every step of the 408-step run takes the
+//! same iterations as before. Over 400 random problems
+//! (`iteration_totals_over_random_problems` in `tests/riccati.rs`) warm solves at the default
+//! tolerances take 2193 instead of 2320 iterations; cold ones and those at tight tolerances
+//! (where $\mu$ falls below `eps_abs` only at the end) 3392, 4059 and 4190 against 3392, 4059
+//! and 4195. The rule for every $\mu$ (Ipopt's) saved more there (3370, 2186, 3709, 3480), but
+//! the first warm solve of a neighbour after a cold solve then took 2 iterations instead of 1
+//! (`warm_solves_of_neighbours_take_one_full_step`).
+//!
 //! # Iterative refinement
 //! Near the solution the barrier weights span many orders of magnitude and the recursion
 //! loses digits to cancellation, so a direction can miss its own linear system. Once
@@ -281,13 +302,15 @@ const REDUCED: f64 = 1e3;
 const REFINE_BELOW_MU: f64 = 1e-4;
 /// Most refinement steps per Newton solve.
 const REFINE_STEPS: usize = 3;
-/// Fraction of the step to the boundary that is taken.
+/// Fraction of the step to the boundary that is taken away from the solution (see
+/// [`step_fraction`]).
 const STEP_FRACTION: f64 = 0.995;
 /// The corrector's centring target is at least this times `eps_abs` (see the module docs,
 /// "Centring target and step").
 const TARGET_FLOOR: f64 = 1e-2;
 /// Largest step bound computed: a boundary this far or farther leaves the full step
-/// ($\text{STEP\_FRACTION} \cdot \text{STEP\_BOUND} = 1$).
+/// ($\text{STEP\_FRACTION} \cdot \text{STEP\_BOUND} = 1$, and every fraction that
+/// [`step_fraction`] takes is at least `STEP_FRACTION`).
 const STEP_BOUND: f64 = 1.0 / STEP_FRACTION;
 /// Shortest step the backtracking of the centred step goes down to.
 const MIN_STEP: f64 = 1e-8;
@@ -2175,6 +2198,17 @@ fn plain_newton_target(mu: f64, eps_abs: f64) -> Option<f64> {
     (mu <= eps_abs && mu > mu_min).then_some(mu_min)
 }
 
+/// The fraction of the step to the boundary taken at complementarity `mu`: [`STEP_FRACTION`],
+/// and near the solution ($\mu \le \varepsilon_{abs}$) $1 - \mu$, as Ipopt's
+/// $\tau = \max(\tau_{\min}, 1 - \mu)$ (see the module docs, "Centring target and step").
+fn step_fraction(mu: f64, eps_abs: f64) -> f64 {
+    if mu <= eps_abs {
+        (1.0 - mu).max(STEP_FRACTION)
+    } else {
+        STEP_FRACTION
+    }
+}
+
 /// The Riccati interior-point backend. See the [module docs](self).
 #[derive(Debug)]
 pub struct RiccatiBackend {
@@ -2473,7 +2507,8 @@ impl RiccatiBackend {
             }
             let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu, check_directions);
             refine_predictor |= refined;
-            let mut a = (STEP_FRACTION * a_max).min(1.0);
+            let fraction = step_fraction(mu, s.eps_abs);
+            let mut a = (fraction * a_max).min(1.0);
             // Safeguard: Mehrotra's second-order term can point the step where complementarity
             // grows (seen from poor starting points: μ cycling by a factor of 10). Then take the
             // plain centred Newton step instead (σ below 1, so that it lowers μ to first order).
@@ -2482,7 +2517,7 @@ impl RiccatiBackend {
                 ws.set_complementarity_rhs(sigma * mu);
                 let (a_max, refined) = ws.refined_direction(ocp, tol_lin, mu, check_directions);
                 refine_predictor |= refined;
-                a = (STEP_FRACTION * a_max).min(1.0);
+                a = (fraction * a_max).min(1.0);
                 // The centred step still raises μ when its second-order term Δt∘Δλ outweighs
                 // the first-order decrease (−(1 − σ)μ per unit step). Once the residuals are
                 // below μ, μ is all that is left to reduce: shorten the step until it falls.

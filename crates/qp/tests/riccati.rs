@@ -589,3 +589,46 @@ fn warm_solves_of_neighbours_take_one_full_step() {
     eprintln!("warm iterations between the neighbours: {counts:?}");
     assert!(counts.iter().all(|&c| c == 1), "{counts:?}");
 }
+
+/// Interior-point iterations over 400 random problems (2 to 26 stages), each solved cold and
+/// then warm three times, alternating with a neighbour (a changed linear cost), at the default
+/// and at tight tolerances; prints the totals. A measurement, not a check (`--ignored`): it
+/// compares rules of the method, e.g. the fraction to the boundary (module docs, "Centring
+/// target and step").
+#[test]
+#[ignore = "a measurement: cargo test --release -p fastslow-qp --test riccati iteration_totals -- --ignored --nocapture"]
+fn iteration_totals_over_random_problems() {
+    let mut totals = [0u32; 4];
+    for seed in 0..400u64 {
+        let dims = OcpDims {
+            stages: 2 + (seed % 25) as usize,
+            nx_max: 6,
+            nu_max: 3,
+        };
+        let a = random_ocp(seed * 7919 + 1, dims);
+        let mut b = a.clone();
+        for st in &mut b.stages {
+            for (i, q) in st.q_vec.iter_mut().enumerate() {
+                *q += 0.05 * (0.7 * i as f64 + seed as f64).sin();
+            }
+        }
+        for (j, settings) in [QpSettings::default(), riccati_tight()]
+            .into_iter()
+            .enumerate()
+        {
+            let mut backend = RiccatiBackend::new(settings).unwrap();
+            let cold = backend.solve_ocp(&a).unwrap();
+            assert_eq!(cold.status, QpStatus::Solved, "seed {seed}");
+            totals[2 * j] += cold.iterations;
+            for p in [&b, &a, &b] {
+                let warm = backend.solve_ocp(p).unwrap();
+                assert_eq!(warm.status, QpStatus::Solved, "seed {seed}");
+                totals[2 * j + 1] += warm.iterations;
+            }
+        }
+    }
+    eprintln!(
+        "iterations, default tolerances: cold {} warm {}; tight: cold {} warm {}",
+        totals[0], totals[1], totals[2], totals[3]
+    );
+}
