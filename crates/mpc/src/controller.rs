@@ -12,7 +12,16 @@
 //! 3. `sqp_iterations` times: linearise (31), the lag/contouring errors and the heading error
 //!    about the current iterate; propagate the covariance along it under the feedback (32) with the
 //!    configured [`Propagator`]; tighten (24), (26); write the values into the QP (pattern fixed);
-//!    solve; the solution becomes the next iterate.
+//!    solve; the solution becomes the next iterate. A fixed point ends the SQP early: from the
+//!    second iteration on, a solve that returns its start (the last solution) unchanged, `Solved`
+//!    in 0 iterations, with a backend that has
+//!    [`fixed_point_repeats`](fastslow_qp::QpCapabilities::fixed_point_repeats) (riccati with
+//!    its warm start) and a sound propagation. Every further iteration would linearise at
+//!    the same point and repeat that solve (every propagator is a function of its input), so
+//!    they are recorded as that solve (status `Solved`, 0 iterations) and every output is the
+//!    bits of the full `sqp_iterations` (tested). On the circle at 2 m/s this skips the third
+//!    SQP iteration in 122 of 408 steps (`step_profile riccati x 200`: 322.8 M → 305.6 M
+//!    instructions).
 //! 4. The command is the first input of the last usable solution, clamped to the actuator and
 //!    rate limits. If no solve of this step was usable, the shifted previous plan is used
 //!    (`fallback = true`); without any plan, a stop: both commands move towards zero at their rate
@@ -1058,6 +1067,8 @@ impl<P: PathGeometry> MpcController<P> {
             self.config.sqp_iterations
         };
         let mut accepted = false;
+        // See the loop's end: a fixed point ends the SQP.
+        let fixed_point_repeats = self.backend.capabilities().fixed_point_repeats;
         let mut slack_used = 0.0;
         let (mut sigma_ec, mut sigma_ec_max) = self.ws.sigma;
         let mut relaxed = self.ws.relaxed;
@@ -1066,6 +1077,7 @@ impl<P: PathGeometry> MpcController<P> {
             self.ws.lin.stages[0].omega_bound,
         ];
         for it in 0..iterations {
+            let propagation_failures = self.stats.propagation_failures;
             if !(rti_ready && it == 0) {
                 let t = Instant::now();
                 self.linearise();
@@ -1105,7 +1117,24 @@ impl<P: PathGeometry> MpcController<P> {
             let usable = |sol: &QpSolution| {
                 sol.status.is_usable() && sol.x.len() == n_qp && sol.x.iter().all(|v| v.is_finite())
             };
-            let last = it + 1 == iterations || !(result.is_ok() && usable(&self.ws.solution));
+            // A fixed point: a solve from the last one's solution (its warm start, from the
+            // second SQP iteration on) that returned it unchanged, with this iteration's
+            // propagation sound. The next iteration would linearise at the same point,
+            // propagate and assemble the same QP and, with a backend that says so
+            // (`QpCapabilities::fixed_point_repeats`), solve it to the same solution in 0
+            // iterations again: the SQP stops, and records the iterations it skips as that
+            // solve. Every output is the bits of the full `iterations` (tested).
+            let fixed_point = fixed_point_repeats
+                && it > 0
+                && result.is_ok()
+                && self.stats.propagation_failures == propagation_failures
+                && self.ws.solution.status == QpStatus::Solved
+                && self.ws.solution.iterations == 0
+                && usable(&self.ws.solution)
+                && self.iterate_is(&self.ws.solution.x);
+            let last = it + 1 == iterations
+                || fixed_point
+                || !(result.is_ok() && usable(&self.ws.solution));
             if sparse_later && last {
                 let t = Instant::now();
                 let ws = &mut self.ws;
@@ -1148,6 +1177,13 @@ impl<P: PathGeometry> MpcController<P> {
                     self.stats.qp_errors += 1;
                     break;
                 }
+            }
+            if fixed_point {
+                for _ in it + 1..iterations {
+                    self.ws.statuses.push(QpStatus::Solved);
+                    self.ws.iterations.push(0);
+                }
+                break;
             }
         }
 
@@ -1245,6 +1281,23 @@ impl<P: PathGeometry> MpcController<P> {
 
     /// Jacobians, path errors and references of every stage at the current iterate, stage $k$
     /// with its model's mean weights and steady-state gains.
+    /// Is `x` (a QP solution, in the translated variables) exactly the current iterate, to the
+    /// bit (so that a linearisation about it is the same numbers)?
+    fn iterate_is(&self, x: &[f64]) -> bool {
+        let o = if self.shift {
+            &self.ws.offset[..]
+        } else {
+            &[][..]
+        };
+        let z = |i: usize| x[i] + o.get(i).copied().unwrap_or(0.0);
+        let lin = &self.ws.lin;
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        (0..self.config.horizon).all(|k| {
+            (0..NU).all(|i| same(z(iu(k, i)), lin.z_input[k][i]))
+                && (0..NX).all(|j| same(z(is(k, j)), lin.z_state[k][j]))
+        })
+    }
+
     fn linearise(&mut self) {
         let dt = self.config.dt;
         let cfg = &self.config;

@@ -298,3 +298,95 @@ fn the_start_transient_takes_few_interior_point_iterations() {
     eprintln!("interior-point iterations per step: {per_step:?}; steps 1-9: {transient}");
     assert!(transient <= 48, "steps 1-9 took {transient}: {per_step:?}");
 }
+
+/// Riccati without [`QpCapabilities::fixed_point_repeats`]: the controller then runs every SQP
+/// iteration.
+struct NoFixedPoints(RiccatiBackend);
+
+impl QpBackend for NoFixedPoints {
+    fn name(&self) -> &'static str {
+        "riccati-every-sqp-iteration"
+    }
+    fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpError> {
+        self.0.solve(problem)
+    }
+    fn capabilities(&self) -> QpCapabilities {
+        QpCapabilities {
+            fixed_point_repeats: false,
+            ..self.0.capabilities()
+        }
+    }
+    fn shift_warm_start(&mut self) {
+        self.0.shift_warm_start();
+    }
+    fn reset_warm_start(&mut self) {
+        self.0.reset_warm_start();
+    }
+    fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
+        self.0.solve_ocp_into(ocp, out)
+    }
+    fn solve_ocp(&mut self, ocp: &OcpQp) -> Result<QpSolution, QpError> {
+        self.0.solve_ocp(ocp)
+    }
+    fn stats(&self) -> fastslow_qp::QpStats {
+        self.0.stats()
+    }
+}
+
+/// An SQP iteration whose QP returns its start unchanged is a fixed point: the controller stops
+/// the SQP there. Every output of every step (plan, command, statuses and iterations, slack,
+/// tightening, errors: all but the timing) is the bits of the controller that runs all
+/// `sqp_iterations`, over two laps of the circle, with both deterministic propagators; and the
+/// stop happens (fewer solves).
+#[test]
+fn stopping_at_a_fixed_point_changes_no_output() {
+    let course = Course::circle();
+    let model = static_model();
+    for propagator in ["ekf", "sigma-point"] {
+        let config = MpcConfig {
+            backend: "riccati".into(),
+            propagator: propagator.into(),
+            ..MpcConfig::default()
+        };
+        let mut stopping = MpcController::new(config.clone(), course.path().clone()).unwrap();
+        let every = Box::new(NoFixedPoints(RiccatiBackend::new(config.qp).unwrap()));
+        let mut reference =
+            MpcController::with_backend(config, course.path().clone(), every).unwrap();
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let mut steps = 0;
+        loop {
+            let s = plant.measure();
+            let mut a = stopping.step(&s, &model).unwrap();
+            let mut b = reference.step(&s, &model).unwrap();
+            a.timing = Default::default();
+            b.timing = Default::default();
+            // Debug prints every f64 exactly (shortest round trip), -0.0 and NaN included.
+            assert_eq!(
+                format!("{a:?}"),
+                format!("{b:?}"),
+                "{propagator}, step {steps}"
+            );
+            if steps % 25 == 0 {
+                // The step's last QP, which the sparse form shows.
+                let (qa, qb) = (
+                    format!("{:?}", stopping.qp()),
+                    format!("{:?}", reference.qp()),
+                );
+                assert_eq!(qa, qb, "{propagator}, step {steps}: the last QP");
+            }
+            steps += 1;
+            if a.finished {
+                break;
+            }
+            plant.step(a.command).unwrap();
+        }
+        let (solves, all) = (stopping.backend_stats(), reference.backend_stats());
+        let (solves, all) = (solves.rebuilds + solves.updates, all.rebuilds + all.updates);
+        eprintln!("{propagator}: {steps} steps, {solves} solves instead of {all}");
+        assert!(steps > 300, "{propagator}: {steps} steps");
+        assert!(
+            solves < all,
+            "{propagator}: no SQP stopped at a fixed point ({solves} solves)"
+        );
+    }
+}

@@ -352,6 +352,10 @@ pub trait Propagator {
 
     /// Propagates `input` over its horizon into `out`.
     ///
+    /// A function of `input`: the same input gives the same bits, whatever was propagated
+    /// before (the Monte Carlo propagator reseeds at every call). The MPC relies on it: its SQP
+    /// stops at a fixed point, where another iteration would propagate the same input again.
+    ///
     /// # Errors
     /// Any [`PropagationInput::validate`] error; [`PropagateError::HorizonMismatch`] when
     /// `out.horizon() != input.commands.len()`; [`PropagateError::NonFiniteResult`] or

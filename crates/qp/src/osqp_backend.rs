@@ -303,6 +303,8 @@ impl QpBackend for OsqpBackend {
             stage_structured: false,
             sparse: true,
             time_shift: false,
+            // ADMM iterates at least once per solve: it never returns its start unchanged.
+            fixed_point_repeats: false,
         }
     }
 

@@ -417,6 +417,13 @@ pub struct QpCapabilities {
     /// [`QpBackend::shift_warm_start`] moves the warm start of a stage-structured problem one
     /// stage earlier.
     pub time_shift: bool,
+    /// A solve that starts from the backend's last solution and returns it unchanged
+    /// (`Solved` in 0 iterations) is a fixed point: solving the same problem again right after
+    /// returns the same solution, again in 0 iterations, and leaves the warm start as it was
+    /// (only [`QpStats`] counts the solve). An SQP whose iterate such a solve leaves unchanged
+    /// may stop there: every further iteration would linearise at the same point and repeat
+    /// that solve (the MPC's controller does).
+    pub fixed_point_repeats: bool,
 }
 
 /// Counters of a backend's set-up work: evidence for the controller's "allocate once" claim.

@@ -2651,6 +2651,10 @@ impl QpBackend for RiccatiBackend {
             stage_structured: true,
             sparse: false,
             time_shift: true,
+            // See the module docs, "Warm start": a solve whose start meets the tolerances
+            // returns it; from that solution the next start is the same point, multipliers and
+            // slacks (the floors are idempotent).
+            fixed_point_repeats: self.settings.warm_start,
         }
     }
 
