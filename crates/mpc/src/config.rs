@@ -226,7 +226,7 @@ pub const MAX_SQP_ITERATIONS: usize = 1_000;
 /// |---|---|---|
 /// | `horizon` | 30 | prediction steps $N$ (3 s at 10 Hz, paper VI-A) |
 /// | `dt` | 0.1 s | step length |
-/// | `sqp_iterations` | 3 | QP solves (re-linearisations) per control step (paper VI-A) |
+/// | `sqp_iterations` | 3 | QP solves (re-linearisations) per control step (paper VI-A); fewer only at a fixed point of the SQP, with every output as if all ran ([`crate::controller`], step 3) |
 /// | `weights` | [`MpcWeights::default`] | cost weights |
 /// | `limits` | [`Limits::default`] | actuator limits |
 /// | `tube` | $K_v = K_\theta = -5$ | ancillary feedback gains (32) |
@@ -255,7 +255,8 @@ pub struct MpcConfig {
     pub horizon: usize,
     /// Step length (s).
     pub dt: f64,
-    /// QP solves per control step.
+    /// QP solves per control step (fewer only at a fixed point of the SQP, with every output as
+    /// if all ran: see [`crate::controller`], step 3).
     pub sqp_iterations: usize,
     /// Cost weights.
     pub weights: MpcWeights,
