@@ -1279,8 +1279,6 @@ impl<P: PathGeometry> MpcController<P> {
         }
     }
 
-    /// Jacobians, path errors and references of every stage at the current iterate, stage $k$
-    /// with its model's mean weights and steady-state gains.
     /// Is `x` (a QP solution, in the translated variables) exactly the current iterate, to the
     /// bit (so that a linearisation about it is the same numbers)?
     fn iterate_is(&self, x: &[f64]) -> bool {
@@ -1298,6 +1296,8 @@ impl<P: PathGeometry> MpcController<P> {
         })
     }
 
+    /// Jacobians, path errors and references of every stage at the current iterate, stage $k$
+    /// with its model's mean weights and steady-state gains.
     fn linearise(&mut self) {
         let dt = self.config.dt;
         let cfg = &self.config;
