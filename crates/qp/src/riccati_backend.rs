@@ -108,8 +108,10 @@
 //! 88 M → 74 M.
 //!
 //! Near the solution ($\mu \le \varepsilon_{abs}$) the step also goes closer to the
-//! boundary: $\alpha = \min(1, (1 - \mu)\,\alpha_{\max})$, Ipopt's fraction to the boundary
-//! $\max(\tau_{\min}, 1 - \mu)$ (`step_fraction`; away from the solution it stays 0.995). A warm
+//! boundary: $\alpha = \min(1, \tau\,\alpha_{\max})$ with Ipopt's fraction to the boundary
+//! $\tau = \max(\tau_{\min}, 1 - \mu)$, $\tau_{\min} = 0.995$, capped at $1 - 10^{-11}$ for a
+//! $\mu$ at rounding (`step_fraction`; away from the solution $\tau = 0.995$, which the two
+//! paragraphs above describe). A warm
 //! start is near the solution, but its active set can change. In the MPC's start transient
 //! (the robot accelerating from rest, the plan changing fast from step to step) a row of the
 //! speed bound leaves the active set with a multiplier of about $10^{-2}$: the Newton step
@@ -305,6 +307,12 @@ const REFINE_STEPS: usize = 3;
 /// Fraction of the step to the boundary that is taken away from the solution (see
 /// [`step_fraction`]).
 const STEP_FRACTION: f64 = 0.995;
+/// Largest fraction of the step to the boundary, however small $\mu$ is: Ipopt's fraction
+/// $1 - \mu$ stays below $1 - 10^{-11}$ because its barrier parameter stops at
+/// $\mu_{\min} = 10^{-11}$, but this backend's $\mu$ (the mean product $t_i\lambda_i$) can fall
+/// to rounding, or below zero in rounding, where $1 - \mu$ would put the blocking $t_i$ or
+/// $\lambda_i$ on the boundary or past it (and $1 / t_i$ into the next factorisation).
+const MAX_STEP_FRACTION: f64 = 1.0 - 1e-11;
 /// The corrector's centring target is at least this times `eps_abs` (see the module docs,
 /// "Centring target and step").
 const TARGET_FLOOR: f64 = 1e-2;
@@ -2200,10 +2208,11 @@ fn plain_newton_target(mu: f64, eps_abs: f64) -> Option<f64> {
 
 /// The fraction of the step to the boundary taken at complementarity `mu`: [`STEP_FRACTION`],
 /// and near the solution ($\mu \le \varepsilon_{abs}$) $1 - \mu$, as Ipopt's
-/// $\tau = \max(\tau_{\min}, 1 - \mu)$ (see the module docs, "Centring target and step").
+/// $\tau = \max(\tau_{\min}, 1 - \mu)$, but at most [`MAX_STEP_FRACTION`] (see the module
+/// docs, "Centring target and step").
 fn step_fraction(mu: f64, eps_abs: f64) -> f64 {
     if mu <= eps_abs {
-        (1.0 - mu).max(STEP_FRACTION)
+        (1.0 - mu).clamp(STEP_FRACTION, MAX_STEP_FRACTION)
     } else {
         STEP_FRACTION
     }

@@ -908,3 +908,34 @@ fn the_shift_matches_rows_as_a_search_would() {
     check(&odd_shaped(11, false), "odd_shaped");
     check(&odd_shaped(12, true), "odd_shaped, dense");
 }
+
+/// The step to the boundary never reaches it: at a complementarity $\mu$ at rounding, zero or
+/// below zero in rounding, $1 - \mu$ would be 1 or more and put the blocking slack or
+/// multiplier on the boundary or past it (the fraction is capped below 1); near the solution
+/// the fraction is $1 - \mu$, away from it 0.995.
+#[test]
+fn the_step_fraction_stops_short_of_the_boundary_for_every_mu() {
+    let eps = 1e-6;
+    for mu in [1e-7, 1e-9] {
+        assert_eq!(super::step_fraction(mu, eps), 1.0 - mu);
+    }
+    for mu in [2e-6, 1.0, f64::NAN] {
+        assert_eq!(super::step_fraction(mu, eps), super::STEP_FRACTION, "{mu}");
+    }
+    for mu in [1e-12, 1e-17, 5e-324, 0.0, -0.0, -1e-17, -1.0] {
+        let frac = super::step_fraction(mu, eps);
+        assert!((super::STEP_FRACTION..1.0).contains(&frac), "{mu}: {frac}");
+        // A blocking entry t with the direction dt: the step α_max = t / -dt times the
+        // fraction leaves it positive.
+        for (t, dt) in [
+            (1.0, -1.0),
+            (1e-3, -1e-3),
+            (0.3, -0.7),
+            (1e-12, -5.0),
+            (7.0, -1e-9),
+        ] {
+            let a = frac * (t / -dt);
+            assert!(t + a * dt > 0.0, "mu {mu}, t {t}, dt {dt}: {}", t + a * dt);
+        }
+    }
+}
