@@ -19,7 +19,8 @@
 //!    its warm start) and a sound propagation. Every further iteration would linearise at
 //!    the same point and repeat that solve (every propagator is a function of its input), so
 //!    they are recorded as that solve (status `Solved`, 0 iterations) and every output is the
-//!    bits of the full `sqp_iterations` (tested). On the circle at 2 m/s this skips the third
+//!    bits of the full `sqp_iterations` (tested; only the backend's set-up counters,
+//!    [`MpcController::backend_stats`], and the timing show the solves that did not run). On the circle at 2 m/s this skips the third
 //!    SQP iteration in 122 of 408 steps (`step_profile riccati x 200`: 322.8 M → 305.6 M
 //!    instructions).
 //! 4. The command is the first input of the last usable solution, clamped to the actuator and
@@ -578,7 +579,9 @@ impl<P: PathGeometry> MpcController<P> {
         self.backend.name()
     }
 
-    /// Set-up counters of the QP backend (rebuilds versus in-place updates).
+    /// Set-up counters of the QP backend (rebuilds versus in-place updates). They count the
+    /// solves that ran: not the SQP iterations a fixed point skipped (see the module docs,
+    /// step 3), which the step's `statuses` and `iterations` record.
     pub fn backend_stats(&self) -> fastslow_qp::QpStats {
         self.backend.stats()
     }

@@ -335,7 +335,8 @@ impl QpBackend for NoFixedPoints {
 
 /// An SQP iteration whose QP returns its start unchanged is a fixed point: the controller stops
 /// the SQP there. Every output of every step (plan, command, statuses and iterations, slack,
-/// tightening, errors: all but the timing) is the bits of the controller that runs all
+/// tightening, errors: all but the timing) and the controller's counters are the bits of the
+/// controller that runs all
 /// `sqp_iterations`, over two laps of the circle, with both deterministic propagators; and the
 /// stop happens (fewer solves).
 #[test]
@@ -380,6 +381,12 @@ fn stopping_at_a_fixed_point_changes_no_output() {
             }
             plant.step(a.command).unwrap();
         }
+        // The controller's counters too (only the backend's, below, count the skipped solves).
+        assert_eq!(
+            format!("{:?}", stopping.stats()),
+            format!("{:?}", reference.stats()),
+            "{propagator}: the controller's counters"
+        );
         let (solves, all) = (stopping.backend_stats(), reference.backend_stats());
         let (solves, all) = (solves.rebuilds + solves.updates, all.rebuilds + all.updates);
         eprintln!("{propagator}: {steps} steps, {solves} solves instead of {all}");
