@@ -20,9 +20,9 @@
 //!    the same point and repeat that solve (every propagator is a function of its input), so
 //!    they are recorded as that solve (status `Solved`, 0 iterations) and every output is the
 //!    bits of the full `sqp_iterations` (tested; only the backend's set-up counters,
-//!    [`MpcController::backend_stats`], and the timing show the solves that did not run). On the circle at 2 m/s this skips the third
-//!    SQP iteration in 122 of 408 steps (`step_profile riccati x 200`: 322.8 M → 305.6 M
-//!    instructions).
+//!    [`MpcController::backend_stats`], and the timing show the solves that did not run). On
+//!    the circle at 2 m/s this skips the third SQP iteration in 122 of 408 steps
+//!    (`step_profile riccati x 200`: 322.8 M → 305.6 M instructions).
 //! 4. The command is the first input of the last usable solution, clamped to the actuator and
 //!    rate limits. If no solve of this step was usable, the shifted previous plan is used
 //!    (`fallback = true`); without any plan, a stop: both commands move towards zero at their rate
@@ -1157,8 +1157,7 @@ impl<P: PathGeometry> MpcController<P> {
                         slack_used = 0.0;
                         relaxed = ws.relaxed;
                         input_bound = [ws.lin.stages[0].v_bound, ws.lin.stages[0].omega_bound];
-                        let o = if self.shift { &ws.offset[..] } else { &[][..] };
-                        let z = |i: usize| sol.x[i] + o.get(i).copied().unwrap_or(0.0);
+                        let z = untranslated(&sol.x, self.shift, &ws.offset);
                         for k in 0..n {
                             for i in 0..NU {
                                 ws.lin.z_input[k][i] = z(iu(k, i));
@@ -1285,12 +1284,7 @@ impl<P: PathGeometry> MpcController<P> {
     /// Is `x` (a QP solution, in the translated variables) exactly the current iterate, to the
     /// bit (so that a linearisation about it is the same numbers)?
     fn iterate_is(&self, x: &[f64]) -> bool {
-        let o = if self.shift {
-            &self.ws.offset[..]
-        } else {
-            &[][..]
-        };
-        let z = |i: usize| x[i] + o.get(i).copied().unwrap_or(0.0);
+        let z = untranslated(x, self.shift, &self.ws.offset);
         let lin = &self.ws.lin;
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
         (0..self.config.horizon).all(|k| {
@@ -1492,6 +1486,14 @@ fn check_model(model: &RobotModel) -> Result<(), MpcError> {
         ));
     }
     Ok(())
+}
+
+/// Variable `i` of the iterate from a QP solution `x` in this step's translated variables, as
+/// a function of `i`: `x[i]` plus the translation `offset` with the warm-start shift (none
+/// without it).
+fn untranslated<'a>(x: &'a [f64], shift: bool, offset: &'a [f64]) -> impl Fn(usize) -> f64 + 'a {
+    let o = if shift { offset } else { &[][..] };
+    move |i| x[i] + o.get(i).copied().unwrap_or(0.0)
 }
 
 fn toward_zero(x: f64, step: f64) -> f64 {

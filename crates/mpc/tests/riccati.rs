@@ -336,9 +336,8 @@ impl QpBackend for NoFixedPoints {
 /// An SQP iteration whose QP returns its start unchanged is a fixed point: the controller stops
 /// the SQP there. Every output of every step (plan, command, statuses and iterations, slack,
 /// tightening, errors: all but the timing) and the controller's counters are the bits of the
-/// controller that runs all
-/// `sqp_iterations`, over two laps of the circle, with both deterministic propagators; and the
-/// stop happens (fewer solves).
+/// controller that runs all `sqp_iterations`, over two laps of the circle, with both
+/// deterministic propagators; and the stop happens (fewer solves).
 #[test]
 fn stopping_at_a_fixed_point_changes_no_output() {
     let course = Course::circle();

@@ -107,27 +107,27 @@
 //! most (87 predictors in the 286): 262 M → 249 M instructions per 100 steps, RTI feedback
 //! 88 M → 74 M.
 //!
-//! Near the solution ($\mu \le \varepsilon_{abs}$) the step also goes closer to the
-//! boundary: $\alpha = \min(1, \tau\,\alpha_{\max})$ with Ipopt's fraction to the boundary
+//! Near the solution ($\mu \le \varepsilon_{abs}$) the step also goes closer to the boundary:
+//! $\alpha = \min(1, \tau\,\alpha_{\max})$ with Ipopt's fraction to the boundary
 //! $\tau = \max(\tau_{\min}, 1 - \mu)$, $\tau_{\min} = 0.995$, capped at $1 - 10^{-11}$ for a
 //! $\mu$ at rounding (`step_fraction`; away from the solution $\tau = 0.995$, which the two
-//! paragraphs above describe). A warm
-//! start is near the solution, but its active set can change. In the MPC's start transient
-//! (the robot accelerating from rest, the plan changing fast from step to step) a row of the
-//! speed bound leaves the active set with a multiplier of about $10^{-2}$: the Newton step
-//! grows its slack 70-fold, and the linearised complementarity sends the multiplier far below
-//! zero. The step is then cut to about $10^{-2}$, and with the fraction 0.995 the multiplier
-//! fell only 200-fold per iteration, so that the same row blocked the next two or three steps
-//! too. With $1 - \mu$ (about $1 - 10^{-7}$ there) it falls to near zero in one short step,
-//! and the next step is full. Steps 1 to 9 of the circle from rest take 44 instead of 58
-//! interior-point iterations (`the_start_transient_takes_few_interior_point_iterations` in
-//! `crates/mpc/tests/riccati.rs`); from step 9 on every step of the 408-step run takes the
-//! same iterations as before. Over 400 random problems
-//! (`iteration_totals_over_random_problems` in `tests/riccati.rs`) warm solves at the default
-//! tolerances take 2193 instead of 2320 iterations; cold ones and those at tight tolerances
-//! (where $\mu$ falls below `eps_abs` only at the end) 3392, 4059 and 4190 against 3392, 4059
-//! and 4195. The rule for every $\mu$ (Ipopt's) saved more there (3370, 2186, 3709, 3480), but
-//! the first warm solve of a neighbour after a cold solve then took 2 iterations instead of 1
+//! paragraphs above describe). A warm start is near the solution, but its active set can
+//! change. In the MPC's start transient (the robot accelerating from rest, the plan changing
+//! fast from step to step) a row of the speed bound leaves the active set with a multiplier of
+//! about $10^{-2}$: the Newton step grows its slack 70-fold, and the linearised complementarity
+//! sends the multiplier far below zero. The step is then cut to about $10^{-2}$, and with the
+//! fraction 0.995 the multiplier fell only 200-fold per iteration, so that the same row blocked
+//! the next two or three steps too. With $1 - \mu$ (about $1 - 10^{-7}$ there) it falls to near
+//! zero in one short step, and the next step is full. Steps 1 to 9 of the circle from rest take
+//! 44 instead of 58 interior-point iterations
+//! (`the_start_transient_takes_few_interior_point_iterations` in
+//! `crates/mpc/tests/riccati.rs`); from step 9 on every step of the 408-step run takes the same
+//! iterations as before. Over 400 random problems (`iteration_totals_over_random_problems` in
+//! `tests/riccati.rs`) warm solves at the default tolerances take 2193 instead of 2320
+//! iterations; cold ones and those at tight tolerances (where $\mu$ falls below `eps_abs` only
+//! at the end) 3392, 4059 and 4190 against 3392, 4059 and 4195. The rule for every $\mu$
+//! (Ipopt's) saved more there (3370, 2186, 3709, 3480), but the first warm solve of a neighbour
+//! after a cold solve then took 2 iterations instead of 1
 //! (`warm_solves_of_neighbours_take_one_full_step`).
 //!
 //! # Iterative refinement
