@@ -450,13 +450,16 @@ impl QpAssembly {
     }
 
     /// The stage-wise solution in `stage_solution` on the sparse layout (variables and row
-    /// duals), into `out`'s vectors.
+    /// duals), into `out`'s vectors. A solution without duals (a backend asked for the primal
+    /// solution only, [`QpBackend::set_primal_only`]) gives one without duals.
     fn to_sparse_layout(&self, out: &mut QpSolution) {
         let sol = &self.stage_solution;
         out.x.clear();
         out.x.extend(self.x_map.iter().map(|&j| sol.x[j]));
         out.y.clear();
-        out.y.extend(self.y_map.iter().map(|&j| sol.y[j]));
+        if sol.y.len() == self.ocp.nrow() {
+            out.y.extend(self.y_map.iter().map(|&j| sol.y[j]));
+        }
         out.status = sol.status;
         out.objective = sol.objective;
         out.iterations = sol.iterations;

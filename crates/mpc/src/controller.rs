@@ -479,15 +479,17 @@ impl<P: PathGeometry> MpcController<P> {
     }
 
     /// As [`MpcController::new`] with a backend supplied by the caller (`config.backend` and
-    /// `config.qp` are then not used).
+    /// `config.qp` are then not used). The controller reads only the primal part of its
+    /// solutions and tells the backend so ([`QpBackend::set_primal_only`]).
     ///
     /// # Errors
     /// As [`MpcController::new`].
     pub fn with_backend(
         config: MpcConfig,
         path: P,
-        backend: Box<dyn QpBackend>,
+        mut backend: Box<dyn QpBackend>,
     ) -> Result<Self, MpcError> {
+        backend.set_primal_only(true);
         config.check()?;
         check_path(&path)?;
         let propagator =
@@ -634,6 +636,7 @@ impl<P: PathGeometry> MpcController<P> {
             && let Ok(b) = fastslow_qp::backend_by_name(&self.config.backend, self.config.qp)
         {
             self.backend = b;
+            self.backend.set_primal_only(true);
             self.ws.x_warm.iter_mut().for_each(|v| *v = 0.0);
         }
     }

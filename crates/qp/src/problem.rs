@@ -296,6 +296,17 @@ pub trait QpBackend: Send {
     /// does nothing, which is right for a backend without warm start.
     fn reset_warm_start(&mut self) {}
 
+    /// Tells the backend whether its caller reads only the primal part of the solutions of
+    /// later solves (status, `x`, iterations), as the MPC controller does: a backend that
+    /// has to work for the rest may then leave [`QpSolution::y`] empty and
+    /// [`QpSolution::objective`] NaN (riccati does: writing its multipliers in the sparse
+    /// form's row layout is about 1 % of a control step). `false` (every backend's start) asks
+    /// for the whole solution again. The default ignores it: a backend whose duals and
+    /// objective come with its solution (osqp, clarabel) writes them anyway.
+    fn set_primal_only(&mut self, primal_only: bool) {
+        let _ = primal_only;
+    }
+
     /// The next solve is of the next control step's problem, one stage later in time: a
     /// backend that warm-starts a stage-structured problem moves its warm start one stage
     /// earlier (stage $k$ starts from the last solution's stage $k + 1$), as acados shifts its

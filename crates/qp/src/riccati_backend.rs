@@ -640,41 +640,64 @@ impl StageWs {
     }
 
     /// Does this workspace fit `st` (dimensions and which bounds are finite)?
+    ///
+    /// Every row bounds a distinct bound of the stage (kind, component, side) and every
+    /// slack row is there by the dimensions; so the rows are exactly the finite bounds when
+    /// there are as many finite bounds as bound rows and every row's bound is finite. That is
+    /// one counting pass over the bounds (branch-free) and one over the rows, instead of
+    /// matching the bounds one by one against the rows.
     fn fits(&self, st: &OcpStage) -> bool {
+        self.dims_and_count_fit(st) && self.rows_bounds_finite(st)
+    }
+
+    /// [`StageWs::fits`] that also refreshes $h$ from `st` when the dimensions fit (one pass
+    /// over the rows serves both: a row's bound is its $h$, up to the sign). With `false`
+    /// the workspace is to be rebuilt, and its $h$ is not to be read.
+    fn fits_loading_bounds(&mut self, st: &OcpStage) -> bool {
+        if !self.dims_and_count_fit(st) {
+            return false;
+        }
+        self.load_bounds(st);
+        all_finite_bounds(&self.h[..self.rows.len()])
+    }
+
+    /// The dimensions are `st`'s and `st` has as many finite bounds as this stage has bound
+    /// rows (all rows but the slacks' own).
+    fn dims_and_count_fit(&self, st: &OcpStage) -> bool {
         if (self.nx, self.nu, self.ng, self.ns, self.nx1)
             != (st.nx, st.nu, st.ng(), st.ns(), st.nx_next())
         {
             return false;
         }
-        let mut it = self.rows.iter();
-        let mut expect = |kind: Kind, i: usize, sign: f64, finite: bool| -> bool {
-            if !finite {
-                return true;
-            }
-            matches!(it.next(), Some(r) if r.kind == kind && r.i() == i && r.sign == sign)
+        let bounds = [
+            &st.lbx, &st.ubx, &st.lbu, &st.ubu, &st.lg, &st.ug, &st.ls, &st.us,
+        ];
+        let finite = bounds
+            .iter()
+            .flat_map(|b| b.iter())
+            .fold(0, |n, &v| n + usize::from(!is_infinite_bound(v)));
+        finite + self.ns == self.rows.len()
+    }
+
+    /// Is every row's bound in `st` finite (the dimensions fit)?
+    fn rows_bounds_finite(&self, st: &OcpStage) -> bool {
+        let seg = self.seg;
+        let bound = |r: &Row, lo: &[f64], hi: &[f64]| {
+            if r.sign > 0.0 { lo[r.i()] } else { hi[r.i()] }
         };
-        for (kind, lo, hi) in [
-            (Kind::X, &st.lbx, &st.ubx),
-            (Kind::U, &st.lbu, &st.ubu),
-            (Kind::G, &st.lg, &st.ug),
-        ] {
-            for i in 0..lo.len() {
-                if !expect(kind, i, 1.0, !is_infinite_bound(lo[i]))
-                    || !expect(kind, i, -1.0, !is_infinite_bound(hi[i]))
-                {
-                    return false;
-                }
-            }
-        }
-        for j in 0..st.ns() {
-            if !expect(Kind::Soft, j, -1.0, !is_infinite_bound(st.us[j]))
-                || !expect(Kind::Soft, j, 1.0, !is_infinite_bound(st.ls[j]))
-                || !expect(Kind::Slack, j, 1.0, true)
-            {
-                return false;
-            }
-        }
-        it.next().is_none()
+        let rows = &self.rows[..];
+        rows[..seg[0]]
+            .iter()
+            .all(|r| !is_infinite_bound(bound(r, &st.lbx, &st.ubx)))
+            && rows[seg[0]..seg[1]]
+                .iter()
+                .all(|r| !is_infinite_bound(bound(r, &st.lbu, &st.ubu)))
+            && rows[seg[1]..seg[2]]
+                .iter()
+                .all(|r| !is_infinite_bound(bound(r, &st.lg, &st.ug)))
+            && rows[seg[2]..]
+                .iter()
+                .all(|r| r.kind == Kind::Slack || !is_infinite_bound(bound(r, &st.ls, &st.us)))
     }
 
     /// Refreshes $h$ from the stage's bounds (one row kind at a time, as [`StageWs::seg`]).
@@ -702,6 +725,12 @@ impl StageWs {
             };
         }
     }
+}
+
+/// Are all of `h` finite bounds? (Branch-free, so that it vectorises.)
+#[inline(always)]
+fn all_finite_bounds(h: &[f64]) -> bool {
+    h.iter().fold(true, |all, &v| all & !is_infinite_bound(v))
 }
 
 /// $\text{sign}\cdot a(z) + [\sigma]$ of a row, from the stage's values $a$ of the general and
@@ -832,7 +861,6 @@ fn start_stage<X: Dim, U: Dim, X1: Dim>(
     u: U,
     x1: X1,
 ) {
-    ws.load_bounds(st);
     load_blocks(&mut ws.blk, st, x, u, x1);
     let (nx, nu) = (x.n(), u.n());
     // Cut to the dimensions first: with fixed ones the copies are inlined (no `memcpy`).
@@ -1555,7 +1583,9 @@ impl Workspace {
         let mut stages = Vec::with_capacity(ocp.len());
         let mut row0 = 0;
         for st in &ocp.stages {
-            stages.push(StageWs::new(st, row0));
+            let mut ws = StageWs::new(st, row0);
+            ws.load_bounds(st);
+            stages.push(ws);
             row0 += st.nrow();
         }
         for k in 1..stages.len() {
@@ -1592,10 +1622,22 @@ impl Workspace {
             && self.stages.iter().zip(&ocp.stages).all(|(w, s)| w.fits(s))
     }
 
-    /// Loads `ocp` and starts from `guess` (the sparse form's primal point; with `dual_floor`,
-    /// the last solve's multipliers floored as in the module docs, "Warm start") or, without
-    /// one, from zero for [`Workspace::cold_start`]; gathers the tolerances' scales on the
-    /// way. From a guess the residuals at the start are computed in the same pass, stage
+    /// [`Workspace::fits`], refreshing every stage's $h$ from `ocp` on the way (see
+    /// [`StageWs::fits_loading_bounds`]); with `false` the workspace is to be rebuilt.
+    fn fits_loading_bounds(&mut self, ocp: &OcpQp) -> bool {
+        self.stages.len() == ocp.len()
+            && self
+                .stages
+                .iter_mut()
+                .zip(&ocp.stages)
+                .all(|(w, s)| w.fits_loading_bounds(s))
+    }
+
+    /// Loads `ocp`'s blocks (its bounds are in $h$ already: [`Workspace::new`] and
+    /// [`Workspace::fits_loading_bounds`] load them) and starts from `guess` (the sparse
+    /// form's primal point; with `dual_floor`, the last solve's multipliers floored as in the
+    /// module docs, "Warm start") or, without one, from zero for [`Workspace::cold_start`];
+    /// gathers the tolerances' scales on the way. From a guess the residuals at the start are computed in the same pass, stage
     /// $k$'s right after stage $k + 1$ is loaded (its residual reads that stage's $x$ and
     /// $\pi$), and returned: the pass then reads each stage's data once, and the rows'
     /// values computed for the start serve the residual too. (They are the residuals
@@ -2117,11 +2159,10 @@ impl Workspace {
         f
     }
 
-    /// Writes the primal solution (sparse-form layout) into `x` and the duals into `y`.
-    fn write_solution(&self, x: &mut [f64], y: &mut [f64], row_offsets: &[usize]) {
+    /// Writes the primal solution (sparse-form layout) into `x`.
+    fn write_primal(&self, x: &mut [f64]) {
         let mut at = 0;
-        y.iter_mut().for_each(|v| *v = 0.0);
-        for (k, ws) in self.stages.iter().enumerate() {
+        for ws in &self.stages {
             let to = &mut x[at..at + ws.nx + ws.nu + ws.ns];
             with_dims!(
                 self.generic,
@@ -2129,6 +2170,14 @@ impl Workspace {
                 write_stage_primal(ws, to)
             );
             at += ws.nx + ws.nu + ws.ns;
+        }
+    }
+
+    /// The multipliers in the sparse form's row layout (`row_offsets`: each stage's first
+    /// row), OSQP's sign convention, into `y`.
+    fn write_duals(&self, y: &mut [f64], row_offsets: &[usize]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for (k, ws) in self.stages.iter().enumerate() {
             // Dynamics rows x_{k+1} − A x − B u = b carry y = −π_{k+1}.
             if let Some(nw) = self.stages.get(k + 1) {
                 let r0 = row_offsets[k];
@@ -2239,6 +2288,8 @@ pub struct RiccatiBackend {
     /// What [`QpBackend::prepare_ocp`] left for the next [`QpBackend::solve_ocp_prepared`]
     /// (`None` when nothing was prepared, or since overwritten).
     prepared: Option<Prepared>,
+    /// Solutions carry no duals and no objective ([`QpBackend::set_primal_only`]).
+    primal_only: bool,
     /// Run the stage kernels with run-time dimensions only (see [`crate::dims`]): for the
     /// tests comparing them with the fixed-dimension ones.
     #[cfg(test)]
@@ -2263,6 +2314,7 @@ impl RiccatiBackend {
             roll_out_last: false,
             rolled_out_from: Vec::new(),
             prepared: None,
+            primal_only: false,
             #[cfg(test)]
             force_generic_kernels: false,
         })
@@ -2291,7 +2343,9 @@ impl RiccatiBackend {
     /// large for the workspace's 32-bit indices (see [`fits_32_bit_indices`]); and, when the
     /// workspace is rebuilt and `finiteness_checked` is false, [`OcpQp::validate`]'s errors.
     fn set_up(&mut self, ocp: &OcpQp, finiteness_checked: bool) -> Result<Start, QpError> {
-        let rebuild = !self.ws.as_ref().is_some_and(|w| w.fits(ocp));
+        // The bounds ($h$) are loaded here: by the check that the workspace fits, or with
+        // the new workspace.
+        let rebuild = !self.ws.as_mut().is_some_and(|w| w.fits_loading_bounds(ocp));
         if rebuild {
             // A new workspace replaces the old one and its duals: only for a problem known
             // to be valid.
@@ -2400,7 +2454,7 @@ impl RiccatiBackend {
     ) {
         let (n, m) = (ocp.nvar(), ocp.nrow());
         out.x.resize(n, 0.0);
-        out.y.resize(m, 0.0);
+        out.y.resize(if self.primal_only { 0 } else { m }, 0.0);
         let ws = self.ws.as_mut().expect("workspace set up before iterating");
         let s = &self.settings;
         let tol_p = s.eps_abs + s.eps_rel * scales.primal();
@@ -2576,8 +2630,13 @@ impl RiccatiBackend {
                     f64::NEG_INFINITY
                 };
             }
+            _ if self.primal_only => {
+                ws.write_primal(&mut out.x);
+                out.objective = f64::NAN;
+            }
             _ => {
-                ws.write_solution(&mut out.x, &mut out.y, &self.row_offsets);
+                ws.write_primal(&mut out.x);
+                ws.write_duals(&mut out.y, &self.row_offsets);
                 out.objective = ws.objective(ocp);
             }
         }
@@ -2801,6 +2860,10 @@ impl QpBackend for RiccatiBackend {
             at = next_at;
         }
         self.roll_out_last = true;
+    }
+
+    fn set_primal_only(&mut self, primal_only: bool) {
+        self.primal_only = primal_only;
     }
 
     fn reset_warm_start(&mut self) {

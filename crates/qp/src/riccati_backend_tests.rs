@@ -79,6 +79,44 @@ fn mpc_shaped(seed: u64, horizon: usize) -> OcpQp {
     OcpQp { stages }
 }
 
+/// A backend asked for the primal solution only solves exactly as one asked for all of it
+/// (same status, iterations and bits of `x`, warm-started from each other over a sequence of
+/// problems, the warm start shifted in between as the MPC does), leaves `y` empty and the
+/// objective NaN; asked for everything again, it writes the same `y` and objective.
+#[test]
+fn a_primal_only_solve_is_the_full_solve_without_duals() {
+    let problems: Vec<OcpQp> = (1..4).map(|s| mpc_shaped(s, 30)).collect();
+    let mut full = RiccatiBackend::new(QpSettings::default()).unwrap();
+    let mut primal = RiccatiBackend::new(QpSettings::default()).unwrap();
+    primal.set_primal_only(true);
+    let (mut a, mut b) = (QpSolution::unsolved(), QpSolution::unsolved());
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (i, p) in problems.iter().cycle().take(9).enumerate() {
+        if i % 3 == 2 {
+            full.shift_warm_start();
+            primal.shift_warm_start();
+        }
+        full.solve_ocp_into(p, &mut a).unwrap();
+        primal.solve_ocp_into(p, &mut b).unwrap();
+        assert!(a.status.is_usable(), "solve {i}: {:?}", a.status);
+        assert_eq!(
+            (a.status, a.iterations),
+            (b.status, b.iterations),
+            "solve {i}"
+        );
+        assert_eq!(bits(&a.x), bits(&b.x), "solve {i}: x");
+        assert_eq!(a.y.len(), p.nrow(), "solve {i}");
+        assert!(b.y.is_empty(), "solve {i}: {} duals", b.y.len());
+        assert!(a.objective.is_finite() && b.objective.is_nan(), "solve {i}");
+    }
+    primal.set_primal_only(false);
+    let p = &problems[0];
+    full.solve_ocp_into(p, &mut a).unwrap();
+    primal.solve_ocp_into(p, &mut b).unwrap();
+    assert_eq!(bits(&a.y), bits(&b.y));
+    assert_eq!(a.objective.to_bits(), b.objective.to_bits());
+}
+
 /// Solves `problems` in turn (warm-started from each other) with the fixed-dimension and
 /// the run-time-dimension kernels, and compares every solution bit for bit.
 fn same_bits(problems: &[OcpQp]) {
@@ -247,20 +285,41 @@ fn with_bound_pattern(mut st: OcpStage, pattern: u32) -> OcpStage {
 
 /// A stage's workspace fits a stage exactly when the dimensions and the pattern of finite
 /// bounds are its own: every pair of the 256 patterns of a stage with one bound pair of each
-/// kind (state, input, general, soft).
+/// kind (state, input, general, soft). The check that loads the bounds on its way says the
+/// same, and leaves the $h$ a fresh load gives.
 #[test]
 fn a_stage_workspace_fits_exactly_its_pattern_of_finite_bounds() {
-    let stage = |pattern: u32| with_bound_pattern(OcpStage::new(1, 1, 1, 1, 1), pattern);
+    let stage = |pattern: u32| {
+        let mut st = with_bound_pattern(OcpStage::new(1, 1, 1, 1, 1), pattern);
+        // Bounds of other values than the workspace's, to see them loaded.
+        for b in [&mut st.lbx, &mut st.lbu, &mut st.lg, &mut st.ls] {
+            b[0] *= 2.0;
+        }
+        st
+    };
     for a in 0..256 {
-        let ws = super::StageWs::new(&stage(a), 0);
+        let ws = super::StageWs::new(&with_bound_pattern(OcpStage::new(1, 1, 1, 1, 1), a), 0);
         for b in 0..256 {
+            let st = stage(b);
+            assert_eq!(ws.fits(&st), a == b, "workspace of {a:08b}, stage {b:08b}");
+            let mut loading = ws.clone();
             assert_eq!(
-                ws.fits(&stage(b)),
+                loading.fits_loading_bounds(&st),
                 a == b,
-                "workspace of {a:08b}, stage {b:08b}"
+                "loading workspace of {a:08b}, stage {b:08b}"
             );
+            if a == b {
+                let mut fresh = ws.clone();
+                fresh.load_bounds(&st);
+                assert_eq!(loading.h, fresh.h, "pattern {a:08b}");
+                assert!(loading.h.iter().any(|&h| h.abs() == 2.0) || a & 0b0101_0101 == 0);
+            }
         }
         assert!(!ws.fits(&OcpStage::new(1, 2, 1, 1, 1)));
+        assert!(
+            !ws.clone()
+                .fits_loading_bounds(&OcpStage::new(1, 2, 1, 1, 1))
+        );
     }
 }
 
