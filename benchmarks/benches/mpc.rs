@@ -4,7 +4,11 @@
 //!
 //! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
 //! warm start and the shifted initial guess are exercised as in a real run; the course restarts
-//! when it is finished. `riccati` is the stage-wise interior point (issue #12; target
+//! when it is finished, and each run is set up as the experiments' driver sets up every run
+//! (`reset`, then `warm_up` at the start state: the solver set up and a first plan made
+//! before the first measurement, issue #12 item 3), outside the timed steps as it is outside
+//! the run. `mpc_step_30x3_ekf_cold_restarts/riccati` keeps the definition before
+//! 2026-12-22: runs after the first start cold, inside the timed steps. `riccati` is the stage-wise interior point (issue #12; target
 //! ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton step
 //! towards a centring target at 1e-2 eps_abs, 1, 1 and 0 interior-point iterations in the three
 //! SQP iterations (the SQP stops after two when the second QP's start is its solution, a fixed
@@ -55,24 +59,68 @@ fn bench_mpc(c: &mut Criterion) {
             ..MpcConfig::default()
         };
         let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+        mpc.warm_up(&plant.measure(), &model).unwrap();
         // Past the start transient.
         for _ in 0..30 {
             let out = mpc.step(&plant.measure(), &model).unwrap();
             plant.step(out.command).unwrap();
         }
         group.bench_function(name, |b| {
-            b.iter(|| {
-                let out = mpc.step(black_box(&plant.measure()), &model).unwrap();
-                if out.finished {
-                    plant.reset_to_start();
-                    mpc.reset();
-                } else {
-                    plant.step(out.command).unwrap();
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let t = Instant::now();
+                    let out = mpc.step(black_box(&plant.measure()), &model).unwrap();
+                    if !out.finished {
+                        plant.step(out.command).unwrap();
+                    }
+                    total += t.elapsed();
+                    black_box(out.command);
+                    if out.finished {
+                        // The next run, set up as the experiments' driver sets up every run
+                        // (`drive.rs`): outside the timed steps, as it is outside the run.
+                        plant.reset_to_start();
+                        mpc.reset();
+                        mpc.warm_up(&plant.measure(), &model).unwrap();
+                    }
                 }
-                out.command
+                total
             })
         });
     }
+    group.finish();
+}
+
+/// The riccati step as [`bench_mpc`] times it, but with every run after the first started
+/// cold (`reset` only, no `warm_up`), inside the timed steps: the definition of this bench
+/// before 2026-12-22, kept for comparison. The cold first step of a run (14, 4 and 2
+/// interior-point iterations, about 1 ms) is then one step in 408.
+fn bench_mpc_cold_restarts(c: &mut Criterion) {
+    let course = Course::circle();
+    let model = static_model();
+    let mut group = c.benchmark_group("mpc_step_30x3_ekf_cold_restarts");
+    let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+    let config = MpcConfig {
+        backend: "riccati".into(),
+        ..MpcConfig::default()
+    };
+    let mut mpc = MpcController::new(config, course.path().clone()).unwrap();
+    for _ in 0..30 {
+        let out = mpc.step(&plant.measure(), &model).unwrap();
+        plant.step(out.command).unwrap();
+    }
+    group.bench_function("riccati", |b| {
+        b.iter(|| {
+            let out = mpc.step(black_box(&plant.measure()), &model).unwrap();
+            if out.finished {
+                plant.reset_to_start();
+                mpc.reset();
+            } else {
+                plant.step(out.command).unwrap();
+            }
+            out.command
+        })
+    });
     group.finish();
 }
 
@@ -128,6 +176,6 @@ fn bench_rti_feedback(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50);
-    targets = bench_mpc, bench_rti_feedback
+    targets = bench_mpc, bench_mpc_cold_restarts, bench_rti_feedback
 }
 criterion_main!(benches);
