@@ -12,14 +12,14 @@
 //! ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton step
 //! towards a centring target at 1e-2 eps_abs, 1, 1 and 0 interior-point iterations in the three
 //! SQP iterations (the SQP stops after two when the second QP's start is its solution, a fixed
-//! point: 122 of 408 steps); callgrind (`step_profile riccati x 100`, the whole program): 1.65 M
+//! point: 122 of 408 steps); callgrind (`step_profile riccati x 100`, the whole program): 1.54 M
 //! instructions per step, from 5.50 M at `4045d10` (README, "Performance"). Each criterion
 //! sample times hundreds of steps in a row: its median is that of per-sample means, which the
 //! cheaper steps move (a per-step median would not). Against osqp's step
 //! on one shared, drifting machine, `crates/mpc/examples/step_ratio.rs` times the two in pairs
 //! on the same closed loop, which is steadier than two of these benchmarks. Its RTI feedback
 //! (`mpc_rti_feedback`; the preparation has factorised and run the backward pass above stage 0)
-//! is 0.22 M instructions (`rti_phases riccati 200`).
+//! is 0.19 M instructions (`rti_phases riccati 200`).
 //! Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms with osqp, ≤ 5 ms
 //! with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
 //! propagator (19 sigma points per step).
