@@ -2,27 +2,26 @@
 //! under the ancillary feedback, chance-constraint tightening, QP assembly and solve) per QP
 //! backend, in closed loop with the simulated Grizzly on the circle course at 2 m/s.
 //!
-//! Each iteration is `controller.step` plus one plant step (about a microsecond), so the
-//! warm start and the shifted initial guess are exercised as in a real run; the course restarts
-//! when it is finished, and each run is set up as the experiments' driver sets up every run
-//! (`reset`, then `warm_up` at the start state: the solver set up and a first plan made
-//! before the first measurement, issue #12 item 3), outside the timed steps as it is outside
-//! the run. `mpc_step_30x3_ekf_cold_restarts/riccati` keeps the definition before
-//! 2026-12-22: runs after the first start cold, inside the timed steps. `riccati` is the stage-wise interior point (issue #12; target
-//! ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton step
-//! towards a centring target at 1e-2 eps_abs, 1, 1 and 0 interior-point iterations in the three
-//! SQP iterations (the SQP stops after two when the second QP's start is its solution, a fixed
-//! point: 122 of 408 steps); callgrind (`step_profile riccati x 100`, the whole program): 1.54 M
-//! instructions per step, from 5.50 M at `4045d10` (README, "Performance"). Each criterion
+//! Each iteration is `controller.step` plus one plant step (about a microsecond), so the warm start
+//! and the shifted initial guess are exercised as in a real run; the course restarts when it is
+//! finished, and each run is set up as the experiments' driver sets up every run (`reset`, then
+//! `warm_up` at the start state: the solver set up and a first plan made before the first
+//! measurement, issue #12 item 3), outside the timed steps as it is outside the run.
+//! `mpc_step_30x3_ekf_cold_restarts/riccati` keeps the definition before 2026-12-22: runs after the
+//! first start cold, inside the timed steps. `riccati` is the stage-wise interior point (issue #12;
+//! target ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton
+//! step towards a centring target at 1e-2 eps_abs, 1, 1 and 0 interior-point iterations in the
+//! three SQP iterations (the SQP stops after two when the second QP's start is its solution, a
+//! fixed point: 122 of 408 steps); callgrind (`step_profile riccati x 100`, the whole program):
+//! 1.54 M instructions per step, from 5.50 M at `4045d10` (README, "Performance"). Each criterion
 //! sample times hundreds of steps in a row: its median is that of per-sample means, which the
-//! cheaper steps move (a per-step median would not). Against osqp's step
-//! on one shared, drifting machine, `crates/mpc/examples/step_ratio.rs` times the two in pairs
-//! on the same closed loop, which is steadier than two of these benchmarks. Its RTI feedback
-//! (`mpc_rti_feedback`; the preparation has factorised and run the backward pass above stage 0)
-//! is 0.19 M instructions (`rti_phases riccati 200`).
-//! Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms with osqp, ≤ 5 ms
-//! with clarabel. `osqp-sigma-point` swaps the EKF for the unscented
-//! propagator (19 sigma points per step).
+//! cheaper steps move (a per-step median would not). Against osqp's step on one shared, drifting
+//! machine, `crates/mpc/examples/step_ratio.rs` times the two in pairs on the same closed loop,
+//! which is steadier than two of these benchmarks. Its RTI feedback (`mpc_rti_feedback`; the
+//! preparation has factorised and run the backward pass above stage 0) is 0.19 M instructions
+//! (`rti_phases riccati 200`). Paper (C++, i7 2.7 GHz): 70 ms per step. Targets here: median ≤ 1 ms
+//! with osqp, ≤ 5 ms with clarabel. `osqp-sigma-point` swaps the EKF for the unscented propagator
+//! (19 sigma points per step).
 //!
 //! Measured on the 2-core development machine while other builds ran (load 6–12): wall-clock
 //! medians 1.6 ms (osqp) and 7.0 ms (clarabel); CPU time per step (perf task-clock over a
@@ -71,12 +70,15 @@ fn bench_mpc(c: &mut Criterion) {
                 for _ in 0..iters {
                     let t = Instant::now();
                     let out = mpc.step(black_box(&plant.measure()), &model).unwrap();
-                    if !out.finished {
-                        plant.step(out.command).unwrap();
+                    let (finished, command) = (out.finished, out.command);
+                    // Dropped inside the timed part, as `b.iter` drops its routine's output.
+                    drop(out);
+                    if !finished {
+                        plant.step(command).unwrap();
                     }
                     total += t.elapsed();
-                    black_box(out.command);
-                    if out.finished {
+                    black_box(command);
+                    if finished {
                         // The next run, set up as the experiments' driver sets up every run
                         // (`drive.rs`): outside the timed steps, as it is outside the run.
                         plant.reset_to_start();

@@ -180,15 +180,20 @@ impl QpStatus {
 ///   an empty set) or $-\infty$ (dual infeasible: unbounded below).
 ///
 /// Check [`QpStatus::is_usable`] before using `x`.
+///
+/// A backend told that its caller reads only the primal solution
+/// ([`QpBackend::set_primal_only`]) may leave `y` empty and, for a status other than the two
+/// infeasible ones, `objective` NaN (riccati does; osqp and clarabel fill both anyway).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpSolution {
     /// How the solve ended.
     pub status: QpStatus,
     /// Primal solution $z$ (length n; meaningful when `status.is_usable()`).
     pub x: Vec<f64>,
-    /// Dual solution (length m), OSQP's sign convention for both backends: the multiplier of
-    /// $l \le A z \le u$ with $P z + q + A^T y = 0$ at the optimum, $y_i > 0$ when the upper
-    /// bound $u_i$ is active and $y_i < 0$ when the lower bound $l_i$ is.
+    /// Dual solution (length m, or empty after [`QpBackend::set_primal_only`]), OSQP's sign
+    /// convention for both backends: the multiplier of $l \le A z \le u$ with
+    /// $P z + q + A^T y = 0$ at the optimum, $y_i > 0$ when the upper bound $u_i$ is active and
+    /// $y_i < 0$ when the lower bound $l_i$ is.
     pub y: Vec<f64>,
     /// Objective value $\tfrac12 z^T P z + q^T z$, computed from `x` and the problem data (the
     /// same formula for both backends).

@@ -669,6 +669,20 @@ impl StageWs {
         {
             return false;
         }
+        // The bound vectors' own lengths too (`ng` and `ns` are those of `lg` and `ls`): the
+        // rows index them, and a prepared solve meets its problem here before any validation.
+        let (nx, nu) = (self.nx, self.nu);
+        if (
+            st.lbx.len(),
+            st.ubx.len(),
+            st.lbu.len(),
+            st.ubu.len(),
+            st.ug.len(),
+            st.us.len(),
+        ) != (nx, nx, nu, nu, self.ng, self.ns)
+        {
+            return false;
+        }
         let bounds = [
             &st.lbx, &st.ubx, &st.lbu, &st.ubu, &st.lg, &st.ug, &st.ls, &st.us,
         ];
@@ -1637,9 +1651,10 @@ impl Workspace {
     /// [`Workspace::fits_loading_bounds`] load them) and starts from `guess` (the sparse
     /// form's primal point; with `dual_floor`, the last solve's multipliers floored as in the
     /// module docs, "Warm start") or, without one, from zero for [`Workspace::cold_start`];
-    /// gathers the tolerances' scales on the way. From a guess the residuals at the start are computed in the same pass, stage
-    /// $k$'s right after stage $k + 1$ is loaded (its residual reads that stage's $x$ and
-    /// $\pi$), and returned: the pass then reads each stage's data once, and the rows'
+    /// gathers the tolerances' scales on the way. From a guess the residuals at the start are
+    /// computed in the same pass, stage $k$'s right after stage $k + 1$ is loaded (its residual
+    /// reads that stage's $x$ and $\pi$), and returned: the pass then reads each stage's data
+    /// once, and the rows'
     /// values computed for the start serve the residual too. (They are the residuals
     /// [`Workspace::residual_norms`] would give next, bit for bit: the same operations in the
     /// same order.)

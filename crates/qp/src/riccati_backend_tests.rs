@@ -79,6 +79,79 @@ fn mpc_shaped(seed: u64, horizon: usize) -> OcpQp {
     OcpQp { stages }
 }
 
+/// New values of the same finite bounds (the workspace is updated in place, not rebuilt) are
+/// the next solve's bounds: a warm solve after the old problem gives a fresh backend's solution
+/// of the new one, far from the old problem's solution.
+#[test]
+fn bounds_changed_in_place_are_the_next_solves_bounds() {
+    let settings = QpSettings {
+        eps_abs: 1e-10,
+        eps_rel: 1e-10,
+        ..QpSettings::default()
+    };
+    let old = mpc_shaped(3, 12);
+    let mut new = old.clone();
+    for st in &mut new.stages {
+        for b in [
+            &mut st.lbu,
+            &mut st.ubu,
+            &mut st.lg,
+            &mut st.ug,
+            &mut st.ls,
+            &mut st.us,
+        ] {
+            b.iter_mut()
+                .filter(|v| v.is_finite())
+                .for_each(|v| *v *= 0.5);
+        }
+    }
+    let solve = |backend: &mut RiccatiBackend, ocp: &OcpQp| {
+        let sol = backend.solve_ocp(ocp).unwrap();
+        assert_eq!(sol.status, QpStatus::Solved);
+        sol.x
+    };
+    let mut warm = RiccatiBackend::new(settings).unwrap();
+    let x_old = solve(&mut warm, &old);
+    let x_new = solve(&mut warm, &new);
+    assert_eq!(warm.stats().rebuilds, 1, "updated in place");
+    let x_fresh = solve(&mut RiccatiBackend::new(settings).unwrap(), &new);
+    let diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        diff(&x_old, &x_fresh) > 1e-2,
+        "the new bounds move the solution"
+    );
+    assert!(
+        diff(&x_new, &x_fresh) < 1e-6,
+        "{:e}",
+        diff(&x_new, &x_fresh)
+    );
+}
+
+/// A prepared solve meets a problem whose bound vector is shorter than its stage's state (but
+/// has as many finite bounds as the prepared one) with the dimension error, not a panic.
+#[test]
+fn a_prepared_solve_refuses_a_bound_vector_of_the_wrong_length() {
+    let mut ocp = mpc_shaped(3, 4);
+    let st = &mut ocp.stages[1];
+    st.lbx.iter_mut().for_each(|v| *v = f64::NEG_INFINITY);
+    st.ubx.iter_mut().for_each(|v| *v = f64::INFINITY);
+    st.lbx[8] = -1e3;
+    let mut backend = RiccatiBackend::new(QpSettings::default()).unwrap();
+    backend.solve_ocp(&ocp).unwrap();
+    backend.prepare_ocp(&ocp).unwrap();
+    let mut short = ocp.clone();
+    short.stages[1].lbx = vec![-1e3];
+    match backend.solve_ocp_prepared(&short) {
+        Err(crate::problem::QpError::Dimension(msg)) => assert!(msg.contains("stage 1"), "{msg}"),
+        other => panic!("expected a dimension error, got {other:?}"),
+    }
+}
+
 /// A backend asked for the primal solution only solves exactly as one asked for all of it
 /// (same status, iterations and bits of `x`, warm-started from each other over a sequence of
 /// problems, the warm start shifted in between as the MPC does), leaves `y` empty and the
