@@ -322,6 +322,9 @@ impl QpBackend for NoFixedPoints {
     fn reset_warm_start(&mut self) {
         self.0.reset_warm_start();
     }
+    fn set_primal_only(&mut self, primal_only: bool) {
+        self.0.set_primal_only(primal_only);
+    }
     fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
         self.0.solve_ocp_into(ocp, out)
     }

@@ -695,50 +695,47 @@ impl StageWs {
 
     /// Is every row's bound in `st` finite (the dimensions fit)?
     fn rows_bounds_finite(&self, st: &OcpStage) -> bool {
-        let seg = self.seg;
-        let bound = |r: &Row, lo: &[f64], hi: &[f64]| {
-            if r.sign > 0.0 { lo[r.i()] } else { hi[r.i()] }
+        let (rows, seg) = (&self.rows[..], self.seg);
+        let finite = |rows: &[Row], lo: &[f64], hi: &[f64]| {
+            rows.iter().all(|r| !is_infinite_bound(row_h(r, lo, hi)))
         };
-        let rows = &self.rows[..];
-        rows[..seg[0]]
-            .iter()
-            .all(|r| !is_infinite_bound(bound(r, &st.lbx, &st.ubx)))
-            && rows[seg[0]..seg[1]]
-                .iter()
-                .all(|r| !is_infinite_bound(bound(r, &st.lbu, &st.ubu)))
-            && rows[seg[1]..seg[2]]
-                .iter()
-                .all(|r| !is_infinite_bound(bound(r, &st.lg, &st.ug)))
+        finite(&rows[..seg[0]], &st.lbx, &st.ubx)
+            && finite(&rows[seg[0]..seg[1]], &st.lbu, &st.ubu)
+            && finite(&rows[seg[1]..seg[2]], &st.lg, &st.ug)
             && rows[seg[2]..]
                 .iter()
-                .all(|r| r.kind == Kind::Slack || !is_infinite_bound(bound(r, &st.ls, &st.us)))
+                .all(|r| r.kind == Kind::Slack || !is_infinite_bound(row_h(r, &st.ls, &st.us)))
     }
 
     /// Refreshes $h$ from the stage's bounds (one row kind at a time, as [`StageWs::seg`]).
     fn load_bounds(&mut self, st: &OcpStage) {
         let seg = self.seg;
         let (rows, h) = (&self.rows[..], &mut self.h[..self.rows.len()]);
-        let side = |r: &Row, lo: &[f64], hi: &[f64]| {
-            if r.sign > 0.0 { lo[r.i()] } else { -hi[r.i()] }
-        };
         for (r, h) in rows[..seg[0]].iter().zip(h.iter_mut()) {
-            *h = side(r, &st.lbx, &st.ubx);
+            *h = row_h(r, &st.lbx, &st.ubx);
         }
         for (r, h) in rows[seg[0]..seg[1]].iter().zip(&mut h[seg[0]..]) {
-            *h = side(r, &st.lbu, &st.ubu);
+            *h = row_h(r, &st.lbu, &st.ubu);
         }
         for (r, h) in rows[seg[1]..seg[2]].iter().zip(&mut h[seg[1]..]) {
-            *h = side(r, &st.lg, &st.ug);
+            *h = row_h(r, &st.lg, &st.ug);
         }
         for (r, h) in rows[seg[2]..].iter().zip(&mut h[seg[2]..]) {
             // A slack's own row is σ ≥ 0.
             *h = if r.kind == Kind::Soft {
-                side(r, &st.ls, &st.us)
+                row_h(r, &st.ls, &st.us)
             } else {
                 0.0
             };
         }
     }
+}
+
+/// $h$ of a bound row from its component's bounds `lo`, `hi`: the lower bound of a lower row,
+/// minus the upper bound of an upper row.
+#[inline(always)]
+fn row_h(r: &Row, lo: &[f64], hi: &[f64]) -> f64 {
+    if r.sign > 0.0 { lo[r.i()] } else { -hi[r.i()] }
 }
 
 /// Are all of `h` finite bounds? (Branch-free, so that it vectorises.)
@@ -1654,10 +1651,9 @@ impl Workspace {
     /// gathers the tolerances' scales on the way. From a guess the residuals at the start are
     /// computed in the same pass, stage $k$'s right after stage $k + 1$ is loaded (its residual
     /// reads that stage's $x$ and $\pi$), and returned: the pass then reads each stage's data
-    /// once, and the rows'
-    /// values computed for the start serve the residual too. (They are the residuals
-    /// [`Workspace::residual_norms`] would give next, bit for bit: the same operations in the
-    /// same order.)
+    /// once, and the rows' values computed for the start serve the residual too. (They are the
+    /// residuals [`Workspace::residual_norms`] would give next, bit for bit: the same
+    /// operations in the same order.)
     fn initialise(
         &mut self,
         ocp: &OcpQp,
@@ -2645,14 +2641,14 @@ impl RiccatiBackend {
                     f64::NEG_INFINITY
                 };
             }
-            _ if self.primal_only => {
-                ws.write_primal(&mut out.x);
-                out.objective = f64::NAN;
-            }
             _ => {
                 ws.write_primal(&mut out.x);
-                ws.write_duals(&mut out.y, &self.row_offsets);
-                out.objective = ws.objective(ocp);
+                out.objective = if self.primal_only {
+                    f64::NAN
+                } else {
+                    ws.write_duals(&mut out.y, &self.row_offsets);
+                    ws.objective(ocp)
+                };
             }
         }
         if self.settings.warm_start && status.is_usable() {
