@@ -248,6 +248,7 @@ pub const MAX_SQP_ITERATIONS: usize = 1_000;
 /// | `max_predicted_steps` | 5 | with `input_faults = "fallback"`: consecutive bad measurements bridged by the plan's prediction before a stop (then at most `horizon`; unused and unchecked with `"error"`) |
 /// | `rti` | false | real-time iteration: one SQP iteration per step, linearised before the measurement ([`crate::MpcController::prepare`]) about the shifted plan, then [`crate::MpcController::feedback`] fixes the measured state and solves once (`sqp_iterations` then only counts for a cold start) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
+/// | `start_memory_steps` | 12 (our choice, measured) | the first steps of a run whose QP starts from the backend's warm start of the same step of the last run (the start transient; riccati only); 0 turns it off |
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MpcConfig {
@@ -311,10 +312,19 @@ pub struct MpcConfig {
     /// Consecutive bad measurements bridged by prediction before a stop (`fallback` policy).
     #[serde(default = "default_max_predicted_steps")]
     pub max_predicted_steps: usize,
+    /// How many first steps of a run start from the same step of the last run: the start
+    /// memory (see `crates/mpc/src/start_memory.rs`; 0 turns it off). Only a backend that
+    /// saves its warm start uses it (riccati).
+    #[serde(default = "default_start_memory_steps")]
+    pub start_memory_steps: usize,
 }
 
 fn default_max_predicted_steps() -> usize {
     5
+}
+
+fn default_start_memory_steps() -> usize {
+    12
 }
 
 impl Default for MpcConfig {
@@ -345,6 +355,7 @@ impl Default for MpcConfig {
             rti: false,
             input_faults: InputFaultPolicy::Error,
             max_predicted_steps: default_max_predicted_steps(),
+            start_memory_steps: default_start_memory_steps(),
         }
     }
 }

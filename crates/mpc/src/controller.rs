@@ -81,6 +81,7 @@ use crate::config::{InputFaultPolicy, MpcConfig};
 use crate::error::MpcError;
 use crate::horizon_model::HorizonModel;
 use crate::path_ref::{check_path, path_errors, unwrap_near};
+use crate::start_memory::StartMemory;
 use crate::uncertainty::sigma_along;
 
 /// Wall-clock time of the parts of one control step.
@@ -423,6 +424,8 @@ pub struct MpcController<P: PathGeometry = Path> {
     cov0: Matrix5,
     ws: Workspace,
     shift: bool,
+    /// The warm starts of the last run's first steps (see [`crate::start_memory`]).
+    start_memory: StartMemory,
     /// The backend moves its own warm start one stage earlier when the plan is shifted
     /// (`warm_start_shift` with a backend that has [`QpCapabilities::time_shift`]).
     ///
@@ -525,6 +528,7 @@ impl<P: PathGeometry> MpcController<P> {
             ws: Workspace::new(n, qp_n, qp_m, config.sqp_iterations),
             shift,
             sparse_pending: false,
+            start_memory: StartMemory::new(config.start_memory_steps),
             time_shift,
             backend_by_name: false,
             has_plan: false,
@@ -615,12 +619,17 @@ impl<P: PathGeometry> MpcController<P> {
     }
 
     /// Starts a new run on the same path: forgets progress, plan, last command, counters and
-    /// the solver's warm start, and clears the workspace as a unit, so a run after `reset` is
-    /// bit-for-bit the run of a fresh controller (tested). The QP stays allocated; a backend made
+    /// the solver's warm start, and clears the workspace as a unit. It keeps only the start
+    /// memory (the backend's warm starts of the run's first steps, for the same steps of the
+    /// next run: see `MpcConfig::start_memory_steps`), which moves where the next run's solves
+    /// of those steps begin, not their answers; after [`MpcController::forget_runs`] too, or
+    /// with a backend that saves no warm start, a run after `reset` is bit-for-bit the run of a
+    /// fresh controller (tested). The QP stays allocated; a backend made
     /// by name is replaced by a fresh one (set up again on the next solve: call
     /// [`MpcController::warm_up`] to do that before the run); a backend given to
     /// [`MpcController::with_backend`] is kept, with whatever warm start it holds.
     pub fn reset(&mut self) {
+        self.start_memory.next_run();
         self.tracker.reset();
         self.has_plan = false;
         self.plan_is_current = false;
@@ -639,6 +648,12 @@ impl<P: PathGeometry> MpcController<P> {
             self.backend.set_primal_only(true);
             self.ws.x_warm.iter_mut().for_each(|v| *v = 0.0);
         }
+    }
+
+    /// Forgets the start memory of the runs so far (see [`MpcController::reset`]): with a
+    /// `reset` after it, the next run is the run of a fresh controller.
+    pub fn forget_runs(&mut self) {
+        self.start_memory.forget();
     }
 
     /// Tells the controller which command is currently applied (e.g. the robot starts moving):
@@ -751,6 +766,10 @@ impl<P: PathGeometry> MpcController<P> {
             if self.time_shift {
                 self.backend.shift_warm_start();
             }
+            // In a run's first steps the same step of the last run is the better start.
+            // (`stats.steps` counts this run's steps so far: it is this step's index.)
+            self.start_memory
+                .load(self.stats.steps, self.backend.as_mut());
             if self.config.rti && predicted.iter().all(|v| v.is_finite()) {
                 lin.s0 = State::new(
                     predicted[0],
@@ -873,6 +892,8 @@ impl<P: PathGeometry> MpcController<P> {
         }
         self.prepare_with()?;
         let mut summary = self.control(&state)?;
+        self.start_memory
+            .save(self.stats.steps.saturating_sub(1), self.backend.as_ref());
         summary.measurement_predicted = predicted;
         summary.model_replaced = model_replaced;
         Ok(summary)

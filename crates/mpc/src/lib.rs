@@ -75,6 +75,7 @@ pub mod controller;
 pub mod error;
 pub mod horizon_model;
 pub mod path_ref;
+mod start_memory;
 pub mod uncertainty;
 
 pub use closed_loop::{ClosedLoopPlant, ClosedLoopRun, LoopContext, StepRecord, run_closed_loop};

@@ -299,6 +299,72 @@ fn the_start_transient_takes_few_interior_point_iterations() {
     assert!(transient <= 48, "steps 1-9 took {transient}: {per_step:?}");
 }
 
+/// The start memory (`MpcConfig::start_memory_steps`): a second run starts its first steps
+/// from the first run's warm starts and takes fewer interior-point iterations in its start
+/// transient than without the memory, with the same commands to the solver's tolerance; the
+/// first run, a run without the memory and a run after `forget_runs` are each the run of a
+/// fresh controller, bit for bit.
+#[test]
+fn the_start_memory_saves_iterations_in_the_next_runs_transient() {
+    let course = Course::circle();
+    let model = static_model();
+    let p0 = course.path().point(0.0);
+    let start = fastslow_dynamics::State::new(p0.position.x, p0.position.y, p0.heading, 0.0, 0.0);
+    let run = |mpc: &mut MpcController| {
+        mpc.reset();
+        mpc.warm_up(&start, &model).unwrap();
+        let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+        let (mut commands, mut transient) = (Vec::new(), 0);
+        for k in 0..40 {
+            let out = mpc.step(&plant.measure(), &model).unwrap();
+            assert!(out.statuses.iter().all(|s| *s == QpStatus::Solved));
+            if (1..12).contains(&k) {
+                transient += out.iterations.iter().sum::<u32>();
+            }
+            commands.push(out.command);
+            plant.step(out.command).unwrap();
+        }
+        (commands, transient)
+    };
+    let controller = |steps| {
+        let config = MpcConfig {
+            backend: "riccati".into(),
+            start_memory_steps: steps,
+            ..MpcConfig::default()
+        };
+        MpcController::new(config, course.path().clone()).unwrap()
+    };
+    let (mut with, mut without) = (controller(12), controller(0));
+    let first = run(&mut with);
+    let second = run(&mut with);
+    let plain = run(&mut without);
+    assert_eq!(first, plain, "nothing to remember in the first run");
+    assert_eq!(
+        run(&mut without),
+        plain,
+        "without the memory every run is the first"
+    );
+    eprintln!(
+        "steps 1-11: {} interior-point iterations without the memory, {} with it",
+        plain.1, second.1
+    );
+    assert!(
+        second.1 * 4 <= plain.1 * 3,
+        "{} with the memory against {} without",
+        second.1,
+        plain.1
+    );
+    let most = first
+        .0
+        .iter()
+        .zip(&second.0)
+        .flat_map(|(a, b)| a.iter().zip(b.iter()).map(|(p, q)| (p - q).abs()))
+        .fold(0.0, f64::max);
+    assert!(most < 1e-4, "the commands moved by {most:e}");
+    with.forget_runs();
+    assert_eq!(run(&mut with), first, "forgotten: a fresh controller's run");
+}
+
 /// Riccati without [`QpCapabilities::fixed_point_repeats`]: the controller then runs every SQP
 /// iteration.
 struct NoFixedPoints(RiccatiBackend);
@@ -324,6 +390,12 @@ impl QpBackend for NoFixedPoints {
     }
     fn set_primal_only(&mut self, primal_only: bool) {
         self.0.set_primal_only(primal_only);
+    }
+    fn save_warm_start(&self, out: &mut Vec<f64>) -> bool {
+        self.0.save_warm_start(out)
+    }
+    fn load_warm_start(&mut self, from: &[f64]) -> bool {
+        self.0.load_warm_start(from)
     }
     fn solve_ocp_into(&mut self, ocp: &OcpQp, out: &mut QpSolution) -> Result<(), QpError> {
         self.0.solve_ocp_into(ocp, out)

@@ -318,6 +318,28 @@ pub trait QpBackend: Send {
     /// initialisation ([`QpCapabilities::time_shift`]). The default does nothing.
     fn shift_warm_start(&mut self) {}
 
+    /// Copies the warm start the last usable solve left (what the next solve of the same
+    /// shape would start from, before any [`QpBackend::shift_warm_start`]) into `out`, as
+    /// numbers that [`QpBackend::load_warm_start`] takes back, so that a caller can keep it for
+    /// a later solve: the MPC controller keeps the warm starts of a run's first steps for the
+    /// same steps of the next run (its start memory). Returns `false`, with `out` empty, when
+    /// there is none (no usable solve yet, a shift or a preparation since) or the backend
+    /// cannot. Reuses `out`'s capacity. The default cannot.
+    fn save_warm_start(&self, out: &mut Vec<f64>) -> bool {
+        out.clear();
+        false
+    }
+
+    /// Makes a warm start saved by [`QpBackend::save_warm_start`] the start of the next solve,
+    /// in place of the backend's own (and of a preparation, which is dropped). Returns `false`
+    /// and changes nothing when `from` does not fit the shape of the backend's last solve (or
+    /// the backend cannot: the default). A warm start only moves where the iterations begin:
+    /// the solution is the solver's, within its tolerances, from any start.
+    fn load_warm_start(&mut self, from: &[f64]) -> bool {
+        let _ = from;
+        false
+    }
+
     /// Sets the backend up for `problem` ahead of its solve, when everything but the bounds of
     /// a few rows is known before they are (the preparation phase of a real-time iteration):
     /// a backend may validate the problem, load its matrices and vectors, factorise and

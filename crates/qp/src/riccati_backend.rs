@@ -219,6 +219,19 @@
 //! the RTI feedback 61 M → 57 M (the answer is the solver's either way: tested against
 //! clarabel on every SQP iteration of a closed loop, `crates/mpc/tests/riccati.rs`).
 //!
+//! # Saved warm starts
+//! [`QpBackend::save_warm_start`] copies the last usable solve's iterate (its primal point,
+//! and per stage its costates $\pi$ and the multipliers $\lambda$ of its rows) into numbers,
+//! and [`QpBackend::load_warm_start`] makes such numbers the next start, which then goes
+//! through the floors above as the backend's own warm start would: a solve after a load is
+//! bit for bit the solve that would have followed the saving one (tested). A load that does not
+//! fit the workspace's shape (its length) is refused and changes nothing; one of the same
+//! length from rows of another pattern would still only be a starting point. The MPC
+//! controller keeps those of a run's first steps for the same steps of the next run (its start
+//! memory, `crates/mpc/src/controller.rs`): where the robot accelerates from rest the plan's
+//! active set changes from step to step, so the shifted start of the last step is a poor
+//! guess, while the same step of the last run solved nearly the same problem.
+//!
 //! # Real-time iteration
 //! In the MPC's stage-wise form the measured initial state enters only stage 0's `b_vec`
 //! ($n_{x,0} = 0$, $A_0 x_0$ folded into $b_0$). A warm or guessed start does not read it: the
@@ -2875,6 +2888,56 @@ impl QpBackend for RiccatiBackend {
 
     fn set_primal_only(&mut self, primal_only: bool) {
         self.primal_only = primal_only;
+    }
+
+    /// The last usable solve's primal point, then per stage its costates and multipliers
+    /// (see the module docs, "Saved warm starts").
+    fn save_warm_start(&self, out: &mut Vec<f64>) -> bool {
+        out.clear();
+        let Some(ws) = self.ws.as_ref() else {
+            return false;
+        };
+        // A shift, a preparation or a guess since the solve: not that solve's warm start.
+        if !(self.has_guess && self.dual_warm) || self.roll_out_last {
+            return false;
+        }
+        out.extend_from_slice(&self.guess);
+        for w in &ws.stages {
+            out.extend_from_slice(&w.pi);
+            out.extend_from_slice(&w.lam_warm);
+        }
+        true
+    }
+
+    fn load_warm_start(&mut self, from: &[f64]) -> bool {
+        let Some(ws) = self.ws.as_ref() else {
+            return false;
+        };
+        let n: usize = ws.stages.iter().map(|w| w.nx + w.nu + w.ns).sum();
+        let duals: usize = ws
+            .stages
+            .iter()
+            .map(|w| w.pi.len() + w.lam_warm.len())
+            .sum();
+        if from.len() != n + duals {
+            return false;
+        }
+        // A preparation took the backend's own warm start, which this one replaces.
+        self.prepared = None;
+        self.roll_out_last = false;
+        self.guess.clear();
+        self.guess.extend_from_slice(&from[..n]);
+        let ws = self.ws.as_mut().expect("checked above");
+        let mut at = n;
+        for w in &mut ws.stages {
+            let (np, nl) = (w.pi.len(), w.lam_warm.len());
+            w.pi.copy_from_slice(&from[at..at + np]);
+            w.lam_warm.copy_from_slice(&from[at + np..at + np + nl]);
+            at += np + nl;
+        }
+        self.has_guess = true;
+        self.dual_warm = true;
+        true
     }
 
     fn reset_warm_start(&mut self) {

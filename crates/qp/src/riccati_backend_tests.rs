@@ -132,6 +132,59 @@ fn bounds_changed_in_place_are_the_next_solves_bounds() {
     );
 }
 
+/// A warm start saved after one solve and loaded after others gives the next solve the bits it
+/// would have had right after the saving solve; a load of the wrong length is refused and
+/// changes nothing; nothing is saved before a usable solve or after a shift.
+#[test]
+fn a_loaded_warm_start_is_the_saved_one() {
+    let settings = QpSettings::default();
+    let (a, b) = (mpc_shaped(5, 12), mpc_shaped(6, 12));
+    let mut c = a.clone();
+    for st in &mut c.stages {
+        st.b_vec.iter_mut().for_each(|v| *v *= 0.9);
+        st.q_vec.iter_mut().for_each(|v| *v += 0.05);
+    }
+    let fresh = || RiccatiBackend::new(settings).unwrap();
+    let bits =
+        |backend: &mut RiccatiBackend, ocp: &OcpQp| sol_bits(&backend.solve_ocp(ocp).unwrap());
+    let mut saved = vec![1.0; 3];
+    let mut backend = fresh();
+    assert!(!backend.save_warm_start(&mut saved));
+    assert!(saved.is_empty(), "nothing saved before a solve");
+    assert!(!backend.load_warm_start(&[0.0; 4]), "nothing to load into");
+    // Straight on from a's solve, and with b's solve in between.
+    let mut reference = fresh();
+    bits(&mut reference, &a);
+    let expected = bits(&mut reference, &c);
+    let mut moved = fresh();
+    bits(&mut moved, &a);
+    bits(&mut moved, &b);
+    let moved = bits(&mut moved, &c);
+    assert_ne!(moved, expected, "the solve in between changes the start");
+    bits(&mut backend, &a);
+    assert!(backend.save_warm_start(&mut saved));
+    let mut refused = fresh();
+    bits(&mut refused, &a);
+    bits(&mut refused, &b);
+    assert!(
+        !refused.load_warm_start(&saved[1..]),
+        "a short warm start is refused"
+    );
+    assert_eq!(
+        bits(&mut refused, &c),
+        moved,
+        "a refused load changes nothing"
+    );
+    bits(&mut backend, &b);
+    assert!(backend.load_warm_start(&saved));
+    assert_eq!(bits(&mut backend, &c), expected);
+    backend.shift_warm_start();
+    assert!(
+        !backend.save_warm_start(&mut saved),
+        "a shifted start is not a solve's"
+    );
+}
+
 /// A prepared solve meets a problem whose bound vector is shorter than its stage's state (but
 /// has as many finite bounds as the prepared one) with the dimension error, not a panic.
 #[test]
