@@ -6,7 +6,9 @@
 //! and the shifted initial guess are exercised as in a real run; the course restarts when it is
 //! finished, and each run is set up as the experiments' driver sets up every run (`reset`, then
 //! `warm_up` at the start state: the solver set up and a first plan made before the first
-//! measurement, issue #12 item 3), outside the timed steps as it is outside the run.
+//! measurement, issue #12 item 3), outside the timed steps as it is outside the run. The
+//! controller is kept across the restarts, so with riccati each lap after the first starts its
+//! first 12 steps from the last lap's warm starts (the start memory, `MpcConfig::start_memory_steps`).
 //! `mpc_step_30x3_ekf_cold_restarts/riccati` keeps the definition before 2026-12-22: runs after the
 //! first start cold, inside the timed steps. `riccati` is the stage-wise interior point (issue #12;
 //! target ≤ 0.15 ms): with its warm start (shifted one stage per control step) and a full Newton
