@@ -248,7 +248,7 @@ pub const MAX_SQP_ITERATIONS: usize = 1_000;
 /// | `max_predicted_steps` | 5 | with `input_faults = "fallback"`: consecutive bad measurements bridged by the plan's prediction before a stop (then at most `horizon`; unused and unchecked with `"error"`) |
 /// | `rti` | false | real-time iteration: one SQP iteration per step, linearised before the measurement ([`crate::MpcController::prepare`]) about the shifted plan, then [`crate::MpcController::feedback`] fixes the measured state and solves once (`sqp_iterations` then only counts for a cold start) |
 /// | `progress_search` | 5 m | how far ahead of the last progress the projection searches |
-/// | `start_memory_steps` | 12 (our choice, measured) | the first steps of a run whose QP starts from the backend's warm start of the same step of the last run (the start transient; riccati only); 0 turns it off |
+/// | `start_memory_steps` | 12 (our choice, measured) | the first steps of a run whose QP starts from the backend's warm start of the same step of the last run (the start transient; riccati only); 0 turns it off, at most [`MAX_START_MEMORY_STEPS`] |
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MpcConfig {
@@ -326,6 +326,10 @@ fn default_max_predicted_steps() -> usize {
 fn default_start_memory_steps() -> usize {
     12
 }
+
+/// Most steps the start memory may keep (a run of 100 s at the 0.1 s step): two runs' warm
+/// starts of that many steps are about 17 MB with riccati on the default horizon (about a thousand numbers a step).
+pub const MAX_START_MEMORY_STEPS: usize = 1000;
 
 impl Default for MpcConfig {
     fn default() -> Self {
@@ -459,6 +463,12 @@ impl MpcConfig {
         }
         if !(self.progress_search.is_finite() && self.progress_search > 0.0) {
             return bad("progress_search must be positive".into());
+        }
+        if self.start_memory_steps > MAX_START_MEMORY_STEPS {
+            return bad(format!(
+                "start_memory_steps must be at most {MAX_START_MEMORY_STEPS} (the memory keeps a warm start per step, about 8 kB each with riccati on the default horizon), got {}",
+                self.start_memory_steps
+            ));
         }
         if self.input_faults == InputFaultPolicy::Fallback
             && self.max_predicted_steps > self.horizon

@@ -253,6 +253,14 @@ fn bad_inputs_are_errors() {
         Err(MpcError::Config(_))
     ));
     let cfg = MpcConfig {
+        start_memory_steps: fastslow_mpc::config::MAX_START_MEMORY_STEPS + 1,
+        ..MpcConfig::default()
+    };
+    assert!(matches!(
+        MpcController::new(cfg, Course::circle().path().clone()),
+        Err(MpcError::Config(m)) if m.contains("start_memory_steps")
+    ));
+    let cfg = MpcConfig {
         backend: "gurobi".into(),
         ..MpcConfig::default()
     };
