@@ -328,7 +328,8 @@ fn default_start_memory_steps() -> usize {
 }
 
 /// Most steps the start memory may keep (a run of 100 s at the 0.1 s step): two runs' warm
-/// starts of that many steps are about 17 MB with riccati on the default horizon (about a thousand numbers a step).
+/// starts of that many steps are about 17 MB with riccati on the default horizon (about a
+/// thousand numbers a step).
 pub const MAX_START_MEMORY_STEPS: usize = 1000;
 
 impl Default for MpcConfig {
