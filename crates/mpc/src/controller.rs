@@ -650,8 +650,9 @@ impl<P: PathGeometry> MpcController<P> {
         }
     }
 
-    /// Forgets the start memory of the runs so far (see [`MpcController::reset`]): with a
-    /// `reset` after it, the next run is the run of a fresh controller.
+    /// Forgets the start memory of the runs so far (see [`MpcController::reset`]), the one
+    /// under way too, which saves nothing more: with a `reset` after it, the next run is the
+    /// run of a fresh controller (tested, also when called during a run).
     pub fn forget_runs(&mut self) {
         self.start_memory.forget();
     }
@@ -767,9 +768,12 @@ impl<P: PathGeometry> MpcController<P> {
                 self.backend.shift_warm_start();
             }
             // In a run's first steps the same step of the last run is the better start.
-            // (`stats.steps` counts this run's steps so far: it is this step's index.)
-            self.start_memory
-                .load(self.stats.steps, self.backend.as_mut());
+            // (`stats.steps` counts this run's steps so far: it is this step's index.) Not
+            // for a backend started from a translation (`shift`), whose start it would not be.
+            if !self.shift {
+                self.start_memory
+                    .load(self.stats.steps, self.backend.as_mut());
+            }
             if self.config.rti && predicted.iter().all(|v| v.is_finite()) {
                 lin.s0 = State::new(
                     predicted[0],

@@ -22,8 +22,10 @@
 //! start is the better one).
 //!
 //! A backend that cannot save its warm start (osqp, clarabel: the default of the trait) saves
-//! nothing and the memory stays empty. The buffers are sized at the first save of the first
-//! run; later saves allocate nothing.
+//! nothing and the memory stays empty; nor is it used with a backend whose warm start the
+//! controller translates (`QpCapabilities::warm_start`, osqp), whose start would then not be
+//! the loaded one. The buffers of both runs are sized at the first save (step 1 of the first
+//! run); later saves allocate nothing (tested over several runs, every step counted).
 
 use fastslow_qp::QpBackend;
 
@@ -38,13 +40,17 @@ pub(crate) struct StartMemory {
     current: Vec<Vec<f64>>,
     /// This run saved at least one warm start.
     saved_any: bool,
+    /// [`StartMemory::forget`] was called during this run: it saves nothing more.
+    forgotten: bool,
 }
 
 impl StartMemory {
-    /// An empty memory of the first `steps` steps.
+    /// An empty memory of the first `steps` steps (its slots allocated here, empty).
     pub(crate) fn new(steps: usize) -> Self {
         Self {
             steps,
+            previous: vec![Vec::new(); steps],
+            current: vec![Vec::new(); steps],
             ..Self::default()
         }
     }
@@ -52,14 +58,16 @@ impl StartMemory {
     /// A run ends: when it saved anything, its warm starts become the last run's; the slots
     /// of the next run are emptied (their capacity kept).
     pub(crate) fn next_run(&mut self) {
+        self.forgotten = false;
         if std::mem::take(&mut self.saved_any) {
             std::mem::swap(&mut self.previous, &mut self.current);
         }
         self.current.iter_mut().for_each(Vec::clear);
     }
 
-    /// Forgets every run.
+    /// Forgets every run, the one under way too (it saves nothing more).
     pub(crate) fn forget(&mut self) {
+        self.forgotten = true;
         self.saved_any = false;
         self.previous.iter_mut().for_each(Vec::clear);
         self.current.iter_mut().for_each(Vec::clear);
@@ -75,21 +83,23 @@ impl StartMemory {
         }
     }
 
-    /// Saves `backend`'s warm start as step `k`'s of this run (for `k < K`).
+    /// Saves `backend`'s warm start as step `k`'s of this run (for `0 < k < K`: step 0 is
+    /// never loaded).
     pub(crate) fn save(&mut self, k: u64, backend: &dyn QpBackend) {
-        let Some(k) = usize::try_from(k).ok().filter(|&k| k < self.steps) else {
+        let Some(k) = usize::try_from(k)
+            .ok()
+            .filter(|&k| k > 0 && k < self.steps && !self.forgotten)
+        else {
             return;
         };
-        if self.current.len() < self.steps {
-            self.current.resize_with(self.steps, Vec::new);
-        }
         if !backend.save_warm_start(&mut self.current[k]) {
             return;
         }
         self.saved_any = true;
-        // Size every slot at the first save, so that the later ones allocate nothing.
+        // Size every slot of both runs at the first save, so that no later save allocates
+        // (`next_run` swaps the two).
         let len = self.current[k].len();
-        for slot in &mut self.current {
+        for slot in self.current.iter_mut().chain(self.previous.iter_mut()) {
             slot.reserve(len.saturating_sub(slot.len()));
         }
     }

@@ -165,6 +165,45 @@ fn control_step_with_riccati_does_not_allocate_at_all() {
     }
 }
 
+/// Later runs allocate nothing in any step, the first one included: each run set up as the
+/// experiments' driver does (`reset`, then `warm_up` before the first measurement), with the
+/// start memory saving and loading the first steps' warm starts (its buffers are sized in the
+/// first run).
+#[test]
+fn later_runs_with_the_start_memory_do_not_allocate_in_any_step() {
+    let course = Course::circle();
+    let model = static_model();
+    let p0 = course.path().point(0.0);
+    let start = fastslow_dynamics::State::new(p0.position.x, p0.position.y, p0.heading, 0.0, 0.0);
+    for rti in [false, true] {
+        let cfg = MpcConfig {
+            rti,
+            backend: "riccati".into(),
+            ..MpcConfig::default()
+        };
+        let backend = Box::new(RiccatiBackend::new(cfg.qp).unwrap());
+        let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
+        for run in 0..3 {
+            mpc.reset();
+            mpc.warm_up(&start, &model).unwrap();
+            let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
+            let mut counted = 0;
+            for _ in 0..40 {
+                let s = plant.measure();
+                let before = allocations();
+                mpc.prepare(&model).unwrap();
+                let out = mpc.feedback(&s, &model).unwrap();
+                counted += allocations() - before;
+                assert!(out.status.is_usable());
+                plant.step(out.command).unwrap();
+            }
+            if run > 0 {
+                assert_eq!(counted, 0, "rti {rti}: run {run} allocated {counted} times");
+            }
+        }
+    }
+}
+
 /// The counter sees the Riccati backend's own allocations: a solve into an empty solution
 /// allocates its two vectors (so the test above would see a solve that did not reuse them).
 #[test]

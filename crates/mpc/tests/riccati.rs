@@ -310,12 +310,16 @@ fn the_start_memory_saves_iterations_in_the_next_runs_transient() {
     let model = static_model();
     let p0 = course.path().point(0.0);
     let start = fastslow_dynamics::State::new(p0.position.x, p0.position.y, p0.heading, 0.0, 0.0);
-    let run = |mpc: &mut MpcController| {
+    // `forget_at`: the step before which the run calls `forget_runs`.
+    let run_forgetting = |mpc: &mut MpcController, forget_at: Option<usize>| {
         mpc.reset();
         mpc.warm_up(&start, &model).unwrap();
         let mut plant = Plant::new(&course, PlantConfig::default()).unwrap();
         let (mut commands, mut transient) = (Vec::new(), 0);
         for k in 0..40 {
+            if forget_at == Some(k) {
+                mpc.forget_runs();
+            }
             let out = mpc.step(&plant.measure(), &model).unwrap();
             assert!(out.statuses.iter().all(|s| *s == QpStatus::Solved));
             if (1..12).contains(&k) {
@@ -326,6 +330,7 @@ fn the_start_memory_saves_iterations_in_the_next_runs_transient() {
         }
         (commands, transient)
     };
+    let run = |mpc: &mut MpcController| run_forgetting(mpc, None);
     let controller = |steps| {
         let config = MpcConfig {
             backend: "riccati".into(),
@@ -363,6 +368,18 @@ fn the_start_memory_saves_iterations_in_the_next_runs_transient() {
     assert!(most < 1e-4, "the commands moved by {most:e}");
     with.forget_runs();
     assert_eq!(run(&mut with), first, "forgotten: a fresh controller's run");
+    // Forgotten during a run: that run saves nothing more either.
+    run(&mut with);
+    assert_ne!(
+        run_forgetting(&mut with, Some(5)),
+        first,
+        "remembered until step 5"
+    );
+    assert_eq!(
+        run(&mut with),
+        first,
+        "forgotten at step 5: a fresh controller's run"
+    );
 }
 
 /// Riccati without [`QpCapabilities::fixed_point_repeats`]: the controller then runs every SQP

@@ -332,8 +332,9 @@ pub trait QpBackend: Send {
 
     /// Makes a warm start saved by [`QpBackend::save_warm_start`] the start of the next solve,
     /// in place of the backend's own (and of a preparation, which is dropped). Returns `false`
-    /// and changes nothing when `from` does not fit the shape of the backend's last solve (or
-    /// the backend cannot: the default). A warm start only moves where the iterations begin:
+    /// and changes nothing when `from` was saved from a problem of another shape than the
+    /// backend's last solve (riccati: its stage dimensions and which bounds are finite), or
+    /// the backend cannot (the default). A warm start only moves where the iterations begin:
     /// the solution is the solver's, within its tolerances, from any start.
     fn load_warm_start(&mut self, from: &[f64]) -> bool {
         let _ = from;

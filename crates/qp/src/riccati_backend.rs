@@ -224,9 +224,10 @@
 //! and per stage its costates $\pi$ and the multipliers $\lambda$ of its rows) into numbers,
 //! and [`QpBackend::load_warm_start`] makes such numbers the next start, which then goes
 //! through the floors above as the backend's own warm start would: a solve after a load is
-//! bit for bit the solve that would have followed the saving one (tested). A load that does not
-//! fit the workspace's shape (its length) is refused and changes nothing; one of the same
-//! length from rows of another pattern would still only be a starting point. The MPC
+//! bit for bit the solve that would have followed the saving one (tested). The numbers begin
+//! with a fingerprint of the workspace's shape (per stage its dimensions and its rows, by what
+//! each bounds): a load into another shape, or of numbers of another length, is refused and
+//! changes nothing (tested with a row moved between stages, the total length unchanged). The MPC
 //! controller keeps those of a run's first steps for the same steps of the next run (its start
 //! memory, `crates/mpc/src/controller.rs`): where the robot accelerates from rest the plan's
 //! active set changes from step to step, so the shifted start of the last step is a poor
@@ -1600,6 +1601,16 @@ struct Workspace {
     /// does only the stages below. The number of stages (none done) after every set-up,
     /// after that direction, and at the end of a solve that needed none.
     backward_done_from: usize,
+    /// A fingerprint of the shape (per stage its dimensions and the rows, by what each
+    /// bounds): what a saved warm start must match to be loaded.
+    shape: u64,
+}
+
+/// FNV-1a over `words`: [`Workspace::shape`].
+fn fingerprint(words: impl Iterator<Item = u64>) -> u64 {
+    words.fold(0xcbf2_9ce4_8422_2325, |h, w| {
+        (h ^ w).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 impl Workspace {
@@ -1631,6 +1642,14 @@ impl Workspace {
         let nx0 = ocp.stages[0].nx;
         let nrows = stages.iter().map(|s| s.rows.len()).sum();
         let nstages = stages.len();
+        let shape = fingerprint(stages.iter().flat_map(|w| {
+            let dims = [w.nx, w.nu, w.nx1, w.ns, w.rows.len()].map(|d| d as u64);
+            let rows = w.rows.iter().map(|r| {
+                let (group, idx, side) = r.order();
+                (u64::from(group) << 40) | (u64::from(side) << 32) | u64::from(idx)
+            });
+            dims.into_iter().chain(rows)
+        }));
         Self {
             factor_scratch: FactorScratch::new(ocp),
             stages,
@@ -1638,6 +1657,7 @@ impl Workspace {
             nrows,
             generic: false,
             backward_done_from: nstages,
+            shape,
         }
     }
 
@@ -2901,6 +2921,8 @@ impl QpBackend for RiccatiBackend {
         if !(self.has_guess && self.dual_warm) || self.roll_out_last {
             return false;
         }
+        // The shape's fingerprint first, as bits (`load_warm_start` compares the bits).
+        out.push(f64::from_bits(ws.shape));
         out.extend_from_slice(&self.guess);
         for w in &ws.stages {
             out.extend_from_slice(&w.pi);
@@ -2919,7 +2941,10 @@ impl QpBackend for RiccatiBackend {
             .iter()
             .map(|w| w.pi.len() + w.lam_warm.len())
             .sum();
-        if from.len() != n + duals {
+        let Some((shape, from)) = from.split_first() else {
+            return false;
+        };
+        if shape.to_bits() != ws.shape || from.len() != n + duals {
             return false;
         }
         // A preparation took the backend's own warm start, which this one replaces.

@@ -175,6 +175,19 @@ fn a_loaded_warm_start_is_the_saved_one() {
         moved,
         "a refused load changes nothing"
     );
+    // A row moved from stage 1 to stage 2: the same total length, another shape.
+    let mut moved_row = a.clone();
+    moved_row.stages[1].lbu[0] = f64::NEG_INFINITY;
+    moved_row.stages[2].ubx[0] = 10.0;
+    let mut other_shape = fresh();
+    bits(&mut other_shape, &moved_row);
+    let mut saved_there = Vec::new();
+    assert!(other_shape.save_warm_start(&mut saved_there));
+    assert_eq!(saved_there.len(), saved.len(), "the same length");
+    assert!(
+        !other_shape.load_warm_start(&saved),
+        "another shape is refused"
+    );
     bits(&mut backend, &b);
     assert!(backend.load_warm_start(&saved));
     assert_eq!(bits(&mut backend, &c), expected);
