@@ -142,6 +142,17 @@ fn control_step_does_not_allocate() {
     }
 }
 
+/// A controller on `course` with a Riccati backend it was given (so that `reset` keeps it).
+fn riccati_controller(course: &Course, rti: bool) -> MpcController {
+    let cfg = MpcConfig {
+        rti,
+        backend: "riccati".into(),
+        ..MpcConfig::default()
+    };
+    let backend = Box::new(RiccatiBackend::new(cfg.qp).unwrap());
+    MpcController::with_backend(cfg, course.path().clone(), backend).unwrap()
+}
+
 /// The whole control step with the Riccati backend, its solves included, allocates nothing
 /// (after the first steps, which size the workspaces), in the SQP and the RTI mode. The
 /// controller solves stage-wise into its own solution buffer; the counter does see the
@@ -150,13 +161,7 @@ fn control_step_does_not_allocate() {
 fn control_step_with_riccati_does_not_allocate_at_all() {
     let course = Course::circle();
     for (rti, per_stage) in [(false, false), (true, false), (false, true), (true, true)] {
-        let cfg = MpcConfig {
-            rti,
-            backend: "riccati".into(),
-            ..MpcConfig::default()
-        };
-        let backend = Box::new(RiccatiBackend::new(cfg.qp).unwrap());
-        let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
+        let mut mpc = riccati_controller(&course, rti);
         let counted = allocations_of_steps(&mut mpc, per_stage);
         assert_eq!(
             counted, 0,
@@ -173,16 +178,9 @@ fn control_step_with_riccati_does_not_allocate_at_all() {
 fn later_runs_with_the_start_memory_do_not_allocate_in_any_step() {
     let course = Course::circle();
     let model = static_model();
-    let p0 = course.path().point(0.0);
-    let start = fastslow_dynamics::State::new(p0.position.x, p0.position.y, p0.heading, 0.0, 0.0);
+    let start = common::at_rest_at_start(&course);
     for rti in [false, true] {
-        let cfg = MpcConfig {
-            rti,
-            backend: "riccati".into(),
-            ..MpcConfig::default()
-        };
-        let backend = Box::new(RiccatiBackend::new(cfg.qp).unwrap());
-        let mut mpc = MpcController::with_backend(cfg, course.path().clone(), backend).unwrap();
+        let mut mpc = riccati_controller(&course, rti);
         for run in 0..3 {
             mpc.reset();
             mpc.warm_up(&start, &model).unwrap();

@@ -308,8 +308,7 @@ fn the_start_transient_takes_few_interior_point_iterations() {
 fn the_start_memory_saves_iterations_in_the_next_runs_transient() {
     let course = Course::circle();
     let model = static_model();
-    let p0 = course.path().point(0.0);
-    let start = fastslow_dynamics::State::new(p0.position.x, p0.position.y, p0.heading, 0.0, 0.0);
+    let start = common::at_rest_at_start(&course);
     // `forget_at`: the step before which the run calls `forget_runs`.
     let run_forgetting = |mpc: &mut MpcController, forget_at: Option<usize>| {
         mpc.reset();

@@ -54,6 +54,12 @@ pub fn static_model() -> RobotModel {
     DriveParams::NOMINAL.first_order_model(2.0, 1e-3)
 }
 
+/// The robot at rest at the start of `course`'s path, facing along it.
+pub fn at_rest_at_start(course: &fastslow_sim::Course) -> State {
+    let p0 = course.path().point(0.0);
+    State::new(p0.position.x, p0.position.y, p0.heading, 0.0, 0.0)
+}
+
 pub fn rms(x: &[f64]) -> f64 {
     (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt()
 }
