@@ -38,8 +38,6 @@ pub(crate) struct StartMemory {
     previous: Vec<Vec<f64>>,
     /// This run's, so far.
     current: Vec<Vec<f64>>,
-    /// This run saved at least one warm start.
-    saved_any: bool,
     /// [`StartMemory::forget`] was called during this run: it saves nothing more.
     forgotten: bool,
 }
@@ -59,7 +57,7 @@ impl StartMemory {
     /// of the next run are emptied (their capacity kept).
     pub(crate) fn next_run(&mut self) {
         self.forgotten = false;
-        if std::mem::take(&mut self.saved_any) {
+        if self.current.iter().any(|saved| !saved.is_empty()) {
             std::mem::swap(&mut self.previous, &mut self.current);
         }
         self.current.iter_mut().for_each(Vec::clear);
@@ -68,17 +66,16 @@ impl StartMemory {
     /// Forgets every run, the one under way too (it saves nothing more).
     pub(crate) fn forget(&mut self) {
         self.forgotten = true;
-        self.saved_any = false;
         self.previous.iter_mut().for_each(Vec::clear);
         self.current.iter_mut().for_each(Vec::clear);
     }
 
-    /// Loads the last run's warm start of step `k` (when it has one, `0 < k < K`) into
-    /// `backend`; returns whether the backend took it.
+    /// Loads the last run's warm start of step `k` (when it has one: `0 < k < K`, see
+    /// [`StartMemory::save`]) into `backend`; returns whether the backend took it.
     pub(crate) fn load(&self, k: u64, backend: &mut dyn QpBackend) -> bool {
         let slot = usize::try_from(k).ok().and_then(|k| self.previous.get(k));
         match slot {
-            Some(saved) if k > 0 && !saved.is_empty() => backend.load_warm_start(saved),
+            Some(saved) if !saved.is_empty() => backend.load_warm_start(saved),
             _ => false,
         }
     }
@@ -95,7 +92,6 @@ impl StartMemory {
         if !backend.save_warm_start(&mut self.current[k]) {
             return;
         }
-        self.saved_any = true;
         // Size every slot of both runs at the first save, so that no later save allocates
         // (`next_run` swaps the two).
         let len = self.current[k].len();

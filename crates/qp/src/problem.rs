@@ -305,8 +305,8 @@ pub trait QpBackend: Send {
     /// later solves (status, `x`, iterations), as the MPC controller does: a backend that
     /// has to work for the rest may then leave [`QpSolution::y`] empty and
     /// [`QpSolution::objective`] NaN (riccati does: writing its multipliers in the sparse
-    /// form's row layout and its objective were 6 % of the instructions of the MPC's steps). `false` (every backend's start) asks
-    /// for the whole solution again. The default ignores it: a backend whose duals and
+    /// form's row layout and its objective were 6 % of the instructions of the MPC's steps).
+    /// `false` (every backend's start) asks for the whole solution again. The default ignores it: a backend whose duals and
     /// objective come with its solution (osqp, clarabel) writes them anyway.
     fn set_primal_only(&mut self, primal_only: bool) {
         let _ = primal_only;

@@ -1661,6 +1661,11 @@ impl Workspace {
         }
     }
 
+    /// Primal variables of the problem it fits (the sparse form's `nvar`).
+    fn nvar(&self) -> usize {
+        self.stages.iter().map(|w| w.nx + w.nu + w.ns).sum()
+    }
+
     fn fits(&self, ocp: &OcpQp) -> bool {
         self.stages.len() == ocp.len()
             && self.stages.iter().zip(&ocp.stages).all(|(w, s)| w.fits(s))
@@ -2872,7 +2877,7 @@ impl QpBackend for RiccatiBackend {
         let Some(ws) = self.ws.as_mut() else {
             return;
         };
-        let n: usize = ws.stages.iter().map(|w| w.nx + w.nu + w.ns).sum();
+        let n = ws.nvar();
         if !self.has_guess || self.guess.len() != n {
             return;
         }
@@ -2932,10 +2937,10 @@ impl QpBackend for RiccatiBackend {
     }
 
     fn load_warm_start(&mut self, from: &[f64]) -> bool {
-        let Some(ws) = self.ws.as_ref() else {
+        let Some(ws) = self.ws.as_mut() else {
             return false;
         };
-        let n: usize = ws.stages.iter().map(|w| w.nx + w.nu + w.ns).sum();
+        let n = ws.nvar();
         let duals: usize = ws
             .stages
             .iter()
@@ -2952,7 +2957,6 @@ impl QpBackend for RiccatiBackend {
         self.roll_out_last = false;
         self.guess.clear();
         self.guess.extend_from_slice(&from[..n]);
-        let ws = self.ws.as_mut().expect("checked above");
         let mut at = n;
         for w in &mut ws.stages {
             let (np, nl) = (w.pi.len(), w.lam_warm.len());
